@@ -1,0 +1,80 @@
+cmake_minimum_required(VERSION 3.20)
+project(baker VERSION 0.1.0 LANGUAGES C CXX)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+option(BAKER_WERROR "Treat warnings in baker's own targets as errors" OFF)
+set(BAKER_SANITIZE "" CACHE STRING "Sanitizers for every target, e.g. address,undefined")
+option(BAKER_FUZZ "Build the libFuzzer targets (needs clang)" OFF)
+option(BAKER_BENCH "Build the Google Benchmark targets" ON)
+
+if(BAKER_SANITIZE)
+  add_compile_options(-fsanitize=${BAKER_SANITIZE} -fno-omit-frame-pointer -fno-sanitize-recover=all)
+  add_link_options(-fsanitize=${BAKER_SANITIZE})
+endif()
+
+find_package(PkgConfig REQUIRED)
+find_package(embree 3 REQUIRED)
+find_package(OpenMesh REQUIRED)
+find_package(OpenImageIO REQUIRED)
+find_package(TinyGLTF REQUIRED)
+find_package(glm REQUIRED)
+find_package(nlohmann_json REQUIRED)
+find_package(CLI11 REQUIRED)
+find_package(fmt REQUIRED)
+find_package(Threads REQUIRED)
+pkg_check_modules(OSMESA REQUIRED IMPORTED_TARGET osmesa)
+
+# Debian's OpenImageIO target names /usr/include/opencv4, which exists only with libopencv-dev;
+# CMake refuses targets with missing include paths, so drop that entry (see shared/DEPS.md).
+foreach(prop INTERFACE_INCLUDE_DIRECTORIES INTERFACE_SYSTEM_INCLUDE_DIRECTORIES)
+  get_target_property(dirs OpenImageIO::OpenImageIO ${prop})
+  if(dirs)
+    list(FILTER dirs EXCLUDE REGEX "opencv4")
+    set_target_properties(OpenImageIO::OpenImageIO PROPERTIES ${prop} "${dirs}")
+  endif()
+endforeach()
+
+function(baker_warnings target)
+  target_compile_options(${target} PRIVATE -Wall -Wextra -Wshadow)
+  if(BAKER_WERROR)
+    target_compile_options(${target} PRIVATE -Werror)
+  endif()
+endfunction()
+
+# The pipeline as one library that the CLI and the tests both link (STYLE.md: main is thin).
+add_library(baker_core STATIC
+  src/common/error.cpp
+  src/common/parallel.cpp
+  src/level/gltf_loader.cpp
+  src/level/texture.cpp
+  src/surface/surface.cpp
+  src/patch/patch.cpp
+  src/app/info.cpp
+)
+target_include_directories(baker_core PUBLIC src)
+target_link_libraries(baker_core PUBLIC glm::glm nlohmann_json::nlohmann_json fmt::fmt Threads::Threads
+  PRIVATE TinyGLTF::TinyGLTF OpenMeshCore OpenImageIO::OpenImageIO embree PkgConfig::OSMESA)
+baker_warnings(baker_core)
+
+# CLI11 is heavy to compile: it lives in this one translation unit.
+add_library(baker_cli STATIC src/app/cli.cpp)
+target_link_libraries(baker_cli PUBLIC baker_core PRIVATE CLI11::CLI11)
+baker_warnings(baker_cli)
+
+add_executable(baker apps/baker/main.cpp)
+target_link_libraries(baker PRIVATE baker_cli)
+baker_warnings(baker)
+
+include(CTest)
+if(BUILD_TESTING)
+  add_subdirectory(tests)
+endif()
+if(BAKER_FUZZ)
+  add_subdirectory(fuzz)
+endif()

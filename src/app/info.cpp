@@ -1,0 +1,208 @@
+// `baker info` and the scene summaries shared by every command's report.
+#include <algorithm>
+#include <chrono>
+#include <ostream>
+
+#include <fmt/format.h>
+
+#include "app/scene.h"
+
+namespace baker {
+namespace {
+
+double seconds(std::chrono::steady_clock::time_point a, std::chrono::steady_clock::time_point b) {
+  return std::chrono::duration<double>(b - a).count();
+}
+
+nlohmann::json vec(const glm::dvec3& v) { return {v.x, v.y, v.z}; }
+
+bool emits(const glm::dvec3& e) { return e.x > 0.0 || e.y > 0.0 || e.z > 0.0; }
+
+}  // namespace
+
+nlohmann::json PhaseTimer::json() const {
+  nlohmann::json j = nlohmann::json::object();
+  double total = 0.0;
+  for (const auto& [k, v] : seconds) {
+    j[k] = v;
+    total += v;
+  }
+  j["total"] = total;
+  return j;
+}
+
+Scene prepareScene(const std::string& path, const PatchSettings& settings) {
+  Scene scene;
+  auto t0 = std::chrono::steady_clock::now();
+  scene.level = loadLevel(path);
+  auto t1 = std::chrono::steady_clock::now();
+  scene.surfaces = buildSurfaces(scene.level);
+  auto t2 = std::chrono::steady_clock::now();
+  scene.patches = buildPatches(scene.level, scene.surfaces, settings);
+  auto t3 = std::chrono::steady_clock::now();
+  scene.timings.add("load", seconds(t0, t1));
+  scene.timings.add("surfaces", seconds(t1, t2));
+  scene.timings.add("patches", seconds(t2, t3));
+  scene.warnings = scene.level.warnings;
+  scene.warnings.insert(scene.warnings.end(), scene.patches.warnings.begin(),
+                        scene.patches.warnings.end());
+  return scene;
+}
+
+nlohmann::json sceneJson(const Scene& scene) {
+  const Level& level = scene.level;
+  size_t emitterSurfaces = 0;
+  for (const Surface& s : scene.surfaces.surfaces)
+    if (emits(level.materials[s.material].emission)) ++emitterSurfaces;
+  size_t emitterPatches = 0;
+  double area = 0.0;
+  for (size_t p = 0; p < scene.patches.size(); ++p) {
+    area += scene.patches.area[p];
+    if (emits(scene.patches.emission[p])) ++emitterPatches;
+  }
+  return {
+      {"file", level.path},
+      {"triangles", level.triangleCount()},
+      {"surfaces", scene.surfaces.surfaces.size()},
+      {"patches", scene.patches.size()},
+      {"emitters", emitterSurfaces},
+      {"emitter_patches", emitterPatches},
+      {"lights", level.lights.size()},
+      {"cameras", level.cameras.size()},
+      {"nodes", level.nodes.size()},
+      {"materials", level.materials.size()},
+      {"area", area},
+      {"bounds", {{"min", vec(level.boundsMin)}, {"max", vec(level.boundsMax)}}},
+      {"degenerate_triangles", level.stats.degenerateTriangles},
+      {"skipped_point_primitives", level.stats.skippedPointPrimitives},
+      {"skipped_line_primitives", level.stats.skippedLinePrimitives},
+      {"welded_vertices", scene.surfaces.stats.weldedVertices},
+      {"open_edges", scene.surfaces.stats.boundaryEdges},
+      {"non_manifold_faces", scene.surfaces.stats.nonManifoldFaces},
+      {"merged_slivers", scene.patches.mergedSlivers},
+  };
+}
+
+nlohmann::json nodesJson(const Scene& scene) {
+  struct Acc {
+    size_t triangles = 0, surfaces = 0, patches = 0;
+    double area = 0.0;
+    glm::dvec3 emission{0.0}, reflectance{0.0};
+  };
+  std::vector<Acc> acc(scene.level.nodes.size());
+  for (NodeId n : scene.level.triangleNode) ++acc[n].triangles;
+  for (const Surface& s : scene.surfaces.surfaces) ++acc[s.node].surfaces;
+  const Patches& P = scene.patches;
+  for (size_t p = 0; p < P.size(); ++p) {
+    Acc& a = acc[P.node[p]];
+    ++a.patches;
+    a.area += P.area[p];
+    a.emission += P.area[p] * P.emission[p];
+    a.reflectance += P.area[p] * P.reflectance[p];
+  }
+  nlohmann::json list = nlohmann::json::array();
+  for (size_t n = 0; n < acc.size(); ++n) {
+    const Acc& a = acc[n];
+    if (a.triangles == 0) continue;  // lights, cameras and empty group nodes
+    const double inv = a.area > 0.0 ? 1.0 / a.area : 0.0;
+    list.push_back({{"name", scene.level.nodes[n].name},
+                    {"triangles", a.triangles},
+                    {"surfaces", a.surfaces},
+                    {"patches", a.patches},
+                    {"area", a.area},
+                    {"emission", vec(a.emission * inv)},
+                    {"reflectance", vec(a.reflectance * inv)}});
+  }
+  return list;
+}
+
+nlohmann::json planJson(const Scene& scene) {
+  nlohmann::json effects = nlohmann::json::array(), skipped = nlohmann::json::array();
+  size_t emitterPatches = 0;
+  bool anyReflectance = false;
+  for (size_t p = 0; p < scene.patches.size(); ++p) {
+    if (emits(scene.patches.emission[p])) ++emitterPatches;
+    const glm::dvec3& r = scene.patches.reflectance[p];
+    if (r.x > 0.0 || r.y > 0.0 || r.z > 0.0) anyReflectance = true;
+  }
+  const size_t lights = scene.level.lights.size();
+  if (emitterPatches == 0 && lights == 0) {
+    skipped.push_back({{"name", "lighting"},
+                       {"reason", "nothing emits light: no emissive material and no "
+                                  "KHR_lights_punctual light; every result is zero"}});
+  } else {
+    if (emitterPatches)
+      effects.push_back(fmt::format("emission ({} emitting patches)", emitterPatches));
+    if (lights) effects.push_back(fmt::format("punctual lights ({})", lights));
+    if (anyReflectance) effects.push_back("interreflection");
+    else
+      skipped.push_back({{"name", "interreflection"},
+                         {"reason", "every reflectance is zero: direct light only"}});
+  }
+  return {{"effects", effects}, {"skipped", skipped}};
+}
+
+nlohmann::json patchAreaJson(const Patches& patches) {
+  if (patches.size() == 0) return {{"min", 0}, {"median", 0}, {"max", 0}};
+  std::vector<double> a = patches.area;
+  std::sort(a.begin(), a.end());
+  return {{"min", a.front()}, {"median", a[a.size() / 2]}, {"max", a.back()}};
+}
+
+void printInfo(const Scene& scene, bool asJson, std::ostream& out) {
+  const nlohmann::json sc = sceneJson(scene), plan = planJson(scene),
+                       areas = patchAreaJson(scene.patches);
+  if (asJson) {
+    nlohmann::json j = {{"scene", sc},
+                        {"settings", {{"patch_size", scene.patches.patchSize}}},
+                        {"patch_area", areas},
+                        {"plan", plan},
+                        {"nodes", nodesJson(scene)},
+                        {"tolerances",
+                         {{"weld", scene.surfaces.stats.weldTolerance},
+                          {"plane", scene.surfaces.stats.planeTolerance},
+                          {"angle_rad", scene.surfaces.stats.angleTolerance}}},
+                        {"warnings", scene.warnings},
+                        {"timings_s", scene.timings.json()}};
+    out << j.dump(2) << "\n";
+    return;
+  }
+  const Level& L = scene.level;
+  out << fmt::format("level      {}\n", L.path);
+  out << fmt::format("triangles  {} ({} degenerate dropped; {} point and {} line primitives skipped)\n",
+                     L.triangleCount(), L.stats.degenerateTriangles, L.stats.skippedPointPrimitives,
+                     L.stats.skippedLinePrimitives);
+  out << fmt::format("vertices   {} after welding within {:.3g} ({} open edges, {} non-manifold faces)\n",
+                     scene.surfaces.stats.weldedVertices, scene.surfaces.stats.weldTolerance,
+                     scene.surfaces.stats.boundaryEdges, scene.surfaces.stats.nonManifoldFaces);
+  out << fmt::format("surfaces   {} (coplanar within {:.3g} rad and {:.3g} units)\n",
+                     scene.surfaces.surfaces.size(), scene.surfaces.stats.angleTolerance,
+                     scene.surfaces.stats.planeTolerance);
+  out << fmt::format("patches    {} at patch size {:g} ({} slivers merged)\n", scene.patches.size(),
+                     scene.patches.patchSize, scene.patches.mergedSlivers);
+  out << fmt::format("patch area min {:.4g}, median {:.4g}, max {:.4g}\n", areas["min"].get<double>(),
+                     areas["median"].get<double>(), areas["max"].get<double>());
+  out << fmt::format("emitters   {} surfaces ({} patches), {} punctual lights\n",
+                     sc["emitters"].get<size_t>(), sc["emitter_patches"].get<size_t>(), L.lights.size());
+  out << fmt::format("area       {:.6g}\n", sc["area"].get<double>());
+  out << fmt::format("bounds     [{:.6g}, {:.6g}, {:.6g}] .. [{:.6g}, {:.6g}, {:.6g}]\n", L.boundsMin.x,
+                     L.boundsMin.y, L.boundsMin.z, L.boundsMax.x, L.boundsMax.y, L.boundsMax.z);
+  out << fmt::format("cameras    {}\n", L.cameras.size());
+  out << "nodes\n";
+  out << fmt::format("  {:<24} {:>9} {:>8} {:>8} {:>12}  {:<24} {}\n", "name", "triangles", "surfaces",
+                     "patches", "area", "reflectance", "emission");
+  for (const auto& n : nodesJson(scene)) {
+    auto v = [](const nlohmann::json& a) {
+      return fmt::format("{:.3g} {:.3g} {:.3g}", a[0].get<double>(), a[1].get<double>(), a[2].get<double>());
+    };
+    out << fmt::format("  {:<24} {:>9} {:>8} {:>8} {:>12.6g}  {:<24} {}\n", n["name"].get<std::string>(),
+                       n["triangles"].get<size_t>(), n["surfaces"].get<size_t>(), n["patches"].get<size_t>(),
+                       n["area"].get<double>(), v(n["reflectance"]), v(n["emission"]));
+  }
+  out << "plan\n";
+  for (const auto& e : plan["effects"]) out << "  simulate  " << e.get<std::string>() << "\n";
+  for (const auto& s : plan["skipped"])
+    out << "  skip      " << s["name"].get<std::string>() << ": " << s["reason"].get<std::string>() << "\n";
+}
+
+}  // namespace baker

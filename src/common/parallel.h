@@ -1,0 +1,27 @@
+// The only code in baker that touches threads. Work is split into fixed chunks by index, so a
+// result written per index never depends on the thread count; reductions that need a fixed
+// order are done by the caller over the per-index results.
+#pragma once
+#include <cstddef>
+#include <functional>
+
+namespace baker {
+
+// Called with (done, total) from the calling thread only; returning false cancels the loop
+// (items not started are skipped; parallelFor then throws Cancelled).
+using ProgressFn = std::function<bool(size_t done, size_t total)>;
+
+struct Cancelled : std::exception {
+  const char* what() const noexcept override { return "cancelled"; }
+};
+
+// Runs body(index, worker) for index in [0, count) on `threads` workers (0 = hardware
+// concurrency). `worker` in [0, threads) names the per-thread scratch slot to use. The first
+// exception thrown by any body is rethrown on the caller's thread after all workers stop.
+void parallelFor(size_t count, unsigned threads, const std::function<void(size_t, unsigned)>& body,
+                 const ProgressFn& progress = {}, size_t chunk = 0);
+
+// The thread count parallelFor will use for a request of `threads`.
+unsigned resolveThreads(unsigned threads);
+
+}  // namespace baker

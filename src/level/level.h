@@ -1,0 +1,115 @@
+// A level as baker sees it after loading: world-space triangles with their node and material,
+// materials in SPEC.md's terms (reflectance, exitance), textures decoded to linear float,
+// punctual lights and cameras. Plain data; later stages never look at glTF again.
+#pragma once
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include <glm/glm.hpp>
+
+namespace baker {
+
+using NodeId = uint32_t;
+using MaterialId = uint32_t;
+using TextureId = uint32_t;
+using TriangleId = uint32_t;
+inline constexpr uint32_t kInvalidId = ~0u;
+
+struct Node {
+  std::string name;  // glTF name, or node_<index> when unnamed (SPEC.md)
+  uint32_t gltfIndex = 0;
+  glm::dmat4 world{1.0};
+};
+
+enum class Wrap : uint8_t { Repeat, Clamp, Mirror };
+
+// An image decoded to linear RGB floats (sRGB colour textures are linearised on load).
+struct Texture {
+  std::string name;
+  int width = 0, height = 0;
+  std::vector<float> rgb;  // width * height * 3, row 0 at the top (glTF UV v = 0)
+  Wrap wrapS = Wrap::Repeat, wrapT = Wrap::Repeat;
+  bool nearest = false;  // magFilter NEAREST
+};
+
+struct TextureRef {
+  TextureId texture = kInvalidId;
+  uint32_t texCoord = 0;  // which TEXCOORD_n set
+};
+
+struct Material {
+  std::string name;
+  glm::dvec3 reflectance{1.0};  // baseColorFactor rgb, before clamping (SPEC.md)
+  TextureRef reflectanceTexture;
+  glm::dvec3 emission{0.0};  // emissiveFactor * emissiveStrength: exitance E
+  TextureRef emissionTexture;
+  bool doubleSided = false;
+};
+
+enum class LightType : uint8_t { Point, Spot, Directional };
+
+struct PunctualLight {
+  std::string name;
+  LightType type = LightType::Point;
+  glm::dvec3 color{1.0};
+  double intensity = 1.0;  // read radiometrically, no 683 lm/W (SPEC.md)
+  double range = 0.0;      // 0 = infinite
+  double innerCone = 0.0, outerCone = 0.7853981633974483;
+  glm::dvec3 position{0.0};
+  glm::dvec3 direction{0.0, 0.0, -1.0};  // where it shines (node's -Z)
+  NodeId node = kInvalidId;
+};
+
+struct Camera {
+  std::string name;
+  bool perspective = true;
+  double yfov = 0.8, aspect = 0.0, znear = 0.01, zfar = 0.0;  // aspect 0: from the image
+  double xmag = 1.0, ymag = 1.0;                               // orthographic
+  glm::dvec3 position{0.0}, forward{0.0, 0.0, -1.0}, up{0.0, 1.0, 0.0};
+  NodeId node = kInvalidId;
+};
+
+struct LoadStats {
+  uint64_t primitives = 0;
+  uint64_t skippedPointPrimitives = 0;
+  uint64_t skippedLinePrimitives = 0;
+  uint64_t degenerateTriangles = 0;  // dropped
+  uint64_t flippedNodes = 0;         // nodes with negative-determinant transforms
+};
+
+struct Level {
+  std::string path;
+  std::vector<Node> nodes;  // only nodes that are instanced in the scene
+  std::vector<Material> materials;
+  std::vector<Texture> textures;
+  std::vector<PunctualLight> lights;
+  std::vector<Camera> cameras;
+
+  // Triangles, three corners each, in world space, counter-clockwise from the front.
+  std::vector<glm::dvec3> cornerPosition;  // 3 per triangle
+  std::vector<glm::dvec2> cornerUV[2];     // TEXCOORD_0 and _1, 3 per triangle (0 if absent)
+  std::vector<NodeId> triangleNode;
+  std::vector<MaterialId> triangleMaterial;
+
+  // Largest rounding noise of a float position after its node transform (level units).
+  double positionNoise = 0.0;
+  glm::dvec3 boundsMin{0.0}, boundsMax{0.0};
+  LoadStats stats;
+  std::vector<std::string> warnings;
+
+  size_t triangleCount() const { return triangleNode.size(); }
+  double size() const { return glm::length(boundsMax - boundsMin); }  // L in numeric.h
+};
+
+// Reads a .gltf or .glb. Throws InputError naming the file and the element on anything that
+// cannot be used; drops (and counts) degenerate triangles; skips points and lines (counted).
+Level loadLevel(const std::string& path);
+// The same from bytes already in memory (fuzzing, tests). `baseDir` resolves external URIs.
+Level loadLevelFromMemory(const std::string& name, const unsigned char* data, size_t size,
+                          const std::string& baseDir);
+
+// Bilinear (or nearest) lookup with the texture's wrap modes; uv in glTF convention.
+glm::dvec3 sampleTexture(const Texture& texture, glm::dvec2 uv);
+
+}  // namespace baker

@@ -1,0 +1,279 @@
+// Patch subdivision. For each surface: a uniform grid anchored at the surface's 2D bounds
+// with ceil(extent / patchSize) cells per axis; each surface triangle is clipped against the
+// cells its bounding box touches (Sutherland & Hodgman 1974, "Reentrant polygon clipping",
+// four axis-aligned half-planes), so patch areas add up to the surface area exactly.
+// Cells left with less than a tenth of a full cell are merged into their largest 4-neighbour
+// (numeric.h kSliverCellFraction). Texture averages integrate the texture over each clipped
+// piece with a stratified barycentric rule whose density follows the piece's texel footprint.
+#include "patch/patch.h"
+
+#include <algorithm>
+#include <cmath>
+#include <numeric>
+
+#include <fmt/format.h>
+
+#include "common/check.h"
+#include "common/numeric.h"
+
+namespace baker {
+namespace {
+
+using Poly2 = std::vector<glm::dvec2>;
+
+// 50 million cells is about 10 GB of patches and far beyond any hemicube solve: a patch size
+// that asks for more is a mistake, not a level.
+constexpr double kMaxCells = 5e7;
+
+// Clips a convex polygon to {p : sign * (p[axis] - bound) <= 0}.
+void clipHalfPlane(const Poly2& in, int axis, double bound, double sign, Poly2* out) {
+  out->clear();
+  const size_t n = in.size();
+  for (size_t i = 0; i < n; ++i) {
+    const glm::dvec2& a = in[i];
+    const glm::dvec2& b = in[(i + 1) % n];
+    const double da = sign * (a[axis] - bound), db = sign * (b[axis] - bound);
+    if (da <= 0) out->push_back(a);
+    if ((da < 0 && db > 0) || (da > 0 && db < 0)) {
+      const double t = da / (da - db);
+      glm::dvec2 p = a + t * (b - a);
+      p[axis] = bound;  // exactly on the grid line, so neighbouring cells share the edge
+      out->push_back(p);
+    }
+  }
+}
+
+double polyArea(const Poly2& p) {
+  double a = 0.0;
+  for (size_t i = 0, n = p.size(); i < n; ++i) {
+    const glm::dvec2& u = p[i];
+    const glm::dvec2& v = p[(i + 1) % n];
+    a += u.x * v.y - v.x * u.y;
+  }
+  return 0.5 * a;
+}
+
+glm::dvec2 polyCentroid(const Poly2& p, double area) {
+  glm::dvec2 c(0.0);
+  for (size_t i = 0, n = p.size(); i < n; ++i) {
+    const glm::dvec2& u = p[i];
+    const glm::dvec2& v = p[(i + 1) % n];
+    const double w = u.x * v.y - v.x * u.y;
+    c += (u + v) * w;
+  }
+  return c / (6.0 * area);
+}
+
+struct Piece {
+  Poly2 poly;       // in the surface frame
+  uint32_t tri;     // surface triangle it was cut from
+};
+
+struct Cell {
+  std::vector<Piece> pieces;
+  double area = 0.0;
+  glm::dvec2 centroidSum{0.0};  // area-weighted
+  glm::dvec3 rhoSum{0.0}, emitSum{0.0};  // area-weighted material averages
+  int mergedInto = -1;
+};
+
+// Average of a texture over a 2D piece of surface triangle `tri`, via barycentric coordinates
+// of the piece's points in that triangle. The piece is fanned into triangles; each is split
+// into k^2 congruent sub-triangles sampled at their centroids: a midpoint rule, exact for linear
+// variation. k is at least 16 because a bilinear texture is only piecewise smooth (kinks at texel
+// centres), even when a whole patch covers less than one texel; at most 32 (1024 samples), 2
+// per texel side for large footprints.
+glm::dvec3 textureAverage(const Level& level, const Surfaces& surfaces, const Surface& s,
+                          const Piece& piece, const TextureRef& ref) {
+  const Texture& tex = level.textures[ref.texture];
+  glm::dvec2 p[3];
+  glm::dvec2 uv[3];
+  for (int k = 0; k < 3; ++k) {
+    p[k] = s.toPlane(surfaces.corner(level, piece.tri, k));
+    uv[k] = surfaces.cornerUV(level, piece.tri, k, ref.texCoord);
+  }
+  const double det = (p[1].x - p[0].x) * (p[2].y - p[0].y) - (p[2].x - p[0].x) * (p[1].y - p[0].y);
+  auto uvAt = [&](glm::dvec2 q) {
+    const double b1 = ((q.x - p[0].x) * (p[2].y - p[0].y) - (p[2].x - p[0].x) * (q.y - p[0].y)) / det;
+    const double b2 = ((p[1].x - p[0].x) * (q.y - p[0].y) - (q.x - p[0].x) * (p[1].y - p[0].y)) / det;
+    return uv[0] + b1 * (uv[1] - uv[0]) + b2 * (uv[2] - uv[0]);
+  };
+  glm::dvec3 sum(0.0);
+  double wsum = 0.0;
+  const Poly2& poly = piece.poly;
+  for (size_t i = 1; i + 1 < poly.size(); ++i) {
+    const glm::dvec2 a = poly[0], b = poly[i], c = poly[i + 1];
+    const double area = 0.5 * std::abs((b.x - a.x) * (c.y - a.y) - (c.x - a.x) * (b.y - a.y));
+    if (area <= 0.0) continue;
+    const glm::dvec2 ua = uvAt(a), ub = uvAt(b), uc = uvAt(c);
+    const double texels = 0.5 * std::abs((ub.x - ua.x) * (uc.y - ua.y) - (uc.x - ua.x) * (ub.y - ua.y)) *
+                          tex.width * tex.height;
+    const int k = std::clamp(int(std::ceil(2.0 * std::sqrt(std::max(texels, 0.0)))), 16, 32);
+    glm::dvec3 local(0.0);
+    int count = 0;
+    for (int i0 = 0; i0 < k; ++i0)
+      for (int j0 = 0; j0 < k - i0; ++j0) {
+        // Upright sub-triangle (i0, j0) and, where it exists, the inverted one beside it.
+        const double bu = (i0 + 1.0 / 3.0) / k, bv = (j0 + 1.0 / 3.0) / k;
+        local += sampleTexture(tex, ua + bu * (ub - ua) + bv * (uc - ua));
+        ++count;
+        if (i0 + j0 + 1 < k) {
+          const double cu = (i0 + 2.0 / 3.0) / k, cv = (j0 + 2.0 / 3.0) / k;
+          local += sampleTexture(tex, ua + cu * (ub - ua) + cv * (uc - ua));
+          ++count;
+        }
+      }
+    sum += area * local / double(count);
+    wsum += area;
+  }
+  return wsum > 0.0 ? sum / wsum : glm::dvec3(1.0);
+}
+
+}  // namespace
+
+double defaultPatchSize(const Surfaces& surfaces) {
+  double total = 0.0;
+  for (const Surface& s : surfaces.surfaces) total += s.area;
+  double size = std::sqrt(total / 4000.0);
+  if (!(size > 0.0)) return 1.0;
+  const double mag = std::pow(10.0, std::floor(std::log10(size)) - 1.0);
+  return std::round(size / mag) * mag;
+}
+
+Patches buildPatches(const Level& level, const Surfaces& surfaces, const PatchSettings& settings) {
+  Patches out;
+  out.patchSize = settings.patchSize > 0.0 ? settings.patchSize : defaultPatchSize(surfaces);
+  const double ps = out.patchSize;
+
+  // Clamp reflectance once per material, warning by name (SPEC.md).
+  std::vector<glm::dvec3> rhoOf(level.materials.size());
+  for (size_t m = 0; m < level.materials.size(); ++m) {
+    glm::dvec3 r = level.materials[m].reflectance;
+    const glm::dvec3 c = glm::min(r, glm::dvec3(settings.maxReflectance));
+    if (c != r)
+      out.warnings.push_back(fmt::format(
+          "material '{}': reflectance [{}, {}, {}] is above --max-reflectance {} and is clamped "
+          "(a closed scene with reflectance 1 has no finite solution)",
+          level.materials[m].name, r.r, r.g, r.b, settings.maxReflectance));
+    rhoOf[m] = r;
+  }
+  bool warnedTextureClamp = false;
+
+  // Refuse absurd sizes before allocating a single cell (exit 4, SPEC.md).
+  double cellsTotal = 0.0;
+  for (const Surface& s : surfaces.surfaces) {
+    const glm::dvec2 ext = s.boundsMax - s.boundsMin;
+    cellsTotal += std::max(1.0, std::ceil(ext.x / ps)) * std::max(1.0, std::ceil(ext.y / ps));
+  }
+  if (!(cellsTotal <= kMaxCells))
+    throw ComputeError(level.path, fmt::format("patch size {} would cut the level into {:.3g} grid "
+                                               "cells (the limit is {:.0g}); use a larger --patch-size",
+                                               ps, cellsTotal, kMaxCells));
+
+  Poly2 bufA, bufB;
+  for (SurfaceId sid = 0; sid < surfaces.surfaces.size(); ++sid) {
+    const Surface& s = surfaces.surfaces[sid];
+    const Material& mat = level.materials[s.material];
+    const glm::dvec2 ext = s.boundsMax - s.boundsMin;
+    const int nu = std::max(1, int(std::ceil(ext.x / ps - eps::kGridCountSlack)));
+    const int nv = std::max(1, int(std::ceil(ext.y / ps - eps::kGridCountSlack)));
+    const double cu = ext.x / nu, cv = ext.y / nv;
+    const double cellArea = cu * cv;
+    std::vector<Cell> cells(size_t(nu) * nv);
+
+    for (uint32_t t = s.firstTriangle; t < s.firstTriangle + s.triangleCount; ++t) {
+      Poly2 tri(3);
+      for (int k = 0; k < 3; ++k) tri[k] = s.toPlane(surfaces.corner(level, t, k));
+      glm::dvec2 lo = glm::min(tri[0], glm::min(tri[1], tri[2]));
+      glm::dvec2 hi = glm::max(tri[0], glm::max(tri[1], tri[2]));
+      const int i0 = std::clamp(int(std::floor((lo.x - s.boundsMin.x) / cu)), 0, nu - 1);
+      const int i1 = std::clamp(int(std::floor((hi.x - s.boundsMin.x) / cu)), 0, nu - 1);
+      const int j0 = std::clamp(int(std::floor((lo.y - s.boundsMin.y) / cv)), 0, nv - 1);
+      const int j1 = std::clamp(int(std::floor((hi.y - s.boundsMin.y) / cv)), 0, nv - 1);
+      for (int j = j0; j <= j1; ++j)
+        for (int i = i0; i <= i1; ++i) {
+          // Outer cells extend to infinity so nothing is lost to rounding at the bounds.
+          const double x0 = i == 0 ? -INFINITY : s.boundsMin.x + i * cu;
+          const double x1 = i == nu - 1 ? INFINITY : s.boundsMin.x + (i + 1) * cu;
+          const double y0 = j == 0 ? -INFINITY : s.boundsMin.y + j * cv;
+          const double y1 = j == nv - 1 ? INFINITY : s.boundsMin.y + (j + 1) * cv;
+          bufA = tri;
+          if (std::isfinite(x0)) { clipHalfPlane(bufA, 0, x0, -1.0, &bufB); std::swap(bufA, bufB); }
+          if (std::isfinite(x1)) { clipHalfPlane(bufA, 0, x1, 1.0, &bufB); std::swap(bufA, bufB); }
+          if (std::isfinite(y0)) { clipHalfPlane(bufA, 1, y0, -1.0, &bufB); std::swap(bufA, bufB); }
+          if (std::isfinite(y1)) { clipHalfPlane(bufA, 1, y1, 1.0, &bufB); std::swap(bufA, bufB); }
+          if (bufA.size() < 3) continue;
+          const double a = polyArea(bufA);
+          if (!(a > eps::kClipAreaFloor * cellArea)) continue;
+          Cell& cell = cells[size_t(j) * nu + i];
+          Piece piece{bufA, t};
+          glm::dvec3 rho = rhoOf[s.material], emit = mat.emission;
+          if (mat.reflectanceTexture.texture != kInvalidId)
+            rho *= textureAverage(level, surfaces, s, piece, mat.reflectanceTexture);
+          if (mat.emissionTexture.texture != kInvalidId)
+            emit *= textureAverage(level, surfaces, s, piece, mat.emissionTexture);
+          const glm::dvec3 clamped = glm::min(rho, glm::dvec3(settings.maxReflectance));
+          if (clamped != rho && !warnedTextureClamp && mat.reflectanceTexture.texture != kInvalidId) {
+            warnedTextureClamp = true;
+            out.warnings.push_back(fmt::format("material '{}': textured reflectance above {} is clamped",
+                                               mat.name, settings.maxReflectance));
+          }
+          cell.area += a;
+          cell.centroidSum += a * polyCentroid(bufA, a);
+          cell.rhoSum += a * clamped;
+          cell.emitSum += a * emit;
+          cell.pieces.push_back(std::move(piece));
+        }
+    }
+
+    // Sliver merging: into the 4-neighbour with the most area (final targets only).
+    auto at = [&](int i, int j) -> Cell& { return cells[size_t(j) * nu + i]; };
+    for (int j = 0; j < nv; ++j)
+      for (int i = 0; i < nu; ++i) {
+        Cell& c = at(i, j);
+        if (c.area <= 0.0 || c.area >= eps::kSliverCellFraction * cellArea) continue;
+        int best = -1;
+        double bestArea = c.area;
+        const int di[4] = {1, -1, 0, 0}, dj[4] = {0, 0, 1, -1};
+        for (int d = 0; d < 4; ++d) {
+          const int ni = i + di[d], nj = j + dj[d];
+          if (ni < 0 || nj < 0 || ni >= nu || nj >= nv) continue;
+          const Cell& n = at(ni, nj);
+          if (n.mergedInto >= 0 || n.area <= bestArea) continue;
+          bestArea = n.area;
+          best = nj * nu + ni;
+        }
+        if (best < 0) continue;  // an isolated sliver: it is the whole local surface
+        Cell& target = cells[best];
+        target.area += c.area;
+        target.centroidSum += c.centroidSum;
+        target.rhoSum += c.rhoSum;
+        target.emitSum += c.emitSum;
+        for (Piece& p : c.pieces) target.pieces.push_back(std::move(p));
+        c.pieces.clear();
+        c.area = 0.0;
+        c.mergedInto = best;
+        ++out.mergedSlivers;
+      }
+
+    for (const Cell& c : cells) {
+      if (c.area <= 0.0) continue;
+      out.surface.push_back(sid);
+      out.node.push_back(s.node);
+      out.area.push_back(c.area);
+      out.centroid.push_back(s.fromPlane(c.centroidSum / c.area));
+      out.normal.push_back(s.normal);
+      out.reflectance.push_back(c.rhoSum / c.area);
+      out.emission.push_back(c.emitSum / c.area);
+      for (const Piece& p : c.pieces) {
+        for (const glm::dvec2& q : p.poly) out.vertices.push_back(s.fromPlane(q));
+        out.vertexOffsets.push_back(uint32_t(out.vertices.size()));
+      }
+      out.pieceOffsets.push_back(uint32_t(out.vertexOffsets.size() - 1));
+    }
+    out.surfacePatchOffsets.push_back(uint32_t(out.area.size()));
+  }
+  return out;
+}
+
+}  // namespace baker

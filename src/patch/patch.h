@@ -1,0 +1,57 @@
+// Patches: each surface cut into cells of a grid in its frame, no larger than the patch size,
+// each cell clipped exactly against the surface's triangles. A patch is one or more convex
+// polygons ("pieces") on its surface; it carries its true area, centroid, normal, and the
+// material's reflectance and emission averaged over it (textures included).
+//
+// Needs: Level, Surfaces. Gives: Patches as parallel arrays indexed by PatchId.
+#pragma once
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include <glm/glm.hpp>
+
+#include "surface/surface.h"
+
+namespace baker {
+
+using PatchId = uint32_t;
+inline constexpr PatchId kInvalidPatch = ~0u;
+
+struct PatchSettings {
+  double patchSize = 0.0;       // largest cell edge, level units; 0 = defaultPatchSize()
+  double maxReflectance = 0.99;  // SPEC.md: reflectance above this is clamped, with a warning
+};
+
+struct Patches {
+  // Per patch (parallel arrays).
+  std::vector<SurfaceId> surface;
+  std::vector<NodeId> node;
+  std::vector<double> area;
+  std::vector<glm::dvec3> centroid, normal;
+  std::vector<glm::dvec3> reflectance, emission;  // rho (clamped), E
+
+  // Geometry in CSR form: patch p owns pieces [pieceOffsets[p], pieceOffsets[p+1]); piece q
+  // owns vertices [vertexOffsets[q], vertexOffsets[q+1]) of `vertices` (world space, convex,
+  // counter-clockwise from the front).
+  std::vector<uint32_t> pieceOffsets{0};
+  std::vector<uint32_t> vertexOffsets{0};
+  std::vector<glm::dvec3> vertices;
+
+  // Per surface: its patches are [surfacePatchOffsets[s], surfacePatchOffsets[s+1]).
+  std::vector<uint32_t> surfacePatchOffsets{0};
+
+  double patchSize = 0.0;        // as used
+  uint64_t mergedSlivers = 0;    // cells merged into a neighbour
+  std::vector<std::string> warnings;
+
+  size_t size() const { return area.size(); }
+};
+
+// sqrt(total area / 4000), rounded to two significant digits: about four thousand patches on
+// any level, whatever its units, before every surface's minimum of one.
+double defaultPatchSize(const Surfaces& surfaces);
+
+Patches buildPatches(const Level& level, const Surfaces& surfaces, const PatchSettings& settings);
+
+}  // namespace baker

@@ -1,0 +1,83 @@
+// CLI tests: exit codes and error format from SPEC.md, and the info report's keys, run through
+// the same entry point as the binary.
+#include <gtest/gtest.h>
+
+#include <sstream>
+
+#include "app/cli.h"
+#include "gltf_builder.h"
+
+using namespace baker::test;
+
+namespace {
+
+struct CliRun {
+  int code;
+  std::string out, err;
+};
+
+CliRun run(std::vector<std::string> args) {
+  args.insert(args.begin(), "baker");
+  std::vector<char*> argv;
+  for (auto& a : args) argv.push_back(a.data());
+  std::ostringstream out, err;
+  int code = baker::runCli(int(argv.size()), argv.data(), out, err);
+  return {code, out.str(), err.str()};
+}
+
+std::string cornell() { return std::string(std::getenv("BAKER_SOURCE_DIR")) + "/data/cornell/cornell_box.gltf"; }
+
+}  // namespace
+
+TEST(Cli, InfoJsonHasTheSpecKeys) {
+  CliRun r = run({"info", cornell(), "--json"});
+  ASSERT_EQ(r.code, 0) << r.err;
+  auto j = nlohmann::json::parse(r.out);
+  for (const char* k : {"triangles", "surfaces", "patches", "emitters", "lights", "area"})
+    EXPECT_TRUE(j["scene"].contains(k)) << k;
+  EXPECT_EQ(j["scene"]["triangles"], 38);
+  EXPECT_EQ(j["scene"]["emitters"], 1);
+  EXPECT_TRUE(j["plan"]["effects"].is_array());
+  EXPECT_TRUE(j["plan"]["skipped"].is_array());
+  // Node areas from the measured box: floor 552.8/549.6 x 559.2 mm trapezoid = 0.308231 m^2.
+  bool found = false;
+  for (auto& n : j["nodes"])
+    if (n["name"] == "floor") {
+      found = true;
+      EXPECT_NEAR(n["area"].get<double>(), 0.5 * (0.5528 + 0.5496) * 0.5592, 1e-6);
+    }
+  EXPECT_TRUE(found);
+}
+
+TEST(Cli, NothingEmitsIsSaidPlainly) {
+  const std::string dir = tempDir();
+  GltfBuilder b;
+  b.addMesh(roomBox("room", {0, 0, 0}, {1, 1, 1}, -1));
+  b.write(dir + "/dark.gltf");
+  CliRun r = run({"info", dir + "/dark.gltf"});
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.out.find("nothing emits light"), std::string::npos) << r.out;
+}
+
+TEST(Cli, ExitCodesAndErrorFormat) {
+  CliRun usage = run({"info"});
+  EXPECT_EQ(usage.code, 2);
+  EXPECT_EQ(usage.err.rfind("baker: error: ", 0), 0u) << usage.err;
+  EXPECT_EQ(run({"info", cornell(), "--no-such-option"}).code, 2);
+  EXPECT_EQ(run({"info", cornell(), "--patch-size", "-1"}).code, 2);
+  EXPECT_EQ(run({"info", cornell(), "--patch-size", "nan"}).code, 2);
+  EXPECT_EQ(run({"frobnicate"}).code, 2);
+
+  const std::string dir = tempDir();
+  writeFile(dir + "/bad.gltf", std::string("not json"));
+  CliRun bad = run({"info", dir + "/bad.gltf"});
+  EXPECT_EQ(bad.code, 3);
+  EXPECT_EQ(bad.err.rfind("baker: error: " + dir + "/bad.gltf: ", 0), 0u) << bad.err;
+
+  CliRun absurd = run({"info", cornell(), "--patch-size", "1e-8"});
+  EXPECT_EQ(absurd.code, 4) << absurd.err;
+
+  CliRun help = run({"info", "--help"});
+  EXPECT_EQ(help.code, 0);
+  EXPECT_NE(help.out.find("--patch-size"), std::string::npos);
+}

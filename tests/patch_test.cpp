@@ -1,0 +1,188 @@
+// Patch tests: grid counts that follow from the construction, exact area conservation (the
+// clipping partitions each triangle), patches inside their surfaces, invariance under motion.
+#include <gtest/gtest.h>
+
+#include <OpenImageIO/imageio.h>
+#include <algorithm>
+#include <cmath>
+
+#include "common/error.h"
+#include "gltf_builder.h"
+#include "patch/patch.h"
+
+using namespace baker;
+using namespace baker::test;
+
+namespace {
+
+struct Built {
+  Level level;
+  Surfaces surfaces;
+  Patches patches;
+};
+
+Built build(const GltfBuilder& b, double patchSize, double maxRho = 0.99) {
+  const std::string path = tempDir() + "/p.gltf";
+  b.write(path);
+  Built out;
+  out.level = loadLevel(path);
+  out.surfaces = buildSurfaces(out.level);
+  PatchSettings ps;
+  ps.patchSize = patchSize;
+  ps.maxReflectance = maxRho;
+  out.patches = buildPatches(out.level, out.surfaces, ps);
+  return out;
+}
+
+bool insideTriangle2(glm::dvec2 p, glm::dvec2 a, glm::dvec2 b, glm::dvec2 c, double tol) {
+  auto edge = [](glm::dvec2 u, glm::dvec2 v, glm::dvec2 q) {
+    glm::dvec2 e = v - u;
+    return (e.x * (q.y - u.y) - e.y * (q.x - u.x)) / glm::length(e);
+  };
+  return edge(a, b, p) >= -tol && edge(b, c, p) >= -tol && edge(c, a, p) >= -tol;
+}
+
+}  // namespace
+
+TEST(Patches, UnitFaceAtQuarterGivesFourByFour) {
+  GltfBuilder b;
+  b.addMesh(quadXY("face", {0, 0}, {1, 1}, 0, false, -1));
+  Built r = build(b, 0.25);
+  ASSERT_EQ(r.patches.size(), 16u);
+  for (size_t p = 0; p < 16; ++p) EXPECT_NEAR(r.patches.area[p], 0.0625, 1e-15);
+}
+
+TEST(Patches, AreasSumToSurfaceAreaAndLieInside) {
+  // A room plus an L-shaped floor piece and a triangle at an odd angle; patch size chosen so
+  // that grid lines cut triangles everywhere.
+  GltfBuilder b;
+  b.addMesh(roomBox("room", {0, 0, 0}, {1.3f, 2.1f, 0.7f}, -1));
+  MeshSpec odd;
+  odd.name = "odd";
+  odd.positions = {{0.1f, 0.2f, 0.3f}, {0.9f, 0.4f, 0.35f}, {0.3f, 1.7f, 0.6f}};
+  b.addMesh(odd);
+  Built r = build(b, 0.17);
+  const Patches& P = r.patches;
+  for (SurfaceId s = 0; s < r.surfaces.surfaces.size(); ++s) {
+    const Surface& f = r.surfaces.surfaces[s];
+    double sum = 0;
+    for (uint32_t p = P.surfacePatchOffsets[s]; p < P.surfacePatchOffsets[s + 1]; ++p) {
+      sum += P.area[p];
+      EXPECT_EQ(P.surface[p], s);
+      EXPECT_EQ(P.node[p], f.node);
+      // Every piece vertex lies on the surface's plane and inside one of its triangles.
+      const double tol = 1e-9 * r.level.size();
+      for (uint32_t q = P.pieceOffsets[p]; q < P.pieceOffsets[p + 1]; ++q)
+        for (uint32_t v = P.vertexOffsets[q]; v < P.vertexOffsets[q + 1]; ++v) {
+          const glm::dvec3 x = P.vertices[v];
+          EXPECT_NEAR(glm::dot(f.normal, x), f.offset, tol);
+          bool inside = false;
+          const glm::dvec2 x2 = f.toPlane(x);
+          for (uint32_t t = f.firstTriangle; t < f.firstTriangle + f.triangleCount && !inside; ++t)
+            inside = insideTriangle2(x2, f.toPlane(r.surfaces.corner(r.level, t, 0)),
+                                     f.toPlane(r.surfaces.corner(r.level, t, 1)),
+                                     f.toPlane(r.surfaces.corner(r.level, t, 2)), tol);
+          EXPECT_TRUE(inside) << "patch " << p << " vertex " << v;
+        }
+    }
+    // 1e-9 relative: the clipped pieces partition each triangle exactly up to rounding.
+    EXPECT_NEAR(sum, f.area, 1e-9 * f.area) << "surface " << s;
+  }
+}
+
+TEST(Patches, SliversAreMerged) {
+  // A triangle whose slanted edge crosses the 4 x 4 grid away from cell corners, leaving
+  // corner slivers in the cells it barely enters.
+  GltfBuilder b;
+  MeshSpec m;
+  m.name = "tri";
+  m.positions = {{0, 0, 0}, {1, 0, 0}, {0.1f, 1, 0}};
+  b.addMesh(m);
+  Built r = build(b, 0.25);
+  // Cells along the hypotenuse hold half-cells (kept) and corner slivers (merged).
+  EXPECT_GT(r.patches.mergedSlivers, 0u);
+  const double cell = r.patches.patchSize * r.patches.patchSize;
+  double sum = 0;
+  for (double a : r.patches.area) sum += a;
+  EXPECT_NEAR(sum, 0.5, 1e-12);
+  // After merging no patch is under a tenth of a cell (cells here are 0.25 x 0.25 in a frame
+  // along the longest edge, so compare against the true cell of that frame).
+  const Surface& f = r.surfaces.surfaces[0];
+  const glm::dvec2 ext = f.boundsMax - f.boundsMin;
+  const double trueCell = (ext.x / std::ceil(ext.x / 0.25 - 1e-9)) * (ext.y / std::ceil(ext.y / 0.25 - 1e-9));
+  (void)cell;
+  for (double a : r.patches.area) EXPECT_GE(a, 0.1 * trueCell * (1 - 1e-12));
+}
+
+TEST(Patches, SameAnswersFarAwayAndRotated) {
+  auto sorted = [](std::vector<double> a) { std::sort(a.begin(), a.end()); return a; };
+  GltfBuilder b0, b1;
+  b0.addMesh(roomBox("room", {0, 0, 0}, {1, 2, 3}, -1));
+  MeshSpec m = roomBox("room", {0, 0, 0}, {1, 2, 3}, -1);
+  const glm::dvec4 q = glm::normalize(glm::dvec4(0.3, -0.5, 0.2, 0.79));
+  m.rotation = {q.x, q.y, q.z, q.w};
+  m.translation = {1e5, -1e5, 1e5};
+  b1.addMesh(m);
+  Built r0 = build(b0, 0.3), r1 = build(b1, 0.3);
+  ASSERT_EQ(r0.patches.size(), r1.patches.size());
+  auto a0 = sorted(r0.patches.area), a1 = sorted(r1.patches.area);
+  for (size_t i = 0; i < a0.size(); ++i) EXPECT_NEAR(a0[i], a1[i], 1e-9 * a0[i]);
+}
+
+TEST(Patches, ReflectanceIsClampedWithAWarningNamingTheMaterial) {
+  GltfBuilder b;
+  int white = b.addMaterial({"pure_white", {1.0, 1.0, 1.0}});
+  b.addMesh(quadXY("q", {0, 0}, {1, 1}, 0, false, white));
+  Built r = build(b, 0.5, 0.99);
+  for (auto& rho : r.patches.reflectance) EXPECT_EQ(rho, glm::dvec3(0.99));
+  ASSERT_FALSE(r.patches.warnings.empty());
+  EXPECT_NE(r.patches.warnings[0].find("pure_white"), std::string::npos);
+}
+
+TEST(Patches, TextureIsAveragedOverEachPatch) {
+  // A 2 x 1 texture, linear 0 | 1 with bilinear filtering and clamping: the reconstruction is
+  // 0 for u < 1/4, 2(u - 1/4) up to u = 3/4, then 1. Over u in [0, 1/2] its mean is 1/8; over
+  // [1/2, 1], 7/8. Tolerance 2e-3: the midpoint rule on 16 x 16 sub-triangles misplaces the
+  // kink at u = 1/4 by at most one sub-triangle (width 1/32 of the patch).
+  const std::string dir = tempDir();
+  const unsigned char px[6] = {0, 0, 0, 255, 255, 255};
+  auto out = OIIO::ImageOutput::create(dir + "/t.png");
+  OIIO::ImageSpec spec(2, 1, 3, OIIO::TypeDesc::UINT8);
+  ASSERT_TRUE(out->open(dir + "/t.png", spec));
+  ASSERT_TRUE(out->write_image(OIIO::TypeDesc::UINT8, px));
+  out->close();
+  GltfBuilder b;
+  MaterialSpec ms{"tex", {0.8, 0.8, 0.8}};
+  ms.baseColorTexture = b.addImage("t.png");
+  int m = b.addMaterial(ms);
+  MeshSpec q = quadXY("q", {0, 0}, {1, 1}, 0, false, m);
+  q.uv0 = {{0, 0}, {1, 0}, {1, 1}, {0, 1}};
+  b.addMesh(q);
+  nlohmann::json j = b.json();
+  j["samplers"] = {{{"wrapS", 33071}, {"wrapT", 33071}}};
+  j["textures"][0]["sampler"] = 0;
+  writeFile(dir + "/t.gltf", j.dump());
+  Level L = loadLevel(dir + "/t.gltf");
+  Surfaces S = buildSurfaces(L);
+  PatchSettings ps;
+  ps.patchSize = 0.5;
+  Patches P = buildPatches(L, S, ps);
+  ASSERT_EQ(P.size(), 4u);
+  for (size_t p = 0; p < 4; ++p) {
+    const double u = glm::dot(P.centroid[p], glm::dvec3(1, 0, 0));
+    const double expected = 0.8 * (u < 0.5 ? 0.125 : 0.875);
+    EXPECT_NEAR(P.reflectance[p].r, expected, 2e-3) << "patch at u = " << u;
+  }
+}
+
+TEST(Patches, AbsurdPatchSizeIsRefusedBeforeAllocating) {
+  GltfBuilder b;
+  b.addMesh(roomBox("room", {0, 0, 0}, {1, 1, 1}, -1));
+  try {
+    build(b, 1e-7);
+    FAIL() << "no error";
+  } catch (const ComputeError& e) {
+    EXPECT_EQ(e.code(), ExitCode::CannotCompute);
+    EXPECT_NE(std::string(e.what()).find("--patch-size"), std::string::npos);
+  }
+}
