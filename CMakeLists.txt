@@ -18,6 +18,10 @@ if(BAKER_SANITIZE)
   add_link_options(-fsanitize=${BAKER_SANITIZE})
 endif()
 
+if(BAKER_FUZZ)
+  add_compile_options(-fsanitize=fuzzer-no-link)
+endif()
+
 find_package(PkgConfig REQUIRED)
 find_package(embree 3 REQUIRED)
 find_package(OpenMesh REQUIRED)
@@ -55,6 +59,11 @@ add_library(baker_core STATIC
   src/level/texture.cpp
   src/surface/surface.cpp
   src/patch/patch.cpp
+  src/hemicube/delta_ff.cpp
+  src/hemicube/formfactors.cpp
+  src/hemicube/raster.cpp
+  src/hemicube/osmesa.cpp
+  src/hemicube/raycast.cpp
   src/app/info.cpp
 )
 target_include_directories(baker_core PUBLIC src)

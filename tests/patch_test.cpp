@@ -186,3 +186,23 @@ TEST(Patches, AbsurdPatchSizeIsRefusedBeforeAllocating) {
     EXPECT_NE(std::string(e.what()).find("--patch-size"), std::string::npos);
   }
 }
+
+TEST(Patches, RegressSliverFromAFarVertexStaysSmall) {
+  // Found by the loader fuzzer: the Cornell box with one vertex moved to y = -91188. The short
+  // block's side became a 91 km sliver, and the area-derived patch size made 4 million cells
+  // for it (28 s and 1.9 million patches). The grid is now coarsened to the surface's area
+  // budget, with a warning naming the node; every surface keeps its exact area.
+  const std::string path = std::string(std::getenv("BAKER_SOURCE_DIR")) + "/tests/data/regress_sliver_91km_vertex.gltf";
+  Level L = loadLevel(path);
+  Surfaces S = buildSurfaces(L);
+  Patches P = buildPatches(L, S, PatchSettings{});
+  EXPECT_LT(P.size(), 10000u);
+  bool warned = false;
+  for (const std::string& w : P.warnings) warned |= w.find("short_block") != std::string::npos;
+  EXPECT_TRUE(warned);
+  for (SurfaceId s = 0; s < S.surfaces.size(); ++s) {
+    double sum = 0;
+    for (uint32_t p = P.surfacePatchOffsets[s]; p < P.surfacePatchOffsets[s + 1]; ++p) sum += P.area[p];
+    EXPECT_NEAR(sum, S.surfaces[s].area, 1e-9 * S.surfaces[s].area) << "surface " << s;
+  }
+}

@@ -50,3 +50,36 @@ inline constexpr double kGridCountSlack = 1e-9;
 inline constexpr double kRelativeCompare = 1e-12;
 
 }  // namespace baker::eps
+
+namespace baker::eps {
+
+// Hemicube clipping (times L): the near plane, and the base plane of the side faces. Geometry
+// in the emitter's own plane (its surface, coplanar neighbours) has |height| at the rounding
+// level of (p - eye) . n, about 1e-16 L; 1e-9 L is far above that and far below any real
+// geometry's distance from a wall (a 1e-4 gap in a unit room is 1e5 times larger).
+inline constexpr double kHemicubeNearRelative = 1e-9;
+inline constexpr double kHemicubeBaseRelative = 1e-9;
+// Hemicube polygon edges shorter than this (pixels) are not used as half-planes: clip artefacts
+// (a grid corner on the base plane leaves two crossings 1e-7 px apart) whose direction is
+// rounding noise. Vertices are never merged, which would move the neighbouring edges by more
+// than kEdgeTie and open cracks against the polygon across them.
+inline constexpr double kMicroEdge = 1e-6;
+// A pixel centre this close to a polygon edge (pixels) is on it, and the fill rule's tie-break
+// decides. Copies of one edge in two polygons (from two surfaces' frames, or split by grid
+// lines into T-junctions) differ by ~1e-13 px: 1e-9 covers that 10^4 times over, and moves
+// coverage by at most a 1e-9 px band.
+inline constexpr double kEdgeTie = 1e-9;
+// An edge is horizontal for the tie-break when |dy| <= this times its length.
+inline constexpr double kEdgeDirection = 1e-9;
+// Relative depth handicap of back faces in the hemicube: 16 float ulps of 1/w, so a back face
+// wins a pixel only when it is nearer by more than 1e-6 of the distance (a real view into an
+// open solid), never by the rounding of a shared silhouette edge.
+inline constexpr double kBackFaceDepthBias = 1e-6;
+
+// Ray origins and ends are moved off surfaces by this (times L) in the Embree methods. Embree
+// intersects in float (relative precision 6e-8 of the coordinates, which baker centres on the
+// level so they are at most about L): 1e-5 L is over 100 float ulps, and below any gap a level
+// models on purpose except the "plates 1e-4 apart" kind, which the hemicube handles.
+inline constexpr double kRayOffsetRelative = 1e-5;
+
+}  // namespace baker::eps

@@ -15,54 +15,20 @@
 
 #include "common/check.h"
 #include "common/numeric.h"
+#include "common/polygon2.h"
 
 namespace baker {
 namespace {
 
-using Poly2 = std::vector<glm::dvec2>;
+using Poly2 = Polygon2;
 
 // 50 million cells is about 10 GB of patches and far beyond any hemicube solve: a patch size
 // that asks for more is a mistake, not a level.
 constexpr double kMaxCells = 5e7;
-
-// Clips a convex polygon to {p : sign * (p[axis] - bound) <= 0}.
-void clipHalfPlane(const Poly2& in, int axis, double bound, double sign, Poly2* out) {
-  out->clear();
-  const size_t n = in.size();
-  for (size_t i = 0; i < n; ++i) {
-    const glm::dvec2& a = in[i];
-    const glm::dvec2& b = in[(i + 1) % n];
-    const double da = sign * (a[axis] - bound), db = sign * (b[axis] - bound);
-    if (da <= 0) out->push_back(a);
-    if ((da < 0 && db > 0) || (da > 0 && db < 0)) {
-      const double t = da / (da - db);
-      glm::dvec2 p = a + t * (b - a);
-      p[axis] = bound;  // exactly on the grid line, so neighbouring cells share the edge
-      out->push_back(p);
-    }
-  }
-}
-
-double polyArea(const Poly2& p) {
-  double a = 0.0;
-  for (size_t i = 0, n = p.size(); i < n; ++i) {
-    const glm::dvec2& u = p[i];
-    const glm::dvec2& v = p[(i + 1) % n];
-    a += u.x * v.y - v.x * u.y;
-  }
-  return 0.5 * a;
-}
-
-glm::dvec2 polyCentroid(const Poly2& p, double area) {
-  glm::dvec2 c(0.0);
-  for (size_t i = 0, n = p.size(); i < n; ++i) {
-    const glm::dvec2& u = p[i];
-    const glm::dvec2& v = p[(i + 1) % n];
-    const double w = u.x * v.y - v.x * u.y;
-    c += (u + v) * w;
-  }
-  return c / (6.0 * area);
-}
+// Cell budget of one surface: 16 cells per patch-size square of its area (a well-shaped surface
+// uses about 1 to 4), and never fewer than 64.
+constexpr double kSliverCellsPerArea = 16.0;
+constexpr double kSliverCellsFloor = 64.0;
 
 struct Piece {
   Poly2 poly;       // in the surface frame
@@ -163,7 +129,8 @@ Patches buildPatches(const Level& level, const Surfaces& surfaces, const PatchSe
   double cellsTotal = 0.0;
   for (const Surface& s : surfaces.surfaces) {
     const glm::dvec2 ext = s.boundsMax - s.boundsMin;
-    cellsTotal += std::max(1.0, std::ceil(ext.x / ps)) * std::max(1.0, std::ceil(ext.y / ps));
+    const double raw = std::max(1.0, std::ceil(ext.x / ps)) * std::max(1.0, std::ceil(ext.y / ps));
+    cellsTotal += std::min(raw, std::max(kSliverCellsFloor, kSliverCellsPerArea * s.area / (ps * ps)));
   }
   if (!(cellsTotal <= kMaxCells))
     throw ComputeError(level.path, fmt::format("patch size {} would cut the level into {:.3g} grid "
@@ -175,8 +142,25 @@ Patches buildPatches(const Level& level, const Surfaces& surfaces, const PatchSe
     const Surface& s = surfaces.surfaces[sid];
     const Material& mat = level.materials[s.material];
     const glm::dvec2 ext = s.boundsMax - s.boundsMin;
-    const int nu = std::max(1, int(std::ceil(ext.x / ps - eps::kGridCountSlack)));
-    const int nv = std::max(1, int(std::ceil(ext.y / ps - eps::kGridCountSlack)));
+    int nu = std::max(1, int(std::ceil(ext.x / ps - eps::kGridCountSlack)));
+    int nv = std::max(1, int(std::ceil(ext.y / ps - eps::kGridCountSlack)));
+    // A sliver or sparse surface (a 91 km needle in a 0.5 m room, found by fuzzing) would get
+    // millions of near-empty cells. Its grid is coarsened until it has at most
+    // max(kSliverCellsFloor, kSliverCellsPerArea * area / ps^2) cells, and that is said.
+    const double cellBudget = std::max(kSliverCellsFloor, kSliverCellsPerArea * s.area / (ps * ps));
+    if (double(nu) * nv > cellBudget) {
+      const double shrink = std::sqrt(double(nu) * nv / cellBudget);
+      // Both axes shrink alike; one that reaches a single cell leaves the budget to the other.
+      int nu2 = std::max(1, int(std::ceil(nu / shrink))), nv2 = std::max(1, int(std::ceil(nv / shrink)));
+      nu2 = std::max(1, std::min(nu2, int(cellBudget / nv2)));
+      nv2 = std::max(1, std::min(nv2, int(cellBudget / nu2)));
+      out.warnings.push_back(fmt::format(
+          "node '{}': a surface of area {:.3g} spans {:.3g} x {:.3g} units (a sliver); its grid is "
+          "coarsened from {} x {} to {} x {} cells, so its patches exceed --patch-size {}",
+          level.nodes[s.node].name, s.area, ext.x, ext.y, nu, nv, nu2, nv2, ps));
+      nu = nu2;
+      nv = nv2;
+    }
     const double cu = ext.x / nu, cv = ext.y / nv;
     const double cellArea = cu * cv;
     std::vector<Cell> cells(size_t(nu) * nv);
@@ -198,12 +182,9 @@ Patches buildPatches(const Level& level, const Surfaces& surfaces, const PatchSe
           const double y0 = j == 0 ? -INFINITY : s.boundsMin.y + j * cv;
           const double y1 = j == nv - 1 ? INFINITY : s.boundsMin.y + (j + 1) * cv;
           bufA = tri;
-          if (std::isfinite(x0)) { clipHalfPlane(bufA, 0, x0, -1.0, &bufB); std::swap(bufA, bufB); }
-          if (std::isfinite(x1)) { clipHalfPlane(bufA, 0, x1, 1.0, &bufB); std::swap(bufA, bufB); }
-          if (std::isfinite(y0)) { clipHalfPlane(bufA, 1, y0, -1.0, &bufB); std::swap(bufA, bufB); }
-          if (std::isfinite(y1)) { clipHalfPlane(bufA, 1, y1, 1.0, &bufB); std::swap(bufA, bufB); }
+          clipToRect(bufA, {x0, y0}, {x1, y1}, bufB);
           if (bufA.size() < 3) continue;
-          const double a = polyArea(bufA);
+          const double a = polygonArea(bufA);
           if (!(a > eps::kClipAreaFloor * cellArea)) continue;
           Cell& cell = cells[size_t(j) * nu + i];
           Piece piece{bufA, t};
@@ -219,7 +200,7 @@ Patches buildPatches(const Level& level, const Surfaces& surfaces, const PatchSe
                                                mat.name, settings.maxReflectance));
           }
           cell.area += a;
-          cell.centroidSum += a * polyCentroid(bufA, a);
+          cell.centroidSum += a * polygonCentroid(bufA, a);
           cell.rhoSum += a * clamped;
           cell.emitSum += a * emit;
           cell.pieces.push_back(std::move(piece));

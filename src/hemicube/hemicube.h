@@ -1,0 +1,96 @@
+// Form factors between patches. F_ij is the fraction of the energy leaving patch i (a uniform
+// diffuse emitter) that arrives directly at patch j. Three methods:
+//  - Hemicube (Cohen & Greenberg 1985): a software rasteriser draws every patch into the five
+//    faces of a hemicube on patch i; each pixel adds its delta form factor to the patch it sees.
+//  - OSMesa: the same hemicube drawn by Mesa's llvmpipe with patch ids as 24-bit colours.
+//  - Raycast: Lambert's contour integral from points on i to each patch j, with Embree rays for
+//    visibility. Slow; the independent check for occluded scenes.
+// Needs: Patches (geometry, surfaces). Gives: sparse rows of F, one patch at a time (for
+// shooting) or all at once (for the Gauss-Seidel reference and `baker formfactors`).
+#pragma once
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include <glm/glm.hpp>
+
+#include "common/parallel.h"
+#include "patch/patch.h"
+
+namespace baker {
+
+enum class FormFactorMethod : uint8_t { Hemicube, OSMesa, Raycast };
+const char* toString(FormFactorMethod m);
+FormFactorMethod parseFormFactorMethod(const std::string& s);  // throws UsageError
+
+// Delta form factors of a hemicube of `resolution` pixels along a full face (even, >= 2).
+// top[y * res + x]: 1 / (pi (x^2 + y^2 + 1)^2) dA at pixel centres, x, y in [-1, 1].
+// side[z * res + x], z from the base (row 0) up, res/2 rows: z / (pi (x^2 + z^2 + 1)^2) dA.
+// Normalised so that top + 4 sides sums to 1 in double precision; rawSum is the sum before.
+struct DeltaFormFactors {
+  int resolution = 0;
+  std::vector<double> top, side;
+  double rawSum = 0.0;
+};
+DeltaFormFactors makeDeltaFormFactors(int resolution);
+
+struct FormFactorSettings {
+  FormFactorMethod method = FormFactorMethod::Hemicube;
+  int resolution = 128;  // hemicube pixels along a full face
+  bool rotate = false;   // a random rotation about the normal per hemicube (against aliasing)
+  int samples = 1;       // hemicubes per patch on a sqrt(samples)^2 sub-grid (against the
+                         // proximity error of one centre sample); for raycast: points on
+                         // the receiver and on each source, each
+  uint64_t seed = 1;
+  unsigned threads = 0;  // 0 = all cores
+};
+
+using FormFactorRow = std::vector<std::pair<PatchId, double>>;  // (j, F_ij), j ascending
+
+// Computes rows of F. row() may be called concurrently with distinct worker indices below
+// workers(); results never depend on which worker computes a row.
+class FormFactorEngine {
+ public:
+  virtual ~FormFactorEngine() = default;
+  virtual void row(PatchId i, unsigned worker, FormFactorRow* out) = 0;
+  virtual unsigned workers() const = 0;
+  // Fraction of row i's hemicube that saw the back of a single-sided surface (absorbed there).
+  virtual double lastBackfaceFraction(unsigned worker) const { (void)worker; return 0.0; }
+};
+
+// `sceneSize` is the level's L (numeric.h): it scales the near-plane and ray offsets.
+std::unique_ptr<FormFactorEngine> makeFormFactorEngine(const Patches& patches,
+                                                       const FormFactorSettings& settings,
+                                                       double sceneSize);
+
+// All rows, in CSR form.
+struct FormFactorMatrix {
+  std::vector<uint64_t> offsets{0};
+  std::vector<PatchId> columns;
+  std::vector<double> values;
+  double seconds = 0.0;
+  size_t bytes() const { return offsets.size() * 8 + columns.size() * 4 + values.size() * 8; }
+};
+FormFactorMatrix computeFormFactorMatrix(const Patches& patches, const FormFactorSettings& settings,
+                                         double sceneSize, const ProgressFn& progress = {});
+
+// Lambert's contour integral (Baum, Rushmeier & Winget 1989, eq. 2): the form factor from a
+// differential area at x with unit normal n to the convex polygon `poly` (any orientation),
+// after clipping the polygon to the half-space in front of x. Exact up to rounding.
+double pointToPolygonFormFactor(const glm::dvec3& x, const glm::dvec3& n, const glm::dvec3* poly,
+                                size_t count);
+
+// Sub-patch sample points: the patch cut by a k x k grid aligned with its longest edge, each
+// non-empty sub-cell giving its centroid and its share of the patch's area (a midpoint rule
+// with area weights, second order in the sub-cell size). k = 1 gives the centroid alone.
+struct SubSample {
+  glm::dvec3 point;
+  double weight;  // sums to 1 over a patch
+};
+void patchSubSamples(const Patches& patches, PatchId p, int k, std::vector<SubSample>* out);
+// k for `samples` hemicubes per patch; samples must be a square (1, 4, 9, 16, ...).
+int subSampleGrid(int samples);
+
+}  // namespace baker

@@ -1,0 +1,310 @@
+// The software hemicube (Cohen & Greenberg 1985). For each hemicube: every patch is culled by
+// its bounding sphere against the half-space above the base and against each face's frustum;
+// surviving pieces are transformed once into the hemicube frame, swizzled into each face's
+// (u, v, w) frame, clipped against the face's frustum planes, the base plane and a near plane
+// (Sutherland & Hodgman 1974), projected, and rasterised into an id + depth buffer.
+//
+// Fill rule: a pixel centre on an edge (within kEdgeTie pixels) belongs to the polygon for which
+// that edge runs "down or left" (a top-left rule), so shared edges neither overlap nor crack,
+// even where the two copies of an edge differ by rounding, and a closed room's row sums to 1
+// up to rounding (tests/hemicube_test.cpp ClosedRoomRowsSumToOne found both kinds of crack).
+//
+// Depth: 1/w is affine in screen space for a planar polygon; it is evaluated from the patch's
+// plane, not interpolated, so it is exact at every pixel.
+// Back faces of single-sided surfaces occlude and receive nothing (what they see is absorbed).
+#include <algorithm>
+#include <cmath>
+#include <numbers>
+
+#include "common/numeric.h"
+#include "hemicube/engine_common.h"
+
+namespace baker {
+namespace {
+
+constexpr PatchId kBackFace = kInvalidPatch - 1;
+
+struct Plane {  // a u + b v + c w + d >= 0
+  double a, b, c, d;
+};
+
+// Face f's (u, v, w) from hemicube coordinates (X, Y, Z): see the table in the header comment of
+// engine_common.h. All five frames are right-handed.
+inline glm::dvec3 toFace(int f, const glm::dvec3& q) {
+  switch (f) {
+    case 0: return {q.x, q.y, q.z};
+    case 1: return {q.y, q.z, q.x};
+    case 2: return {-q.y, q.z, -q.x};
+    case 3: return {-q.x, q.z, q.y};
+    default: return {q.x, q.z, -q.y};
+  }
+}
+
+class SoftwareHemicube final : public FormFactorEngine {
+ public:
+  SoftwareHemicube(const Patches& patches, const FormFactorSettings& s, double L)
+      : geo_(patches, L), settings_(s), dff_(makeDeltaFormFactors(s.resolution)) {
+    const unsigned n = resolveThreads(s.threads);
+    scratch_.resize(n);
+    const int res = s.resolution;
+    near_ = eps::kHemicubeNearRelative * L;
+    base_ = eps::kHemicubeBaseRelative * L;
+    for (auto& w : scratch_) {
+      w.acc.assign(patches.size(), 0.0);
+      w.ids[0].resize(size_t(res) * res);
+      w.depth[0].resize(size_t(res) * res);
+      for (int f = 1; f < 5; ++f) {
+        w.ids[f].resize(size_t(res) * res / 2);
+        w.depth[f].resize(size_t(res) * res / 2);
+      }
+    }
+  }
+
+  unsigned workers() const override { return unsigned(scratch_.size()); }
+  double lastBackfaceFraction(unsigned worker) const override { return scratch_[worker].back; }
+
+  void row(PatchId i, unsigned worker, FormFactorRow* out) override {
+    Scratch& w = scratch_[worker];
+    w.touched.clear();
+    w.back = 0.0;
+    patchSubSamples(geo_.patches, i, subSampleGrid(settings_.samples), &w.samples);
+    for (size_t s = 0; s < w.samples.size(); ++s) {
+      const HemicubeFrame frame = hemicubeFrame(geo_.patches.normal[i], settings_, i, int(s));
+      render(i, w.samples[s].point, frame, w);
+      accumulate(w, w.samples[s].weight);
+    }
+    gather(w, out);
+  }
+
+ private:
+  struct Edge {
+    glm::dvec2 a, d;  // start and unit direction, pixels
+    bool includeTies;
+  };
+  struct Scratch {
+    std::vector<glm::dvec3> local;       // the patch being drawn, hemicube coordinates
+    std::vector<uint32_t> pieceStart;    // its pieces in `local`
+    std::vector<glm::dvec2> screen;
+    std::vector<SubSample> samples;
+    std::vector<Edge> edges;
+    std::vector<PatchId> ids[5];
+    std::vector<float> depth[5];
+    std::vector<double> acc;
+    std::vector<PatchId> touched;
+    std::vector<glm::dvec3> poly, tmp;
+    double back = 0.0;
+  };
+
+  void render(PatchId self, const glm::dvec3& eye, const HemicubeFrame& fr, Scratch& w) {
+    const int res = settings_.resolution;
+    for (int f = 0; f < 5; ++f) {
+      std::fill(w.ids[f].begin(), w.ids[f].end(), kInvalidPatch);
+      std::fill(w.depth[f].begin(), w.depth[f].end(), 0.0f);
+    }
+    const Patches& P = geo_.patches;
+    const SurfaceId ownSurface = P.surface[self];
+    // Frustum planes per face, in that face's (u, v, w): |u| <= w, and |v| <= w on the top face
+    // or 0 <= v <= w on the sides; all faces w >= near.
+    static const Plane kSides[4] = {{-1, 0, 1, 0}, {1, 0, 1, 0}, {0, -1, 1, 0}, {0, 1, 1, 0}};
+    const Plane sideBase{0, 1, 0, -base_};
+    const Plane nearPlane{0, 0, 1, -near_};
+    const double invSqrt2 = std::numbers::sqrt2 / 2.0;
+
+    for (PatchId j = 0; j < P.size(); ++j) {
+      if (P.surface[j] == ownSurface) continue;  // coplanar with the eye: F = 0 exactly
+      const glm::dvec3 c = geo_.center[j] - eye;
+      const glm::dvec3 q{glm::dot(c, fr.t), glm::dot(c, fr.b), glm::dot(c, fr.n)};
+      const double r = geo_.radius[j];
+      if (q.z + r <= base_) continue;  // wholly below the base
+      bool transformed = false;
+      const bool front = glm::dot(P.normal[j], eye - geo_.center[j]) > 0.0;
+      const PatchId id = front ? j : kBackFace;
+      for (int f = 0; f < 5; ++f) {
+        const glm::dvec3 qc = toFace(f, q);
+        // Sphere against the face frustum (planes through the apex have |normal| = sqrt 2).
+        if ((qc.z - qc.x) * invSqrt2 < -r || (qc.z + qc.x) * invSqrt2 < -r) continue;
+        if ((qc.z - qc.y) * invSqrt2 < -r) continue;
+        if (f == 0 ? (qc.z + qc.y) * invSqrt2 < -r : qc.y < -r) continue;
+        if (!transformed) {
+          transformPatch(j, eye, fr, w);
+          transformed = true;
+        }
+        const glm::dvec3 nf = toFace(f, glm::dvec3(glm::dot(P.normal[j], fr.t), glm::dot(P.normal[j], fr.b),
+                                                   glm::dot(P.normal[j], fr.n)));
+        for (size_t k = 0; k + 1 < w.pieceStart.size(); ++k) {
+          w.poly.clear();
+          for (uint32_t v = w.pieceStart[k]; v < w.pieceStart[k + 1]; ++v) w.poly.push_back(toFace(f, w.local[v]));
+          for (const Plane& pl : kSides) {
+            if (f != 0 && &pl == &kSides[3]) break;
+            clip(pl, w.poly, w.tmp);
+            if (w.poly.size() < 3) break;
+          }
+          if (w.poly.size() >= 3 && f != 0) clip(sideBase, w.poly, w.tmp);
+          if (w.poly.size() >= 3) clip(nearPlane, w.poly, w.tmp);
+          if (w.poly.size() < 3) continue;
+          rasterise(f, res, nf, id, w);
+        }
+      }
+    }
+  }
+
+  // Pieces of patch j in hemicube coordinates, into w.local / w.pieceStart.
+  void transformPatch(PatchId j, const glm::dvec3& eye, const HemicubeFrame& fr, Scratch& w) {
+    const Patches& P = geo_.patches;
+    w.local.clear();
+    w.pieceStart.clear();
+    for (uint32_t q = P.pieceOffsets[j]; q < P.pieceOffsets[j + 1]; ++q) {
+      w.pieceStart.push_back(uint32_t(w.local.size()));
+      for (uint32_t v = P.vertexOffsets[q]; v < P.vertexOffsets[q + 1]; ++v) {
+        const glm::dvec3 d = P.vertices[v] - eye;
+        w.local.push_back({glm::dot(d, fr.t), glm::dot(d, fr.b), glm::dot(d, fr.n)});
+      }
+    }
+    w.pieceStart.push_back(uint32_t(w.local.size()));
+  }
+
+  static void clip(const Plane& pl, std::vector<glm::dvec3>& poly, std::vector<glm::dvec3>& tmp) {
+    tmp.clear();
+    const size_t n = poly.size();
+    for (size_t k = 0; k < n; ++k) {
+      const glm::dvec3& a = poly[k];
+      const glm::dvec3& b = poly[(k + 1) % n];
+      const double da = pl.a * a.x + pl.b * a.y + pl.c * a.z + pl.d;
+      const double db = pl.a * b.x + pl.b * b.y + pl.c * b.z + pl.d;
+      if (da >= 0) tmp.push_back(a);
+      if ((da >= 0) != (db >= 0)) {
+        // Intersect from the inside endpoint so both neighbours of a shared edge agree.
+        const bool aIn = da >= 0;
+        const glm::dvec3& in = aIn ? a : b;
+        const glm::dvec3& outp = aIn ? b : a;
+        const double di = aIn ? da : db, dout = aIn ? db : da;
+        tmp.push_back(in + (di / (di - dout)) * (outp - in));
+      }
+    }
+    poly.swap(tmp);
+  }
+
+  void rasterise(int f, int res, const glm::dvec3& nf, PatchId id, Scratch& w) {
+    const int W = res, H = f == 0 ? res : res / 2;
+    const double half = 0.5 * res;
+    // Project to pixel coordinates: sx = (u/w + 1) res/2; sy = (v/w + 1) res/2 (top) or
+    // (v/w) res/2 (sides).
+    w.screen.clear();
+    for (const glm::dvec3& p : w.poly)
+      w.screen.push_back({(p.x / p.z + 1.0) * half, (f == 0 ? p.y / p.z + 1.0 : p.y / p.z) * half});
+    const size_t n = w.screen.size();
+    double area2 = 0.0;
+    for (size_t k = 0; k < n; ++k) {
+      const glm::dvec2& a = w.screen[k];
+      const glm::dvec2& b = w.screen[(k + 1) % n];
+      area2 += a.x * b.y - b.x * a.y;
+    }
+    if (std::abs(area2) <= eps::kMicroEdge * eps::kMicroEdge) return;
+    if (area2 < 0.0) std::reverse(w.screen.begin(), w.screen.end());
+    // Depth plane: nf . (w u', w v', w) = D  =>  1/w = (nf.x u' + nf.y v' + nf.z) / D.
+    const double D = glm::dot(nf, w.poly[0]);
+    if (D == 0.0) return;  // edge-on: covers no area
+    const double invD = 1.0 / D;
+    // Back faces lose depth ties: at a silhouette edge the front and the back face meet at equal
+    // depth, and the pixel must go to the front one (numeric.h kBackFaceDepthBias).
+    const double depthScale = id == kBackFace ? 1.0 - eps::kBackFaceDepthBias : 1.0;
+    glm::dvec2 lo(1e300), hi(-1e300);
+    for (const glm::dvec2& s : w.screen) {
+      lo = glm::min(lo, s);
+      hi = glm::max(hi, s);
+    }
+    const int x0 = std::max(0, int(std::ceil(lo.x - 0.5))), x1 = std::min(W - 1, int(std::floor(hi.x - 0.5)));
+    const int y0 = std::max(0, int(std::ceil(lo.y - 0.5))), y1 = std::min(H - 1, int(std::floor(hi.y - 0.5)));
+    if (x0 > x1 || y0 > y1) return;
+
+    // Edges as signed distances: dist(p) = ((b - a) x (p - a)) / |b - a|, positive inside. A
+    // pixel centre within kEdgeTie pixels of an edge is *on* it and goes to the polygon whose
+    // edge runs down (or, horizontally, left): the neighbour across a shared edge runs the other
+    // way and takes the pixels this one leaves. The tolerance makes that hold for edges whose
+    // two copies differ by rounding (a crease between two surfaces, a T-junction along it).
+    w.edges.clear();
+    for (size_t k = 0; k < n; ++k) {
+      const glm::dvec2 a = w.screen[k], b = w.screen[(k + 1) % n];
+      const glm::dvec2 d = b - a;
+      const double len = glm::length(d);
+      // Clipping a corner that lies within rounding of a clip plane leaves edges of 1e-7 px and
+      // less, whose direction is noise: as a half-plane such an edge could reject the whole
+      // polygon. It is not tested (its vertices stay, so no other edge moves); the polygon is
+      // convex, so the neglected constraint adds at most a micro-sliver at that vertex.
+      if (len < eps::kMicroEdge) continue;
+      const double flat = eps::kEdgeDirection * len;
+      const bool includeTies = d.y < -flat || (std::abs(d.y) <= flat && d.x < 0.0);
+      w.edges.push_back({a, d / len, includeTies});
+    }
+    if (w.edges.size() < 3) return;
+    std::vector<PatchId>& ids = w.ids[f];
+    std::vector<float>& depth = w.depth[f];
+    const double du = 2.0 / res;
+    for (int y = y0; y <= y1; ++y) {
+      const double py = y + 0.5;
+      const double vp = f == 0 ? py * du - 1.0 : py * du;
+      for (int x = x0; x <= x1; ++x) {
+        const double px = x + 0.5;
+        bool inside = true;
+        for (const Edge& e : w.edges) {
+          const double dist = e.d.x * (py - e.a.y) - e.d.y * (px - e.a.x);
+          if (dist < -eps::kEdgeTie || (dist <= eps::kEdgeTie && !e.includeTies)) {
+            inside = false;
+            break;
+          }
+        }
+        if (!inside) continue;
+        const double up = px * du - 1.0;
+        const float invw = float((nf.x * up + nf.y * vp + nf.z) * invD * depthScale);
+        const size_t at = size_t(y) * W + x;
+        if (invw > depth[at]) {
+          depth[at] = invw;
+          ids[at] = id;
+        }
+      }
+    }
+  }
+
+  void accumulate(Scratch& w, double weight) {
+    const int res = settings_.resolution;
+    for (int f = 0; f < 5; ++f) {
+      const std::vector<double>& table = f == 0 ? dff_.top : dff_.side;
+      const std::vector<PatchId>& ids = w.ids[f];
+      const size_t count = f == 0 ? size_t(res) * res : size_t(res) * res / 2;
+      for (size_t k = 0; k < count; ++k) {
+        const PatchId id = ids[k];
+        if (id == kInvalidPatch) continue;
+        if (id == kBackFace) {
+          w.back += weight * table[k];
+          continue;
+        }
+        if (w.acc[id] == 0.0) w.touched.push_back(id);
+        w.acc[id] += weight * table[k];
+      }
+    }
+  }
+
+  static void gather(Scratch& w, FormFactorRow* out) {
+    out->clear();
+    std::sort(w.touched.begin(), w.touched.end());
+    for (PatchId j : w.touched) {
+      out->push_back({j, w.acc[j]});
+      w.acc[j] = 0.0;
+    }
+  }
+
+  PatchGeometry geo_;
+  FormFactorSettings settings_;
+  DeltaFormFactors dff_;
+  std::vector<Scratch> scratch_;
+  double near_ = 0.0, base_ = 0.0;
+};
+
+}  // namespace
+
+std::unique_ptr<FormFactorEngine> makeSoftwareHemicube(const Patches& patches, const FormFactorSettings& s,
+                                                       double L) {
+  return std::make_unique<SoftwareHemicube>(patches, s, L);
+}
+
+}  // namespace baker
