@@ -64,7 +64,15 @@ add_library(baker_core STATIC
   src/hemicube/raster.cpp
   src/hemicube/osmesa.cpp
   src/hemicube/raycast.cpp
+  src/solver/solver.cpp
+  src/solver/punctual.cpp
+  src/bspray/embree_occluder.cpp
   src/app/info.cpp
+  src/app/formfactors_cmd.cpp
+  src/app/progress.cpp
+  src/app/bake.cpp
+  src/app/plot.cpp
+  src/common/atomic_file.cpp
 )
 target_include_directories(baker_core PUBLIC src)
 target_link_libraries(baker_core PUBLIC glm::glm nlohmann_json::nlohmann_json fmt::fmt Threads::Threads

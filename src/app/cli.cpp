@@ -8,7 +8,10 @@
 
 #include <fmt/format.h>
 
+#include "app/bake.h"
+#include "app/progress.h"
 #include "app/scene.h"
+#include "hemicube/hemicube.h"
 #include "common/error.h"
 
 namespace baker {
@@ -20,6 +23,18 @@ struct Options {
   double maxReflectance = 0.99;
   bool json = false;
   bool quiet = false;
+  std::string method = "hemicube";
+  int hemicubeRes = 128;
+  int samples = 0;  // 0: the method's default (1 hemicube; 4 = 2 x 2 points for raycast)
+  bool rotate = false;
+  uint64_t seed = 1;
+  unsigned threads = 0;
+  std::string solver = "progressive";
+  double tolerance = 1e-3;
+  uint64_t maxIterations = 0;
+  bool noAmbient = false;
+  double maxMatrixMemoryGB = 0.0;
+  std::string outDir;
 };
 
 // CLI11's PositiveNumber lets NaN through (every comparison with NaN is false).
@@ -49,6 +64,68 @@ void addPatchOptions(CLI::App* cmd, Options& o) {
   cmd->add_flag("--quiet", o.quiet, "No progress output and no warnings on stderr");
 }
 
+void addFormFactorOptions(CLI::App* cmd, Options& o, const char* methodFlag) {
+  cmd->add_option(methodFlag, o.method, "Form factors: hemicube (software), osmesa, or raycast (reference)")
+      ->check(CLI::IsMember({"hemicube", "osmesa", "raycast"}))
+      ->capture_default_str();
+  cmd->add_option("--hemicube-res", o.hemicubeRes, "Hemicube pixels along a full face (even)")
+      ->check(CLI::Range(2, 8192))
+      ->capture_default_str();
+  cmd->add_option("--samples", o.samples,
+                  "Hemicubes per patch on a k x k sub-grid (1, 4, 9, ...); raycast: points per patch "
+                  "(default 1; raycast 4)")
+      ->check(CLI::Range(1, 256));
+  cmd->add_flag("--rotate", o.rotate, "Turn each hemicube by a random angle about its normal");
+  cmd->add_option("--seed", o.seed, "Seed for --rotate")->capture_default_str();
+  cmd->add_option("--threads", o.threads, "Worker threads (0 = all cores)")->check(CLI::Range(0, 1024));
+}
+
+FormFactorSettings formFactorSettings(const Options& o) {
+  FormFactorSettings fs;
+  fs.method = parseFormFactorMethod(o.method);
+  if (o.hemicubeRes % 2 != 0)
+    throw UsageError(fmt::format("--hemicube-res {} must be even", o.hemicubeRes));
+  fs.resolution = o.hemicubeRes;
+  fs.samples = o.samples > 0 ? o.samples : (fs.method == FormFactorMethod::Raycast ? 4 : 1);
+  subSampleGrid(fs.samples);
+  fs.rotate = o.rotate;
+  fs.seed = o.seed;
+  fs.threads = o.threads;
+  return fs;
+}
+
+void addSolverOptions(CLI::App* cmd, Options& o, bool chooseSolver) {
+  if (chooseSolver)
+    cmd->add_option("--solver", o.solver, "progressive (shooting) or gauss-seidel (full matrix)")
+        ->check(CLI::IsMember({"progressive", "gauss-seidel"}))
+        ->capture_default_str();
+  cmd->add_option("--tolerance", o.tolerance,
+                  "Progressive: stop below this unshot/emitted flux; Gauss-Seidel: below this max dB / max B")
+      ->check(CLI::Range(1e-15, 1.0))
+      ->capture_default_str();
+  cmd->add_option("--max-iterations", o.maxIterations, "Stop after this many shots or sweeps (0 = 100 x patches)")
+      ->capture_default_str();
+  cmd->add_flag("--no-ambient", o.noAmbient, "Progressive: do not add the ambient term to an unconverged result");
+  cmd->add_option("--max-matrix-memory", o.maxMatrixMemoryGB, "Gauss-Seidel: largest matrix in GB (default half the RAM)")
+      ->check(CLI::Range(1e-6, 1e6));
+}
+
+BakeSettings bakeSettings(const Options& o) {
+  BakeSettings b;
+  b.level = o.level;
+  b.outDir = o.outDir;
+  b.patch.patchSize = o.patchSize;
+  b.patch.maxReflectance = o.maxReflectance;
+  b.formFactors = formFactorSettings(o);
+  b.solver.method = parseSolverMethod(o.solver);
+  b.solver.tolerance = o.tolerance;
+  b.solver.maxIterations = o.maxIterations;
+  b.solver.ambient = !o.noAmbient;
+  b.solver.maxMatrixBytes = o.maxMatrixMemoryGB * 1e9;
+  b.quiet = o.quiet;
+  return b;
+}
+
 void printWarnings(const Scene& scene, const Options& o, std::ostream& err) {
   if (o.quiet) return;
   for (const std::string& w : scene.warnings)
@@ -65,6 +142,40 @@ int runInfo(const Options& o, std::ostream& out, std::ostream& err) {
   return 0;
 }
 
+int runFormFactors(const Options& o, std::ostream& out, std::ostream& err) {
+  const FormFactorSettings fs = formFactorSettings(o);  // usage errors before any work
+  PatchSettings ps;
+  ps.patchSize = o.patchSize;
+  ps.maxReflectance = o.maxReflectance;
+  Scene scene = prepareScene(o.level, ps);
+  printWarnings(scene, o, err);
+  ProgressBar bar(err, "form factors", !o.quiet);
+  FormFactorMatrix m = computeFormFactorMatrix(scene.patches, fs, scene.level.size(), bar.callback());
+  bar.finish();
+  printFormFactors(scene, fs, m, o.json, out);
+  return 0;
+}
+
+int runBakeCmd(const Options& o, std::ostream& out, std::ostream& err) {
+  const nlohmann::json report = runBake(bakeSettings(o), err);
+  if (o.json) out << report.dump(2) << "\n";
+  else {
+    printBakeSummary(report, out);
+    if (!o.outDir.empty()) out << "wrote " << o.outDir << "/report.json\n";
+  }
+  return 0;
+}
+
+int runCompareCmd(const Options& o, std::ostream& out, std::ostream& err) {
+  const nlohmann::json report = runCompare(bakeSettings(o), err);
+  if (o.json) out << report.dump(2) << "\n";
+  else {
+    printCompareSummary(report, out);
+    if (!o.outDir.empty()) out << "wrote " << o.outDir << "/report.json and " << o.outDir << "/convergence.svg\n";
+  }
+  return 0;
+}
+
 }  // namespace
 
 int runCli(int argc, char** argv, std::ostream& out, std::ostream& err) {
@@ -77,6 +188,28 @@ int runCli(int argc, char** argv, std::ostream& out, std::ostream& err) {
   addLevel(info, o);
   addPatchOptions(info, o);
   info->add_flag("--json", o.json, "Print one JSON object instead of text");
+
+  CLI::App* ff = app.add_subcommand("formfactors", "The node-to-node form-factor matrix");
+  addLevel(ff, o);
+  addPatchOptions(ff, o);
+  addFormFactorOptions(ff, o, "--method,--formfactors");
+  ff->add_flag("--json", o.json, "Print one JSON object instead of a table");
+
+  CLI::App* bake = app.add_subcommand("bake", "The whole job: solve and write report.json (lightmaps: issue 6)");
+  addLevel(bake, o);
+  addPatchOptions(bake, o);
+  addFormFactorOptions(bake, o, "--formfactors");
+  addSolverOptions(bake, o, true);
+  bake->add_option("-o,--output", o.outDir, "Output directory (created if missing)");
+  bake->add_flag("--json", o.json, "Print report.json to stdout too");
+
+  CLI::App* compare = app.add_subcommand("compare", "Progressive refinement and Gauss-Seidel on the same form factors");
+  addLevel(compare, o);
+  addPatchOptions(compare, o);
+  addFormFactorOptions(compare, o, "--formfactors");
+  addSolverOptions(compare, o, false);
+  compare->add_option("-o,--output", o.outDir, "Output directory for report.json and convergence.svg");
+  compare->add_flag("--json", o.json, "Print the report as JSON");
 
   try {
     app.parse(argc, argv);
@@ -98,6 +231,9 @@ int runCli(int argc, char** argv, std::ostream& out, std::ostream& err) {
 
   try {
     if (info->parsed()) return runInfo(o, out, err);
+    if (ff->parsed()) return runFormFactors(o, out, err);
+    if (bake->parsed()) return runBakeCmd(o, out, err);
+    if (compare->parsed()) return runCompareCmd(o, out, err);
   } catch (const BakerError& e) {
     err << e.formatted() << "\n";
     return int(e.code());

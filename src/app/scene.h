@@ -41,3 +41,11 @@ nlohmann::json patchAreaJson(const Patches& patches);
 void printInfo(const Scene& scene, bool asJson, std::ostream& out);
 
 }  // namespace baker
+
+namespace baker {
+struct FormFactorSettings;
+struct FormFactorMatrix;
+// `baker formfactors`: the node matrix (SPEC.md `formfactors`) as a table or JSON.
+void printFormFactors(const Scene& scene, const FormFactorSettings& settings, const FormFactorMatrix& m,
+                      bool asJson, std::ostream& out);
+}  // namespace baker

@@ -182,10 +182,15 @@ FormFactorMatrix computeFormFactorMatrix(const Patches& patches, const FormFacto
   std::unique_ptr<FormFactorEngine> engine = makeFormFactorEngine(patches, s, L);
   const size_t n = patches.size();
   std::vector<FormFactorRow> rows(n);
-  parallelFor(
-      n, engine->workers(), [&](size_t i, unsigned worker) { engine->row(PatchId(i), worker, &rows[i]); },
-      progress, 1);
   FormFactorMatrix m;
+  m.back.resize(n);
+  parallelFor(
+      n, engine->workers(),
+      [&](size_t i, unsigned worker) {
+        engine->row(PatchId(i), worker, &rows[i]);
+        m.back[i] = engine->lastBackfaceFraction(worker);
+      },
+      progress, 1);
   m.offsets.reserve(n + 1);
   for (const FormFactorRow& r : rows) {
     for (const auto& [j, f] : r) {
@@ -196,6 +201,78 @@ FormFactorMatrix computeFormFactorMatrix(const Patches& patches, const FormFacto
   }
   m.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return m;
+}
+
+}  // namespace baker
+
+namespace baker {
+
+void MatrixRowEngine::row(PatchId i, unsigned, FormFactorRow* out) {
+  out->clear();
+  for (uint64_t k = m_.offsets[i]; k < m_.offsets[i + 1]; ++k) out->push_back({m_.columns[k], m_.values[k]});
+  last_ = m_.back.empty() ? 0.0 : m_.back[i];
+}
+
+void balanceReciprocity(const Patches& P, FormFactorMatrix* m, double tolerance) {
+  const auto t0 = std::chrono::steady_clock::now();
+  const size_t n = P.size();
+  // Symmetric exchange K_ij = (A_i F_ij + A_j F_ji) / 2, on the union pattern of F and F^T.
+  std::vector<std::vector<std::pair<PatchId, double>>> K(n);
+  std::vector<double> target(n, 0.0), colsum(n, 0.0);
+  for (PatchId i = 0; i < n; ++i)
+    for (uint64_t k = m->offsets[i]; k < m->offsets[i + 1]; ++k) {
+      const PatchId j = m->columns[k];
+      const double x = P.area[i] * m->values[k];
+      target[i] += x;
+      colsum[j] += x;
+      K[i].push_back({j, 0.5 * x});
+      K[j].push_back({i, 0.5 * x});
+    }
+  double defect = 0.0;
+  for (PatchId j = 0; j < n; ++j)
+    if (target[j] > 0.0) defect = std::max(defect, std::abs(colsum[j] / target[j] - 1.0));
+  m->reciprocityDefect = defect;
+  for (auto& row : K) {
+    std::sort(row.begin(), row.end());
+    size_t w = 0;
+    for (size_t r = 0; r < row.size(); ++r) {
+      if (w > 0 && row[w - 1].first == row[r].first) row[w - 1].second += row[r].second;
+      else row[w++] = row[r];
+    }
+    row.resize(w);
+  }
+  // d_i <- sqrt(d_i t_i / (K d)_i): the damped symmetric update converges for matrices with
+  // total support (Knight 2008, sec. 5); a patch whose row is empty keeps d = 1.
+  std::vector<double> d(n, 1.0), Kd(n);
+  int sweeps = 0;
+  for (; sweeps < 10000; ++sweeps) {
+    double worst = 0.0;
+    for (PatchId i = 0; i < n; ++i) {
+      double s = 0.0;
+      for (const auto& [j, v] : K[i]) s += v * d[j];
+      Kd[i] = s;
+      if (target[i] > 0.0) worst = std::max(worst, std::abs(d[i] * s / target[i] - 1.0));
+    }
+    if (worst <= tolerance) break;
+    for (PatchId i = 0; i < n; ++i)
+      if (target[i] > 0.0 && Kd[i] > 0.0) d[i] = std::sqrt(d[i] * target[i] / Kd[i]);
+  }
+  // F'_ij = d_i K_ij d_j / A_i.
+  FormFactorMatrix out;
+  out.offsets.reserve(n + 1);
+  for (PatchId i = 0; i < n; ++i) {
+    for (const auto& [j, v] : K[i]) {
+      out.columns.push_back(j);
+      out.values.push_back(d[i] * v * d[j] / P.area[i]);
+    }
+    out.offsets.push_back(out.columns.size());
+  }
+  out.back = std::move(m->back);
+  out.seconds = m->seconds;
+  out.reciprocityDefect = defect;
+  out.balanceSweeps = std::max(1, sweeps);
+  out.balanceSeconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  *m = std::move(out);
 }
 
 }  // namespace baker

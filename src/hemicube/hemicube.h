@@ -65,16 +65,42 @@ std::unique_ptr<FormFactorEngine> makeFormFactorEngine(const Patches& patches,
                                                        const FormFactorSettings& settings,
                                                        double sceneSize);
 
-// All rows, in CSR form.
+// All rows, in CSR form, with each row's share that landed on back faces.
 struct FormFactorMatrix {
   std::vector<uint64_t> offsets{0};
   std::vector<PatchId> columns;
   std::vector<double> values;
+  std::vector<double> back;  // per row: fraction absorbed by the backs of single-sided surfaces
   double seconds = 0.0;
-  size_t bytes() const { return offsets.size() * 8 + columns.size() * 4 + values.size() * 8; }
+  double balanceSeconds = 0.0;
+  int balanceSweeps = 0;     // 0: not balanced
+  double reciprocityDefect = 0.0;  // max_j |sum_i A_i F_ij / (A_j sum_k F_jk) - 1| before balancing
+  size_t bytes() const { return offsets.size() * 8 + columns.size() * 4 + values.size() * 8 + back.size() * 8; }
 };
 FormFactorMatrix computeFormFactorMatrix(const Patches& patches, const FormFactorSettings& settings,
                                          double sceneSize, const ProgressFn& progress = {});
+
+// Makes the matrix exactly reciprocal (A_i F_ij = A_j F_ji) while keeping every row's sum (its
+// measured share of energy reaching front faces), by symmetric Sinkhorn-Knopp scaling of the
+// exchange matrix X_ij = A_i F_ij (Knight 2008, "The Sinkhorn-Knopp algorithm: convergence and
+// applications"): S = D K D with K = (X + X^T) / 2 and D diagonal, iterated until every row sum
+// is within `tolerance` of its target. A hemicube guarantees row sums but only approximates
+// reciprocity; with both, gathering and shooting solve one system, energy is conserved and a
+// furnace is exact. Rows with nothing in them are left alone.
+void balanceReciprocity(const Patches& patches, FormFactorMatrix* m, double tolerance = 1e-13);
+
+// Rows read from a matrix: lets progressive refinement run on exactly Gauss-Seidel's F.
+class MatrixRowEngine final : public FormFactorEngine {
+ public:
+  explicit MatrixRowEngine(const FormFactorMatrix& m) : m_(m) {}
+  void row(PatchId i, unsigned worker, FormFactorRow* out) override;
+  unsigned workers() const override { return 1; }
+  double lastBackfaceFraction(unsigned) const override { return last_; }
+
+ private:
+  const FormFactorMatrix& m_;
+  double last_ = 0.0;
+};
 
 // Lambert's contour integral (Baum, Rushmeier & Winget 1989, eq. 2): the form factor from a
 // differential area at x with unit normal n to the convex polygon `poly` (any orientation),

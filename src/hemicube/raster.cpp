@@ -133,15 +133,21 @@ class SoftwareHemicube final : public FormFactorEngine {
                                                    glm::dot(P.normal[j], fr.n)));
         for (size_t k = 0; k + 1 < w.pieceStart.size(); ++k) {
           w.poly.clear();
-          for (uint32_t v = w.pieceStart[k]; v < w.pieceStart[k + 1]; ++v) w.poly.push_back(toFace(f, w.local[v]));
-          for (const Plane& pl : kSides) {
-            if (f != 0 && &pl == &kSides[3]) break;
-            clip(pl, w.poly, w.tmp);
-            if (w.poly.size() < 3) break;
+          bool allInside = true;
+          for (uint32_t v = w.pieceStart[k]; v < w.pieceStart[k + 1]; ++v) {
+            const glm::dvec3 p = toFace(f, w.local[v]);
+            w.poly.push_back(p);
+            // Inside every plane: no clipping needed (the common case, and it leaves the
+            // polygon's edges exactly as its neighbours see them).
+            allInside = allInside && p.z >= near_ && p.z - p.x >= 0 && p.z + p.x >= 0 && p.z - p.y >= 0 &&
+                        (f == 0 ? p.z + p.y >= 0 : p.y >= base_);
           }
-          if (w.poly.size() >= 3 && f != 0) clip(sideBase, w.poly, w.tmp);
-          if (w.poly.size() >= 3) clip(nearPlane, w.poly, w.tmp);
-          if (w.poly.size() < 3) continue;
+          if (!allInside) {
+            for (int pl = 0; pl < (f == 0 ? 4 : 3) && w.poly.size() >= 3; ++pl) clip(kSides[pl], w.poly, w.tmp);
+            if (w.poly.size() >= 3 && f != 0) clip(sideBase, w.poly, w.tmp);
+            if (w.poly.size() >= 3) clip(nearPlane, w.poly, w.tmp);
+            if (w.poly.size() < 3) continue;
+          }
           rasterise(f, res, nf, id, w);
         }
       }
@@ -240,30 +246,58 @@ class SoftwareHemicube final : public FormFactorEngine {
     std::vector<PatchId>& ids = w.ids[f];
     std::vector<float>& depth = w.depth[f];
     const double du = 2.0 / res;
+    // 1/w along a row is affine in x: invw(x) = ax * (x + 0.5) + row term.
+    const double ax = nf.x * du * invD * depthScale;
+    auto inside = [&](double px, double py) {
+      for (const Edge& e : w.edges) {
+        const double dist = e.d.x * (py - e.a.y) - e.d.y * (px - e.a.x);
+        if (dist < -eps::kEdgeTie || (dist <= eps::kEdgeTie && !e.includeTies)) return false;
+      }
+      return true;
+    };
     for (int y = y0; y <= y1; ++y) {
       const double py = y + 0.5;
+      // The polygon is convex, so its pixels in a row are one run. Its approximate ends come from
+      // the edges' crossings of the row; only the pixels at the two ends are tested exactly.
+      double xl = lo.x, xr = hi.x;
+      for (const Edge& e : w.edges) {
+        if (e.d.y == 0.0) continue;
+        const double xc = e.a.x + (py - e.a.y) * e.d.x / e.d.y;
+        if (e.d.y < 0.0) xl = std::max(xl, xc);  // a downward edge bounds the run on the left
+        else xr = std::min(xr, xc);
+      }
+      int left = int(std::ceil(xl - 0.5)), right = int(std::floor(xr - 0.5));
+      // The crossings are exact to ~1e-12 px; the exact test (with its tie rule) is needed only
+      // for a centre within kSafe of a run end, or on a row within kSafe of a vertex.
+      bool exact = false;
+      for (const glm::dvec2& v : w.screen) exact = exact || std::abs(v.y - py) < kSafe;
+      if (exact || left + 0.5 - xl < kSafe || xl - (left - 0.5) < kSafe || xr - (right + 0.5) < kSafe ||
+          (right + 1.5) - xr < kSafe) {
+        left = std::max(x0, left - 1);
+        right = std::min(x1, right + 1);
+        while (left <= right && !inside(left + 0.5, py)) ++left;
+        while (right >= left && !inside(right + 0.5, py)) --right;
+      } else {
+        left = std::max(x0, left);
+        right = std::min(x1, right);
+      }
+      if (left > right) continue;
       const double vp = f == 0 ? py * du - 1.0 : py * du;
-      for (int x = x0; x <= x1; ++x) {
-        const double px = x + 0.5;
-        bool inside = true;
-        for (const Edge& e : w.edges) {
-          const double dist = e.d.x * (py - e.a.y) - e.d.y * (px - e.a.x);
-          if (dist < -eps::kEdgeTie || (dist <= eps::kEdgeTie && !e.includeTies)) {
-            inside = false;
-            break;
-          }
-        }
-        if (!inside) continue;
-        const double up = px * du - 1.0;
-        const float invw = float((nf.x * up + nf.y * vp + nf.z) * invD * depthScale);
-        const size_t at = size_t(y) * W + x;
-        if (invw > depth[at]) {
-          depth[at] = invw;
-          ids[at] = id;
+      const double rowTerm = (nf.y * vp + nf.z - nf.x) * invD * depthScale;
+      PatchId* idRow = &ids[size_t(y) * W];
+      float* depthRow = &depth[size_t(y) * W];
+      for (int x = left; x <= right; ++x) {
+        const float invw = float(ax * (x + 0.5) + rowTerm);
+        if (invw > depthRow[x]) {
+          depthRow[x] = invw;
+          idRow[x] = id;
         }
       }
     }
   }
+
+  // Distance (pixels) within which a run end or vertex row gets the exact edge test.
+  static constexpr double kSafe = 1e-6;
 
   void accumulate(Scratch& w, double weight) {
     const int res = settings_.resolution;

@@ -237,8 +237,17 @@ Patches buildPatches(const Level& level, const Surfaces& surfaces, const PatchSe
         ++out.mergedSlivers;
       }
 
-    for (const Cell& c : cells) {
+    for (size_t ci = 0; ci < cells.size(); ++ci) {
+      const Cell& c = cells[ci];
       if (c.area <= 0.0) continue;
+      // A cell the surface covers completely is drawn as its rectangle: one polygon instead of
+      // two or more pieces, with corners computed from the grid alone, so neighbouring cells share
+      // bit-identical corners. "Completely": pieces adding up to the cell's area within 1e-9
+      // (they cannot overlap: a surface's triangles tile it; a cell that took in a sliver has
+      // more area than a cell and fails the test).
+      const int ci_i = int(ci % size_t(nu)), ci_j = int(ci / size_t(nu));
+      const bool full = c.mergedInto < 0 && std::abs(c.area - cellArea) <= 1e-9 * cellArea &&
+                        c.pieces.size() > 1;
       out.surface.push_back(sid);
       out.node.push_back(s.node);
       out.area.push_back(c.area);
@@ -246,9 +255,17 @@ Patches buildPatches(const Level& level, const Surfaces& surfaces, const PatchSe
       out.normal.push_back(s.normal);
       out.reflectance.push_back(c.rhoSum / c.area);
       out.emission.push_back(c.emitSum / c.area);
-      for (const Piece& p : c.pieces) {
-        for (const glm::dvec2& q : p.poly) out.vertices.push_back(s.fromPlane(q));
+      if (full) {
+        const double x0 = s.boundsMin.x + ci_i * cu, x1 = ci_i == nu - 1 ? s.boundsMax.x : s.boundsMin.x + (ci_i + 1) * cu;
+        const double y0 = s.boundsMin.y + ci_j * cv, y1 = ci_j == nv - 1 ? s.boundsMax.y : s.boundsMin.y + (ci_j + 1) * cv;
+        for (glm::dvec2 q : {glm::dvec2(x0, y0), glm::dvec2(x1, y0), glm::dvec2(x1, y1), glm::dvec2(x0, y1)})
+          out.vertices.push_back(s.fromPlane(q));
         out.vertexOffsets.push_back(uint32_t(out.vertices.size()));
+      } else {
+        for (const Piece& p : c.pieces) {
+          for (const glm::dvec2& q : p.poly) out.vertices.push_back(s.fromPlane(q));
+          out.vertexOffsets.push_back(uint32_t(out.vertices.size()));
+        }
       }
       out.pieceOffsets.push_back(uint32_t(out.vertexOffsets.size() - 1));
     }

@@ -1,0 +1,314 @@
+// The bake and compare commands: run the stages in order, time each (SPEC.md timings_s), and
+// assemble the report. Progressive refinement computes its rows on demand, so its form-factor
+// time is measured inside the solve by a timing wrapper around the engine.
+#include "app/bake.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+
+#include <fmt/format.h>
+
+#include "app/plot.h"
+#include "app/progress.h"
+#include "app/scene.h"
+#include "bspray/occluder.h"
+#include "common/atomic_file.h"
+#include "common/error.h"
+#include "solver/punctual.h"
+
+namespace baker {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+nlohmann::json vec(const glm::dvec3& v) { return {v.x, v.y, v.z}; }
+
+// Rows from another engine, with the time spent in them added up.
+class TimedEngine final : public FormFactorEngine {
+ public:
+  explicit TimedEngine(FormFactorEngine& inner) : inner_(inner) {}
+  void row(PatchId i, unsigned worker, FormFactorRow* out) override {
+    const auto t0 = Clock::now();
+    inner_.row(i, worker, out);
+    seconds += since(t0);
+  }
+  unsigned workers() const override { return inner_.workers(); }
+  double seconds = 0.0;
+
+ private:
+  FormFactorEngine& inner_;
+};
+
+nlohmann::json settingsJson(const BakeSettings& s, const Scene& scene) {
+  return {{"patch_size", scene.patches.patchSize},
+          {"max_reflectance", s.patch.maxReflectance},
+          {"formfactors", toString(s.formFactors.method)},
+          {"hemicube_res", s.formFactors.resolution},
+          {"samples", s.formFactors.samples},
+          {"rotate", s.formFactors.rotate},
+          {"seed", s.formFactors.seed},
+          {"threads", resolveThreads(s.formFactors.threads)},
+          {"solver", toString(s.solver.method)},
+          {"tolerance", s.solver.tolerance},
+          {"max_iterations", s.solver.maxIterations},
+          {"ambient", s.solver.ambient},
+          {"max_matrix_memory", s.solver.maxMatrixBytes > 0 ? s.solver.maxMatrixBytes : defaultMatrixMemoryLimit()},
+          {"shadows", "embree"}};
+}
+
+nlohmann::json solverJson(const Radiosity& r) {
+  const char* key = r.method == SolverMethod::Progressive ? "unshot_fraction" : "residual";
+  nlohmann::json hist = nlohmann::json::array();
+  for (const HistoryPoint& h : r.history) hist.push_back({{"iteration", h.iteration}, {"time_s", h.seconds}, {key, h.value}});
+  nlohmann::json j = {{"method", toString(r.method)},
+                      {"iterations", r.iterations},
+                      {"converged", r.converged},
+                      {key, r.finalValue},
+                      {"history", hist},
+                      {"time_s", r.seconds}};
+  if (r.method == SolverMethod::Progressive) j["ambient"] = vec(r.ambient);
+  return j;
+}
+
+nlohmann::json energyJson(const Energy& e) {
+  return {{"emitted", vec(e.emitted)},
+          {"absorbed", vec(e.absorbed)},
+          {"absorbed_back_faces", vec(e.absorbedBackFaces)},
+          {"unshot", vec(e.unshot)},
+          {"escaped", vec(e.escaped)}};
+}
+
+// SPEC.md `nodes`: area-weighted H and B per node, with area, emission and reflectance.
+nlohmann::json solutionNodesJson(const Scene& scene, const Radiosity& r) {
+  nlohmann::json list = nodesJson(scene);
+  std::vector<glm::dvec3> H(scene.level.nodes.size(), glm::dvec3(0.0)), B = H;
+  std::vector<double> area(scene.level.nodes.size(), 0.0);
+  const Patches& P = scene.patches;
+  for (PatchId p = 0; p < P.size(); ++p) {
+    H[P.node[p]] += P.area[p] * r.H[p];
+    B[P.node[p]] += P.area[p] * r.B[p];
+    area[P.node[p]] += P.area[p];
+  }
+  for (auto& n : list) {
+    for (size_t k = 0; k < scene.level.nodes.size(); ++k)
+      if (scene.level.nodes[k].name == n["name"].get<std::string>() && area[k] > 0) {
+        n["irradiance"] = vec(H[k] / area[k]);
+        n["radiosity"] = vec(B[k] / area[k]);
+        break;
+      }
+  }
+  return list;
+}
+
+void checkFinite(const Radiosity& r, const std::string& file) {
+  for (size_t i = 0; i < r.B.size(); ++i)
+    for (int c = 0; c < 3; ++c)
+      if (!std::isfinite(r.B[i][c]) || !std::isfinite(r.H[i][c]))
+        throw InvariantError(fmt::format("{}: the {} solution has a non-finite value at patch {}", file,
+                                         toString(r.method), i));
+}
+
+struct Prepared {
+  Scene scene;
+  std::vector<glm::dvec3> directH;
+};
+
+Prepared prepare(const BakeSettings& s, std::ostream& err) {
+  Prepared p{prepareScene(s.level, s.patch), {}};
+  if (!s.quiet)
+    for (const std::string& w : p.scene.warnings) err << "baker: warning: " << p.scene.level.path << ": " << w << "\n";
+  if (!p.scene.level.lights.empty()) {
+    const auto t0 = Clock::now();
+    EmbreeOccluder occluder(p.scene.patches, p.scene.level.size());
+    p.directH = directPunctualIrradiance(p.scene.level, p.scene.patches, occluder, 1, s.formFactors.threads);
+    p.scene.timings.add("lights", since(t0));
+  }
+  return p;
+}
+
+void checkMatrixMemory(const BakeSettings& s, const Scene& scene) {
+  const double limit = s.solver.maxMatrixBytes > 0 ? s.solver.maxMatrixBytes : defaultMatrixMemoryLimit();
+  const double need = matrixBytesUpperBound(scene.patches.size());
+  if (need > limit)
+    throw ComputeError(scene.level.path,
+                       fmt::format("the full form-factor matrix for {} patches may need up to {:.2f} GB, over "
+                                   "--max-matrix-memory {:.2f} GB; use a larger --patch-size, raise the limit, "
+                                   "or use --solver progressive",
+                                   scene.patches.size(), need / 1e9, limit / 1e9));
+}
+
+void writeReport(const BakeSettings& s, const nlohmann::json& report) {
+  if (s.outDir.empty()) return;
+  std::error_code ec;
+  std::filesystem::create_directories(s.outDir, ec);
+  if (ec) throw ComputeError(s.outDir, "cannot create the output directory: " + ec.message());
+  writeFileAtomic((std::filesystem::path(s.outDir) / "report.json").string(), report.dump(2) + "\n");
+}
+
+}  // namespace
+
+nlohmann::json runBake(const BakeSettings& s, std::ostream& err) {
+  const auto tStart = Clock::now();
+  Prepared prep = prepare(s, err);
+  Scene& scene = prep.scene;
+  Radiosity r;
+  const auto t0 = Clock::now();
+  double ffSeconds = 0.0;
+  if (s.solver.method == SolverMethod::GaussSeidel) {
+    checkMatrixMemory(s, scene);
+    ProgressBar bar(err, "form factors", !s.quiet);
+    FormFactorMatrix F = computeFormFactorMatrix(scene.patches, s.formFactors, scene.level.size(), bar.callback());
+    bar.finish();
+    balanceReciprocity(scene.patches, &F);
+    ffSeconds = F.seconds + F.balanceSeconds;
+    ProgressBar sbar(err, "solve", !s.quiet);
+    r = solveGaussSeidel(scene.patches, F, prep.directH, s.solver, sbar.callback());
+    sbar.finish();
+  } else {
+    std::unique_ptr<FormFactorEngine> engine = makeFormFactorEngine(scene.patches, s.formFactors, scene.level.size());
+    TimedEngine timed(*engine);
+    ProgressBar bar(err, "solve", !s.quiet);
+    r = solveProgressive(scene.patches, timed, prep.directH, s.solver, bar.callback());
+    bar.finish();
+    ffSeconds = timed.seconds;
+  }
+  checkFinite(r, scene.level.path);
+  scene.timings.add("formfactors", ffSeconds);
+  scene.timings.add("solve", since(t0) - ffSeconds);
+  nlohmann::json plan = planJson(scene);
+  plan["skipped"].push_back({{"name", "lightmaps"}, {"reason", "not implemented yet (issue 6): this bake writes report.json only"}});
+  plan["skipped"].push_back({{"name", "bsp"}, {"reason", "the solid BSP is not implemented yet (issue 5): shadows of punctual lights use Embree"}});
+  nlohmann::json report = {{"scene", sceneJson(scene)},
+                           {"settings", settingsJson(s, scene)},
+                           {"plan", plan},
+                           {"solver", solverJson(r)},
+                           {"energy", energyJson(r.energy)},
+                           {"nodes", solutionNodesJson(scene, r)},
+                           {"warnings", scene.warnings}};
+  const auto tWrite = Clock::now();
+  report["timings_s"] = scene.timings.json();
+  writeReport(s, report);
+  scene.timings.add("write", since(tWrite));
+  scene.timings.seconds.erase("total");
+  report["timings_s"] = scene.timings.json();
+  report["timings_s"]["total"] = since(tStart);
+  writeReport(s, report);
+  return report;
+}
+
+nlohmann::json runCompare(const BakeSettings& s, std::ostream& err) {
+  const auto tStart = Clock::now();
+  Prepared prep = prepare(s, err);
+  Scene& scene = prep.scene;
+  checkMatrixMemory(s, scene);
+  ProgressBar bar(err, "form factors", !s.quiet);
+  FormFactorMatrix F = computeFormFactorMatrix(scene.patches, s.formFactors, scene.level.size(), bar.callback());
+  bar.finish();
+  balanceReciprocity(scene.patches, &F);
+  scene.timings.add("formfactors", F.seconds + F.balanceSeconds);
+  SolverSettings gsSettings = s.solver, prSettings = s.solver;
+  gsSettings.method = SolverMethod::GaussSeidel;
+  prSettings.method = SolverMethod::Progressive;
+  const auto t0 = Clock::now();
+  Radiosity gs = solveGaussSeidel(scene.patches, F, prep.directH, gsSettings);
+  MatrixRowEngine rows(F);
+  Radiosity pr = solveProgressive(scene.patches, rows, prep.directH, prSettings);
+  scene.timings.add("solve", since(t0));
+  checkFinite(gs, scene.level.path);
+  checkFinite(pr, scene.level.path);
+
+  // Per patch, per channel: |B_pr - B_gs| / max(|B_gs|, floor), the floor 1e-9 of the largest B
+  // so that black patches do not divide by zero.
+  double maxB = 0.0;
+  for (const glm::dvec3& b : gs.B) maxB = std::max({maxB, b.x, b.y, b.z});
+  const double floor = std::max(1e-300, 1e-9 * maxB);
+  double maxRel = 0.0, sumRel = 0.0;
+  for (PatchId p = 0; p < scene.patches.size(); ++p) {
+    double rel = 0.0;
+    for (int c = 0; c < 3; ++c) rel = std::max(rel, std::abs(pr.B[p][c] - gs.B[p][c]) / std::max(std::abs(gs.B[p][c]), floor));
+    maxRel = std::max(maxRel, rel);
+    sumRel += rel;
+  }
+  const double meanRel = scene.patches.size() ? sumRel / scene.patches.size() : 0.0;
+  nlohmann::json gsJ = solverJson(gs), prJ = solverJson(pr);
+  gsJ["nodes"] = solutionNodesJson(scene, gs);
+  prJ["nodes"] = solutionNodesJson(scene, pr);
+  gsJ["energy"] = energyJson(gs.energy);
+  prJ["energy"] = energyJson(pr.energy);
+  nlohmann::json report = {{"scene", sceneJson(scene)},
+                           {"settings", settingsJson(s, scene)},
+                           {"plan", planJson(scene)},
+                           {"compare",
+                            {{"progressive", prJ},
+                             {"gauss_seidel", gsJ},
+                             {"max_rel_diff", maxRel},
+                             {"mean_rel_diff", meanRel},
+                             {"formfactor_time_s", F.seconds},
+                             {"balance_time_s", F.balanceSeconds},
+                             {"balance_sweeps", F.balanceSweeps},
+                             {"reciprocity_defect", F.reciprocityDefect},
+                             {"matrix_bytes", F.bytes()}}},
+                           {"warnings", scene.warnings}};
+  report["timings_s"] = scene.timings.json();
+  report["timings_s"]["total"] = since(tStart);
+  if (!s.outDir.empty()) {
+    writeReport(s, report);
+    writeFileAtomic((std::filesystem::path(s.outDir) / "convergence.svg").string(), convergenceSvg(report));
+  }
+  return report;
+}
+
+void printBakeSummary(const nlohmann::json& r, std::ostream& out) {
+  const auto& sv = r["solver"];
+  const bool prog = sv["method"] == "progressive";
+  out << fmt::format("{}: {} patches, {} {} iterations, {} ({} {:.3g})\n", r["scene"]["file"].get<std::string>(),
+                     r["scene"]["patches"].get<size_t>(), sv["iterations"].get<uint64_t>(),
+                     sv["method"].get<std::string>(), sv["converged"].get<bool>() ? "converged" : "NOT converged",
+                     prog ? "unshot fraction" : "residual", sv[prog ? "unshot_fraction" : "residual"].get<double>());
+  const auto& e = r["energy"];
+  out << fmt::format("energy: emitted {:.4g}, absorbed {:.4g}, escaped {:.4g} (sum of channels)\n",
+                     e["emitted"][0].get<double>() + e["emitted"][1].get<double>() + e["emitted"][2].get<double>(),
+                     e["absorbed"][0].get<double>() + e["absorbed"][1].get<double>() + e["absorbed"][2].get<double>(),
+                     e["escaped"][0].get<double>() + e["escaped"][1].get<double>() + e["escaped"][2].get<double>());
+  out << fmt::format("{:<24} {:>28} {:>28}\n", "node", "irradiance H (r g b)", "radiosity B (r g b)");
+  for (const auto& n : r["nodes"]) {
+    if (!n.contains("irradiance")) continue;
+    auto v = [](const nlohmann::json& a) {
+      return fmt::format("{:8.4g} {:8.4g} {:8.4g}", a[0].get<double>(), a[1].get<double>(), a[2].get<double>());
+    };
+    out << fmt::format("{:<24} {:>28} {:>28}\n", n["name"].get<std::string>(), v(n["irradiance"]), v(n["radiosity"]));
+  }
+  std::string times;
+  for (const auto& [k, v] : r["timings_s"].items()) times += fmt::format(" {} {:.3f}", k, v.get<double>());
+  out << "time (s):" << times << "\n";
+}
+
+void printCompareSummary(const nlohmann::json& r, std::ostream& out) {
+  const auto& c = r["compare"];
+  out << fmt::format("{}: {} patches; form factors {:.3f} s ({:.1f} MB)\n", r["scene"]["file"].get<std::string>(),
+                     r["scene"]["patches"].get<size_t>(), c["formfactor_time_s"].get<double>(),
+                     c["matrix_bytes"].get<double>() / 1e6);
+  for (const char* k : {"progressive", "gauss_seidel"}) {
+    const auto& s = c[k];
+    const bool prog = std::string(k) == "progressive";
+    out << fmt::format("  {:<13} {:>7} iterations in {:.4f} s, {} ({} {:.3g})\n", k, s["iterations"].get<uint64_t>(),
+                       s["time_s"].get<double>(), s["converged"].get<bool>() ? "converged" : "NOT converged",
+                       prog ? "unshot" : "residual", s[prog ? "unshot_fraction" : "residual"].get<double>());
+  }
+  out << fmt::format("  per-patch relative difference of B: max {:.3g}, mean {:.3g}\n", c["max_rel_diff"].get<double>(),
+                     c["mean_rel_diff"].get<double>());
+  out << fmt::format("{:<24} {:>28} {:>28}\n", "node", "B progressive (r g b)", "B gauss-seidel (r g b)");
+  const auto& pn = c["progressive"]["nodes"];
+  const auto& gn = c["gauss_seidel"]["nodes"];
+  for (size_t i = 0; i < pn.size(); ++i) {
+    if (!pn[i].contains("radiosity")) continue;
+    auto v = [](const nlohmann::json& a) {
+      return fmt::format("{:8.4g} {:8.4g} {:8.4g}", a[0].get<double>(), a[1].get<double>(), a[2].get<double>());
+    };
+    out << fmt::format("{:<24} {:>28} {:>28}\n", pn[i]["name"].get<std::string>(), v(pn[i]["radiosity"]), v(gn[i]["radiosity"]));
+  }
+}
+
+}  // namespace baker

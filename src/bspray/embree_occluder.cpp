@@ -1,0 +1,92 @@
+// Embree 3 occlusion (rtcOccluded1) over the patches' pieces, fanned into triangles. Embree
+// works in float, so vertices are stored relative to the level's centre: coordinates are then
+// at most about L and keep float precision for levels far from the origin (numeric.h
+// kRayOffsetRelative explains the offset).
+#include <embree3/rtcore.h>
+
+#include <algorithm>
+
+#include "bspray/occluder.h"
+#include "common/error.h"
+#include "common/numeric.h"
+
+namespace baker {
+
+struct EmbreeOccluder::Impl {
+  RTCDevice device = nullptr;
+  RTCScene scene = nullptr;
+  glm::dvec3 centre{0.0};
+  ~Impl() {
+    if (scene) rtcReleaseScene(scene);
+    if (device) rtcReleaseDevice(device);
+  }
+};
+
+EmbreeOccluder::EmbreeOccluder(const Patches& patches, double L)
+    : impl_(std::make_unique<Impl>()), offset_(eps::kRayOffsetRelative * L) {
+  impl_->device = rtcNewDevice("verbose=0");
+  if (!impl_->device) throw ComputeError("", "Embree could not create a device");
+  impl_->scene = rtcNewScene(impl_->device);
+  glm::dvec3 lo(1e300), hi(-1e300);
+  for (const glm::dvec3& v : patches.vertices) {
+    lo = glm::min(lo, v);
+    hi = glm::max(hi, v);
+  }
+  impl_->centre = patches.vertices.empty() ? glm::dvec3(0.0) : 0.5 * (lo + hi);
+  size_t triangles = 0;
+  for (uint32_t q = 0; q + 1 < patches.vertexOffsets.size(); ++q)
+    triangles += patches.vertexOffsets[q + 1] - patches.vertexOffsets[q] - 2;
+  RTCGeometry g = rtcNewGeometry(impl_->device, RTC_GEOMETRY_TYPE_TRIANGLE);
+  float* vb = static_cast<float*>(rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3,
+                                                          3 * sizeof(float), std::max<size_t>(1, patches.vertices.size())));
+  for (size_t v = 0; v < patches.vertices.size(); ++v) {
+    const glm::dvec3 r = patches.vertices[v] - impl_->centre;
+    vb[3 * v] = float(r.x);
+    vb[3 * v + 1] = float(r.y);
+    vb[3 * v + 2] = float(r.z);
+  }
+  uint32_t* ib = static_cast<uint32_t*>(rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3,
+                                                                3 * sizeof(uint32_t), std::max<size_t>(1, triangles)));
+  size_t t = 0;
+  for (uint32_t q = 0; q + 1 < patches.vertexOffsets.size(); ++q)
+    for (uint32_t v = patches.vertexOffsets[q] + 1; v + 1 < patches.vertexOffsets[q + 1]; ++v, ++t) {
+      ib[3 * t] = patches.vertexOffsets[q];
+      ib[3 * t + 1] = v;
+      ib[3 * t + 2] = v + 1;
+    }
+  if (triangles == 0) std::fill(ib, ib + 3, 0u);
+  rtcCommitGeometry(g);
+  rtcAttachGeometry(impl_->scene, g);
+  rtcReleaseGeometry(g);
+  rtcCommitScene(impl_->scene);
+}
+
+EmbreeOccluder::~EmbreeOccluder() = default;
+
+bool EmbreeOccluder::occludedRay(const glm::dvec3& a, const glm::dvec3& dir, double maxDistance) const {
+  if (maxDistance <= offset_) return false;
+  RTCIntersectContext ctx;
+  rtcInitIntersectContext(&ctx);
+  RTCRay ray{};
+  const glm::dvec3 o = a - impl_->centre;
+  ray.org_x = float(o.x);
+  ray.org_y = float(o.y);
+  ray.org_z = float(o.z);
+  ray.dir_x = float(dir.x);
+  ray.dir_y = float(dir.y);
+  ray.dir_z = float(dir.z);
+  ray.tnear = float(offset_);
+  ray.tfar = float(maxDistance - offset_);
+  ray.mask = ~0u;
+  rtcOccluded1(impl_->scene, &ctx, &ray);
+  return !(ray.tfar >= 0.0f);  // Embree sets tfar to -inf on a hit
+}
+
+bool EmbreeOccluder::occluded(const glm::dvec3& a, const glm::dvec3& b) const {
+  const glm::dvec3 d = b - a;
+  const double len = glm::length(d);
+  if (len <= 2.0 * offset_) return false;
+  return occludedRay(a, d / len, len);
+}
+
+}  // namespace baker

@@ -1,0 +1,33 @@
+// Segment occlusion queries: "is the open segment from a to b blocked by the level?" The solid
+// BSP (issue 5) will be one implementation; Embree is the other and the fallback.
+// Needs: patch geometry (Patches). Thread-safe for concurrent queries after construction.
+#pragma once
+#include <memory>
+
+#include <glm/glm.hpp>
+
+#include "patch/patch.h"
+
+namespace baker {
+
+class EmbreeOccluder {
+ public:
+  // `sceneSize` is the level's L: ray ends are pulled in by eps::kRayOffsetRelative * L.
+  EmbreeOccluder(const Patches& patches, double sceneSize);
+  ~EmbreeOccluder();
+  EmbreeOccluder(const EmbreeOccluder&) = delete;
+  EmbreeOccluder& operator=(const EmbreeOccluder&) = delete;
+
+  // True when something lies strictly between a and b (each end moved inward by the offset).
+  bool occluded(const glm::dvec3& a, const glm::dvec3& b) const;
+  // True when something lies along the ray from a in direction dir (unit) within maxDistance.
+  bool occludedRay(const glm::dvec3& a, const glm::dvec3& dir, double maxDistance) const;
+  double offset() const { return offset_; }
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+  double offset_;
+};
+
+}  // namespace baker

@@ -1,0 +1,75 @@
+// The radiosity solvers. B = E + rho H per patch and channel, with H the irradiance: light
+// arriving from other patches (sum_j F_ij B_j over the receiver's own row, by reciprocity) plus
+// direct light from punctual sources.
+//  - Progressive refinement (Cohen, Chen, Wallace & Greenberg 1988, "A progressive refinement
+//    approach to fast radiosity image generation"): shoot the patch with the most unshot flux.
+//  - Gauss-Seidel over the full matrix (the reference): B_i = E_i + rho_i (H0_i + sum F_ij B_j).
+// Needs: Patches, form factors (an engine for shooting, a matrix for Gauss-Seidel), and the
+// direct irradiance H0 of punctual lights. Gives: B and H per patch, the history, and energy.
+#pragma once
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include <glm/glm.hpp>
+
+#include "hemicube/hemicube.h"
+
+namespace baker {
+
+enum class SolverMethod : uint8_t { Progressive, GaussSeidel };
+const char* toString(SolverMethod m);
+SolverMethod parseSolverMethod(const std::string& s);  // throws UsageError
+
+struct SolverSettings {
+  SolverMethod method = SolverMethod::Progressive;
+  double tolerance = 1e-3;     // progressive: unshot / emitted flux; Gauss-Seidel: max dB / max B
+  uint64_t maxIterations = 0;  // 0 = no limit other than convergence (progressive: 100 N)
+  bool ambient = true;         // add the Cohen et al. ambient term when stopped unconverged
+  double rowCacheBytes = 2e9;  // progressive: keep computed rows up to this much memory
+  double maxMatrixBytes = 0;   // Gauss-Seidel: refuse above this (0 = half the machine's RAM)
+};
+
+struct HistoryPoint {
+  uint64_t iteration;
+  double seconds;
+  double value;  // unshot fraction (progressive) or residual (Gauss-Seidel)
+};
+
+struct Energy {
+  glm::dvec3 emitted{0.0};    // sum A E, plus the direct punctual irradiance sum A H0
+  glm::dvec3 absorbed{0.0};   // sum A (1 - rho) H, plus what the backs of surfaces absorbed
+  glm::dvec3 absorbedBackFaces{0.0};  // the part of `absorbed` that hit single-sided backs
+  glm::dvec3 unshot{0.0};     // progressive: still waiting to be shot (0 for Gauss-Seidel)
+  glm::dvec3 escaped{0.0};    // emitted - absorbed - unshot: left an open scene
+};
+
+struct Radiosity {
+  SolverMethod method = SolverMethod::Progressive;
+  std::vector<glm::dvec3> B, H;  // per patch, ambient term included when settings.ambient
+  uint64_t iterations = 0;
+  bool converged = false;
+  double finalValue = 0.0;  // unshot fraction or residual at the end
+  std::vector<HistoryPoint> history;
+  double seconds = 0.0;
+  glm::dvec3 ambient{0.0};  // the ambient exitance added (0 when converged or disabled)
+  Energy energy;
+};
+
+// Progressive refinement, rows from `engine` (computed when first shot, cached within budget).
+Radiosity solveProgressive(const Patches& patches, FormFactorEngine& engine,
+                           const std::vector<glm::dvec3>& directH, const SolverSettings& settings,
+                           const ProgressFn& progress = {});
+
+// Gauss-Seidel over a precomputed matrix.
+Radiosity solveGaussSeidel(const Patches& patches, const FormFactorMatrix& F,
+                           const std::vector<glm::dvec3>& directH, const SolverSettings& settings,
+                           const ProgressFn& progress = {});
+
+// Bytes the full matrix may take for n patches (dense upper bound), and the default limit.
+double matrixBytesUpperBound(size_t n);
+double defaultMatrixMemoryLimit();
+
+
+
+}  // namespace baker

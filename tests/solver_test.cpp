@@ -1,0 +1,323 @@
+// Solver tests against closed-form solutions and conservation laws. Every tolerance is stated
+// with what bounds the error it allows.
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "ff_util.h"
+#include "solver/solver.h"
+
+using namespace baker;
+using namespace baker::test;
+
+namespace {
+
+// Solver errors: a converged Gauss-Seidel sweep with residual r leaves |B - B*| <= r max(B) /
+// (1 - rho) (the iteration contracts by rho); progressive refinement with unshot fraction u
+// leaves at most u of the emitted flux undelivered. Tests solve to 1e-11 and assert 1e-6
+// relative: room for 1/(1 - rho) = 1000 at rho = 0.999 and for the closed-room row sums being 1
+// only to 1e-9.
+constexpr double kTight = 1e-11;
+
+SolverSettings tight(SolverMethod m) {
+  SolverSettings s;
+  s.method = m;
+  s.tolerance = kTight;
+  s.maxIterations = 50000000;
+  return s;
+}
+
+struct Solutions {
+  Radiosity progressive, gaussSeidel;  // both on the balanced matrix, as `baker compare`
+  Radiosity rawProgressive;            // on the hemicube's own rows, as `baker bake`
+  double reciprocityDefect = 0.0;
+};
+
+Solutions solveBoth(const TestScene& scene, int res = 64) {
+  FormFactorSettings fs;
+  fs.resolution = res;
+  FormFactorMatrix F = computeFormFactorMatrix(scene.patches, fs, scene.level.size());
+  Solutions out;
+  auto engine = makeFormFactorEngine(scene.patches, fs, scene.level.size());
+  out.rawProgressive = solveProgressive(scene.patches, *engine, {}, tight(SolverMethod::Progressive));
+  balanceReciprocity(scene.patches, &F);
+  out.reciprocityDefect = F.reciprocityDefect;
+  out.gaussSeidel = solveGaussSeidel(scene.patches, F, {}, tight(SolverMethod::GaussSeidel));
+  MatrixRowEngine rows(F);
+  out.progressive = solveProgressive(scene.patches, rows, {}, tight(SolverMethod::Progressive));
+  return out;
+}
+
+GltfBuilder furnaceRoom(double rho, double E) {
+  GltfBuilder b;
+  int m = b.addMaterial({"furnace", glm::dvec3(rho), glm::dvec3(1.0), E});
+  b.addMesh(roomBox("room", {0, 0, 0}, {1, 1.5f, 0.8f}, m));
+  return b;
+}
+
+// A closed room, a small ceiling light and a floating box (touching nothing).
+GltfBuilder litRoom(bool withBox = true) {
+  GltfBuilder b;
+  int wall = b.addMaterial({"wall", {0.7, 0.6, 0.5}});
+  int lamp = b.addMaterial({"lamp", {0.8, 0.8, 0.8}, {1.0, 0.9, 0.8}, 50.0});
+  b.addMesh(roomBox("room", {0, 0, 0}, {2, 1.5f, 1}, wall));
+  b.addMesh(quadXY("lamp", {0.8f, 0.6f}, {1.2f, 0.9f}, 0.999f, true, lamp));
+  if (withBox) {
+    MeshSpec box = roomBox("box", {0.3f, 0.3f, 0.2f}, {0.7f, 0.8f, 0.5f}, wall);
+    for (size_t k = 0; k < box.indices.size(); k += 3) std::swap(box.indices[k + 1], box.indices[k + 2]);
+    b.addMesh(box);
+  }
+  return b;
+}
+
+}  // namespace
+
+TEST(Solvers, FurnaceGivesEOverOneMinusRho) {
+  // Every surface emits E and reflects rho in a closed room: B = E / (1 - rho) everywhere.
+  // With the balanced matrix (rows sum to 1 and reciprocity holds exactly) that is exact for both
+  // solvers, to the solver tolerance. On the hemicube's raw rows (reciprocity only approximate,
+  // by the measured defect delta = max_j |sum_i A_i F_ij / A_j - 1|), shooting is off by at most
+  // rho delta / (1 - rho (1 + delta)) relative: the uniform B leaves a residual of rho B delta.
+  for (double rho : {0.5, 0.9, 0.99}) {
+    SCOPED_TRACE(rho);
+    TestScene s = makeScene(furnaceRoom(rho, 2.0), 0.25);
+    Solutions r = solveBoth(s);
+    const double expected = 2.0 / (1.0 - rho);
+    for (const Radiosity* sol : {&r.progressive, &r.gaussSeidel}) {
+      SCOPED_TRACE(toString(sol->method));
+      EXPECT_TRUE(sol->converged);
+      double worst = 0;
+      for (PatchId p = 0; p < s.patches.size(); ++p)
+        for (int c = 0; c < 3; ++c) worst = std::max(worst, std::abs(sol->B[p][c] - expected) / expected);
+      EXPECT_LT(worst, 1e-6);
+      EXPECT_NEAR(sol->H[0].x, expected, 1e-6 * expected);  // H = B: every surface sees the same B
+    }
+    const double d = r.reciprocityDefect;
+    double worst = 0;
+    for (PatchId p = 0; p < s.patches.size(); ++p) worst = std::max(worst, std::abs(r.rawProgressive.B[p].x - expected) / expected);
+    EXPECT_GT(d, 0.0);
+    if (rho * (1 + d) < 1) {
+      EXPECT_LT(worst, rho * d / (1 - rho * (1 + d)) * (1 + 1e-6) + 1e-6) << "defect " << d;
+    } else {
+      // The max-norm bound does not apply (rho (1 + delta) >= 1; here 6.7% is measured at
+      // rho = 0.99): the reason `compare` and Gauss-Seidel balance the matrix first.
+      EXPECT_LT(worst, 0.5) << "defect " << d;
+    }
+  }
+}
+
+TEST(Solvers, EnergyIsConservedInAClosedRoom) {
+  // Every joule emitted is absorbed, by fronts (A (1 - rho) H) or by the black back of the
+  // single-sided lamp (seen by the ceiling above it): emitted = absorbed to 1e-6 relative, the
+  // remainder being the unshot fraction (1e-11) and row-sum rounding (1e-9). Nothing escapes.
+  TestScene s = makeScene(litRoom(), 0.1);
+  Solutions r = solveBoth(s);
+  for (const Radiosity* sol : {&r.progressive, &r.gaussSeidel, &r.rawProgressive}) {
+    SCOPED_TRACE(toString(sol->method));
+    for (int c = 0; c < 3; ++c) {
+      EXPECT_GT(sol->energy.emitted[c], 0.0);
+      EXPECT_GT(sol->energy.absorbedBackFaces[c], 0.0);
+      EXPECT_NEAR(sol->energy.absorbed[c], sol->energy.emitted[c], 1e-6 * sol->energy.emitted[c]);
+      EXPECT_NEAR(sol->energy.escaped[c], 0.0, 1e-6 * sol->energy.emitted[c]);
+    }
+  }
+}
+
+TEST(Solvers, ProgressiveAndGaussSeidelAgree) {
+  // Both solve the same linear system (solver.cpp), so they agree to the solver tolerance:
+  // 1e-4 relative per patch (the bar) with room to spare; patches darker than 1e-6 of
+  // the brightest are compared absolutely (their relative error is all rounding).
+  for (bool cornell : {false, true}) {
+    SCOPED_TRACE(cornell ? "cornell" : "lit room");
+    TestScene s;
+    if (cornell) {
+      const std::string path = std::string(std::getenv("BAKER_SOURCE_DIR")) + "/data/cornell/cornell_box.gltf";
+      s.level = loadLevel(path);
+      s.surfaces = buildSurfaces(s.level);
+      PatchSettings ps;
+      ps.patchSize = 0.05;
+      s.patches = buildPatches(s.level, s.surfaces, ps);
+    } else {
+      s = makeScene(litRoom(), 0.1);
+    }
+    Solutions r = solveBoth(s);
+    double maxB = 0;
+    for (auto& b : r.gaussSeidel.B) maxB = std::max({maxB, b.x, b.y, b.z});
+    double worst = 0;
+    for (PatchId p = 0; p < s.patches.size(); ++p)
+      for (int c = 0; c < 3; ++c) {
+        const double g = r.gaussSeidel.B[p][c], q = r.progressive.B[p][c];
+        worst = std::max(worst, std::abs(q - g) / std::max(std::abs(g), 1e-6 * maxB));
+      }
+    EXPECT_LT(worst, 1e-4);
+  }
+}
+
+TEST(Solvers, InsideASphereEveryPatchSeesTheAverage) {
+  // Inside a sphere F_ij = A_j / A (every point sees every area element with the same
+  // cos cos / r^2 weight), so B_i = E_i + rho E_avg / (1 - rho) for any emission pattern. A
+  // 24 x 48 UV sphere with the upper half emitting. Tolerance 1%: the facets' flatness moves
+  // F_ij from A_j / A by the polygon-vs-sphere difference (about 0.5% here, measured) and the
+  // hemicube at res 128 adds ~1e-3.
+  GltfBuilder b;
+  int lit = b.addMaterial({"lit", glm::dvec3(0.6), glm::dvec3(1.0), 3.0});
+  int dark = b.addMaterial({"dark", glm::dvec3(0.6)});
+  const int nu = 48, nv = 24;
+  auto pos = [&](int i, int j) {
+    const double th = M_PI * j / nv, ph = 2 * M_PI * i / nu;
+    return glm::vec3(float(std::sin(th) * std::cos(ph)), float(std::sin(th) * std::sin(ph)), float(std::cos(th)));
+  };
+  for (int half = 0; half < 2; ++half) {
+    MeshSpec m;
+    m.name = half ? "lower" : "upper";
+    m.material = half ? dark : lit;
+    for (int j = half * nv / 2; j < (half + 1) * nv / 2; ++j)
+      for (int i = 0; i < nu; ++i) {
+        // Each facet's triangles, wound to face the centre (checked, not assumed).
+        const glm::vec3 a = pos(i, j), c = pos(i + 1, j), d = pos(i + 1, j + 1), e = pos(i, j + 1);
+        auto tri = [&](glm::vec3 p, glm::vec3 q, glm::vec3 t) {
+          if (glm::dot(glm::cross(q - p, t - p), p + q + t) > 0) std::swap(q, t);  // outward: flip
+          const uint32_t base = uint32_t(m.positions.size());
+          m.positions.insert(m.positions.end(), {p, q, t});
+          m.indices.insert(m.indices.end(), {base, base + 1, base + 2});
+        };
+        if (j != 0) tri(a, c, d);
+        if (j != nv - 1) tri(a, d, e);
+      }
+    b.addMesh(m);
+  }
+  TestScene s = makeScene(b, 1.0);  // one patch per facet
+  Solutions r = solveBoth(s, 128);
+  double A = 0, EA = 0;
+  for (PatchId p = 0; p < s.patches.size(); ++p) {
+    A += s.patches.area[p];
+    EA += s.patches.area[p] * s.patches.emission[p].x;
+  }
+  const double Eavg = EA / A, rho = 0.6;
+  double worst = 0;
+  for (PatchId p = 0; p < s.patches.size(); ++p) {
+    const double expected = s.patches.emission[p].x + rho * Eavg / (1 - rho);
+    worst = std::max(worst, std::abs(r.gaussSeidel.B[p].x - expected) / expected);
+  }
+  EXPECT_LT(worst, 0.01);
+}
+
+TEST(Solvers, HardCasesStayFiniteAndAccurate) {
+  const Solutions base = solveBoth(makeScene(litRoom(false), 0.1));
+  auto nodeB = [](const TestScene& s, const Radiosity& r, NodeId n) {
+    glm::dvec3 sum(0.0);
+    double a = 0;
+    for (PatchId p = 0; p < s.patches.size(); ++p)
+      if (s.patches.node[p] == n) {
+        sum += s.patches.area[p] * r.B[p];
+        a += s.patches.area[p];
+      }
+    return sum / a;
+  };
+  const TestScene ref = makeScene(litRoom(false), 0.1);
+
+  {
+    SCOPED_TRACE("moved 1e5 from the origin");
+    GltfBuilder b = litRoom(false);
+    nlohmann::json j = b.json();
+    for (auto& n : j["nodes"]) n["translation"] = {1e5, -1e5, 1e5};
+    const std::string path = tempDir() + "/far.gltf";
+    writeFile(path, j.dump());
+    TestScene far;
+    far.level = loadLevel(path);
+    far.surfaces = buildSurfaces(far.level);
+    PatchSettings ps;
+    ps.patchSize = 0.1;
+    far.patches = buildPatches(far.level, far.surfaces, ps);
+    ASSERT_EQ(far.patches.size(), ref.patches.size());
+    Solutions r = solveBoth(far);
+    // 1e-6: positions at 1e5 keep 1e-11 absolute precision in double, so the hemicube sees the
+    // same picture except for pixel centres within that of an edge.
+    for (NodeId n = 0; n < 2; ++n)
+      for (int c = 0; c < 3; ++c)
+        EXPECT_NEAR(nodeB(far, r.gaussSeidel, n)[c], nodeB(ref, base.gaussSeidel, n)[c], 1e-6 * nodeB(ref, base.gaussSeidel, n)[c]);
+  }
+  {
+    SCOPED_TRACE("rho = 0.999 furnace");
+    GltfBuilder b = furnaceRoom(0.999, 1.0);
+    const std::string path = tempDir() + "/r.gltf";
+    b.write(path);
+    TestScene s;
+    s.level = loadLevel(path);
+    s.surfaces = buildSurfaces(s.level);
+    PatchSettings ps;
+    ps.patchSize = 0.5;
+    ps.maxReflectance = 0.9995;  // let 0.999 through unclamped
+    s.patches = buildPatches(s.level, s.surfaces, ps);
+    Solutions r = solveBoth(s);
+    for (const Radiosity* sol : {&r.progressive, &r.gaussSeidel}) {
+      EXPECT_TRUE(sol->converged) << toString(sol->method);
+      for (PatchId p = 0; p < s.patches.size(); ++p) ASSERT_NEAR(sol->B[p].x, 1000.0, 1e-6 * 1000.0);
+    }
+  }
+  {
+    SCOPED_TRACE("an emitter 1e6 times brighter: linear superposition holds");
+    // B is linear in E: solving with lamp E x 1e6 must give 1e6 x the lamp's share plus the
+    // dim emitter's share. Checked by solving each alone and both together, to 1e-9 relative
+    // (solver tolerance 1e-11 on a B range of 1e6).
+    auto scene = [](double lampE, double dimE) {
+      GltfBuilder b;
+      int wall = b.addMaterial({"wall", {0.7, 0.6, 0.5}});
+      int lamp = b.addMaterial({"lamp", {0.8, 0.8, 0.8}, {1, 1, 1}, lampE});
+      int dim = b.addMaterial({"dim", {0.5, 0.5, 0.5}, {1, 1, 1}, dimE});
+      b.addMesh(roomBox("room", {0, 0, 0}, {2, 1.5f, 1}, wall));
+      b.addMesh(quadXY("lamp", {0.8f, 0.6f}, {1.2f, 0.9f}, 0.999f, true, lamp));
+      b.addMesh(quadXY("dim", {0.2f, 0.2f}, {0.4f, 0.4f}, 0.001f, false, dim));
+      return makeScene(b, 0.2);
+    };
+    const TestScene both = scene(1e6, 1.0), bright = scene(1e6, 1e-300), faint = scene(1e-300, 1.0);
+    const Solutions rb = solveBoth(both), r1 = solveBoth(bright), r2 = solveBoth(faint);
+    for (PatchId p = 0; p < both.patches.size(); ++p) {
+      ASSERT_TRUE(std::isfinite(rb.progressive.B[p].x));
+      const double sum = r1.gaussSeidel.B[p].x + r2.gaussSeidel.B[p].x;
+      EXPECT_NEAR(rb.gaussSeidel.B[p].x, sum, 1e-9 * 1e6 + 1e-9 * sum);
+    }
+  }
+  {
+    SCOPED_TRACE("plates 1e-4 apart");
+    // Two unit plates facing each other 1e-4 apart: F = 0.99990 (Howell C-11). Centre hemicubes
+    // see the other plate over the whole hemisphere but a 1e-4 band at the horizon.
+    GltfBuilder b;
+    b.addMesh(quadXY("bottom", {0, 0}, {1, 1}, 0, false, -1));
+    b.addMesh(quadXY("top", {0, 0}, {1, 1}, 1e-4f, true, -1));
+    TestScene s = makeScene(b, 0.25);
+    auto F = nodeFormFactors(s, FormFactorSettings{});
+    EXPECT_NEAR(F[0][1], ffParallelRectangles(1, 1, 1e-4), 2e-3);
+  }
+  {
+    SCOPED_TRACE("a floor cut into slivers of aspect 1e4");
+    // The same room with its floor given as 1 x 1e-4 strips: grouping makes it one surface and
+    // the patches are the same cells, so node radiosities match the plain room to 1e-6.
+    GltfBuilder b;
+    int wall = b.addMaterial({"wall", {0.7, 0.6, 0.5}});
+    int lamp = b.addMaterial({"lamp", {0.8, 0.8, 0.8}, {1.0, 0.9, 0.8}, 50.0});
+    MeshSpec room = roomBox("room", {0, 0, 0}, {2, 1.5f, 1}, wall);
+    room.indices.erase(room.indices.begin(), room.indices.begin() + 6);  // drop the floor...
+    b.addMesh(room);
+    b.addMesh(quadXY("lamp", {0.8f, 0.6f}, {1.2f, 0.9f}, 0.999f, true, lamp));
+    MeshSpec floor;  // ...and add it back as 2 x 15000 strips along x, 1e-4 wide
+    floor.name = "floor";
+    floor.material = wall;
+    const int strips = 15000;
+    for (int k = 0; k <= strips; ++k) {
+      const float y = 1.5f * k / strips;
+      floor.positions.push_back({0, y, 0});
+      floor.positions.push_back({2, y, 0});
+    }
+    for (uint32_t k = 0; k < strips; ++k)
+      floor.indices.insert(floor.indices.end(), {2 * k, 2 * k + 1, 2 * k + 3, 2 * k, 2 * k + 3, 2 * k + 2});
+    b.addMesh(floor);
+    TestScene s = makeScene(b, 0.1);
+    Solutions r = solveBoth(s);
+    // Node 0 here is the walls without the floor: compare the lamp's node and all energy.
+    for (int c = 0; c < 3; ++c) {
+      EXPECT_NEAR(r.gaussSeidel.energy.absorbed[c], base.gaussSeidel.energy.absorbed[c], 1e-6 * base.gaussSeidel.energy.absorbed[c]);
+      EXPECT_NEAR(nodeB(s, r.gaussSeidel, 1)[c], nodeB(ref, base.gaussSeidel, 1)[c], 1e-3 * nodeB(ref, base.gaussSeidel, 1)[c]);
+    }
+  }
+}
