@@ -1,6 +1,6 @@
 // The bake and compare commands: run the stages in order, time each (SPEC.md timings_s), and
-// assemble the report. Progressive refinement computes its rows on demand, so its form-factor
-// time is measured inside the solve by a timing wrapper around the engine.
+// assemble the report. Progressive refinement computes its rows on demand; the solver reports
+// the wall time of those row computations, which is the form-factor phase.
 #include "app/bake.h"
 
 #include <algorithm>
@@ -24,22 +24,6 @@ namespace {
 using Clock = std::chrono::steady_clock;
 double since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
 nlohmann::json vec(const glm::dvec3& v) { return {v.x, v.y, v.z}; }
-
-// Rows from another engine, with the time spent in them added up.
-class TimedEngine final : public FormFactorEngine {
- public:
-  explicit TimedEngine(FormFactorEngine& inner) : inner_(inner) {}
-  void row(PatchId i, unsigned worker, FormFactorRow* out) override {
-    const auto t0 = Clock::now();
-    inner_.row(i, worker, out);
-    seconds += since(t0);
-  }
-  unsigned workers() const override { return inner_.workers(); }
-  double seconds = 0.0;
-
- private:
-  FormFactorEngine& inner_;
-};
 
 nlohmann::json settingsJson(const BakeSettings& s, const Scene& scene) {
   return {{"patch_size", scene.patches.patchSize},
@@ -168,11 +152,10 @@ nlohmann::json runBake(const BakeSettings& s, std::ostream& err) {
     sbar.finish();
   } else {
     std::unique_ptr<FormFactorEngine> engine = makeFormFactorEngine(scene.patches, s.formFactors, scene.level.size());
-    TimedEngine timed(*engine);
     ProgressBar bar(err, "solve", !s.quiet);
-    r = solveProgressive(scene.patches, timed, prep.directH, s.solver, bar.callback());
+    r = solveProgressive(scene.patches, *engine, prep.directH, s.solver, bar.callback());
     bar.finish();
-    ffSeconds = timed.seconds;
+    ffSeconds = r.rowSeconds;
   }
   checkFinite(r, scene.level.path);
   scene.timings.add("formfactors", ffSeconds);

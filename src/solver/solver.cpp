@@ -26,6 +26,7 @@
 #include <fmt/format.h>
 
 #include "common/error.h"
+#include "common/parallel.h"
 
 namespace baker {
 namespace {
@@ -93,42 +94,71 @@ Radiosity solveProgressive(const Patches& P, FormFactorEngine& engine, const std
   std::vector<uint8_t> cached(n, 0);
   glm::dvec3 backFlux(0.0);
   double cacheBytes = 0.0;
-  FormFactorRow scratch;
+  constexpr size_t kBatch = 16;
+  std::vector<std::pair<double, PatchId>> batch;
+  std::vector<PatchId> missing;
+  std::vector<FormFactorRow> batchRows;
+  std::vector<double> batchBack;
   double unshotFlux = emitted;
   auto record = [&](uint64_t it) { r.history.push_back({it, seconds(t0), emitted > 0 ? unshotFlux / emitted : 0.0}); };
   record(0);
   if (emitted > 0.0) {
-    for (uint64_t it = 1; it <= maxIter; ++it) {
-      if (unshotFlux <= s.tolerance * emitted) {
-        r.converged = true;
-        break;
-      }
-      // The shooter: most unshot flux. A linear scan, O(N) against the O(N) of the shot itself.
-      PatchId best = 0;
-      double bestFlux = -1.0;
+    uint64_t it = 1;  // the number of the next shot
+    while (it <= maxIter && unshotFlux > s.tolerance * emitted) {
+      // The shooters: the kBatch patches with the most unshot flux (ties by id). Their missing
+      // rows are computed in parallel, then they shoot one after another in that order, each
+      // with the unshot light it holds at its turn. kBatch is fixed, never the thread count, so
+      // results do not depend on --threads.
+      batch.clear();
       for (PatchId i = 0; i < n; ++i) {
         const double f = sum3(unshot[i]) * P.area[i];
-        if (f > bestFlux) {
-          bestFlux = f;
-          best = i;
+        if (f <= 0.0) continue;
+        if (batch.size() < kBatch) {
+          batch.push_back({f, i});
+          std::push_heap(batch.begin(), batch.end(), std::greater<>());
+        } else if (f > batch.front().first) {
+          std::pop_heap(batch.begin(), batch.end(), std::greater<>());
+          batch.back() = {f, i};
+          std::push_heap(batch.begin(), batch.end(), std::greater<>());
         }
       }
-      const FormFactorRow* row = &scratch;
+      if (batch.empty()) break;
+      std::sort(batch.begin(), batch.end(), [](const auto& x, const auto& y) {
+        return x.first > y.first || (x.first == y.first && x.second < y.second);
+      });
+      missing.clear();
+      for (const auto& [f, i] : batch)
+        if (!cached[i]) missing.push_back(i);
+      batchRows.resize(missing.size());
+      batchBack.resize(missing.size());
+      const auto tRows = std::chrono::steady_clock::now();
+      parallelFor(missing.size(), std::min<unsigned>(engine.workers(), unsigned(missing.size())),
+                  [&](size_t k, unsigned worker) {
+                    engine.row(missing[k], worker, &batchRows[k]);
+                    batchBack[k] = engine.lastBackfaceFraction(worker);
+                  });
+      r.rowSeconds += seconds(tRows);
+      for (size_t k = 0; k < missing.size(); ++k) {
+        const PatchId i = missing[k];
+        const double bytes = double(batchRows[k].size()) * sizeof(batchRows[k][0]);
+        if (cacheBytes + bytes <= s.rowCacheBytes) {
+          cache[i] = std::move(batchRows[k]);
+          cachedBack[i] = batchBack[k];
+          cached[i] = 1;
+          cacheBytes += bytes;
+        }
+      }
+      for (size_t bi = 0; bi < batch.size() && it <= maxIter; ++bi) {
+      const PatchId best = batch[bi].second;
+      const FormFactorRow* row = nullptr;
       double back = 0.0;
       if (cached[best]) {
         row = &cache[best];
         back = cachedBack[best];
       } else {
-        engine.row(best, 0, &scratch);
-        back = engine.lastBackfaceFraction(0);
-        const double bytes = double(scratch.size()) * sizeof(scratch[0]);
-        if (cacheBytes + bytes <= s.rowCacheBytes) {
-          cache[best] = scratch;
-          cachedBack[best] = back;
-          cached[best] = 1;
-          cacheBytes += bytes;
-          row = &cache[best];
-        }
+        const size_t k = size_t(std::find(missing.begin(), missing.end(), best) - missing.begin());
+        row = &batchRows[k];
+        back = batchBack[k];
       }
       const glm::dvec3 shoot = unshot[best] * P.area[best];
       backFlux += shoot * back;
@@ -140,17 +170,17 @@ Radiosity solveProgressive(const Patches& P, FormFactorEngine& engine, const std
         r.B[j] += dB;
         unshot[j] += dB;
       }
-      // Recomputed, not updated incrementally, so rounding never drifts over 1e6 shots.
-      if (it % 64 == 0 || it == maxIter) {
-        unshotFlux = 0.0;
-        for (PatchId i = 0; i < n; ++i) unshotFlux += sum3(unshot[i]) * P.area[i];
-      } else {
-        unshotFlux -= sum3(shoot);
-        for (const auto& [j, f] : *row) unshotFlux += sum3(P.reflectance[j] * shoot * f);
-      }
+      unshotFlux -= sum3(shoot);
+      for (const auto& [j, f] : *row) unshotFlux += sum3(P.reflectance[j] * shoot * f);
       r.iterations = it;
       if (it < 64 || it % 16 == 0) record(it);
-      if (progress && it % 32 == 0 && !progress(size_t(std::min(1.0, std::log(std::max(unshotFlux / emitted, 1e-300)) / std::log(s.tolerance)) * 1000), 1000))
+      ++it;
+      if (unshotFlux <= s.tolerance * emitted) break;
+      }
+      // Recomputed each batch, not only updated incrementally, so rounding never drifts.
+      unshotFlux = 0.0;
+      for (PatchId i = 0; i < n; ++i) unshotFlux += sum3(unshot[i]) * P.area[i];
+      if (progress && !progress(size_t(std::min(1.0, std::log(std::max(unshotFlux / emitted, 1e-300)) / std::log(s.tolerance)) * 1000), 1000))
         throw Cancelled();
     }
     unshotFlux = 0.0;

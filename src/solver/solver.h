@@ -52,6 +52,7 @@ struct Radiosity {
   double finalValue = 0.0;  // unshot fraction or residual at the end
   std::vector<HistoryPoint> history;
   double seconds = 0.0;
+  double rowSeconds = 0.0;  // progressive: wall time spent computing form-factor rows
   glm::dvec3 ambient{0.0};  // the ambient exitance added (0 when converged or disabled)
   Energy energy;
 };
