@@ -2,6 +2,7 @@
 // the same entry point as the binary.
 #include <gtest/gtest.h>
 
+#include <filesystem>
 #include <sstream>
 
 #include "app/cli.h"
@@ -80,4 +81,42 @@ TEST(Cli, ExitCodesAndErrorFormat) {
   CliRun help = run({"info", "--help"});
   EXPECT_EQ(help.code, 0);
   EXPECT_NE(help.out.find("--patch-size"), std::string::npos);
+}
+
+TEST(Cli, BakeWritesAReportWithTheSpecKeys) {
+  const std::string dir = tempDir();
+  CliRun r = run({"bake", cornell(), "-o", dir, "--patch-size", "0.08", "--quiet"});
+  ASSERT_EQ(r.code, 0) << r.err;
+  const std::vector<uint8_t> bytes = readFile(dir + "/report.json");
+  auto j = nlohmann::json::parse(std::string(bytes.begin(), bytes.end()));
+  for (const char* k : {"scene", "settings", "plan", "timings_s", "solver", "energy", "nodes"}) EXPECT_TRUE(j.contains(k)) << k;
+  for (const char* k : {"load", "surfaces", "patches", "formfactors", "solve", "write", "total"})
+    EXPECT_TRUE(j["timings_s"].contains(k)) << k;
+  for (const char* k : {"method", "iterations", "converged", "unshot_fraction", "history"}) EXPECT_TRUE(j["solver"].contains(k)) << k;
+  for (const char* k : {"emitted", "absorbed", "escaped"}) EXPECT_EQ(j["energy"][k].size(), 3u) << k;
+  EXPECT_TRUE(j["solver"]["converged"].get<bool>());
+  // The open box lets light out of its front: something escapes, nothing is created.
+  EXPECT_GT(j["energy"]["escaped"][0].get<double>(), 0.0);
+  EXPECT_LT(j["energy"]["absorbed"][0].get<double>(), j["energy"]["emitted"][0].get<double>());
+  for (auto& n : j["nodes"]) EXPECT_TRUE(n.contains("irradiance") && n.contains("radiosity")) << n["name"];
+  // No temporary file is left behind.
+  size_t files = 0;
+  for (auto& e : std::filesystem::directory_iterator(dir)) (void)e, ++files;
+  EXPECT_EQ(files, 1u);
+}
+
+TEST(Cli, CompareAgreesAndGaussSeidelRefusesAHugeMatrix) {
+  const std::string dir = tempDir();
+  CliRun r = run({"compare", cornell(), "-o", dir, "--patch-size", "0.08", "--tolerance", "1e-9", "--json", "--quiet"});
+  ASSERT_EQ(r.code, 0) << r.err;
+  auto j = nlohmann::json::parse(r.out);
+  EXPECT_LT(j["compare"]["max_rel_diff"].get<double>(), 1e-4);
+  EXPECT_TRUE(std::filesystem::exists(dir + "/convergence.svg"));
+  // Exit 4 before allocating: the matrix bound is over a 1 kB limit.
+  CliRun big = run({"bake", cornell(), "--solver", "gauss-seidel", "--max-matrix-memory", "1e-6", "--quiet"});
+  EXPECT_EQ(big.code, 4) << big.err;
+  EXPECT_NE(big.err.find("--max-matrix-memory"), std::string::npos) << big.err;
+  EXPECT_EQ(run({"bake", cornell(), "--solver", "jacobi"}).code, 2);
+  EXPECT_EQ(run({"bake", cornell(), "--samples", "3"}).code, 2);
+  EXPECT_EQ(run({"bake", cornell(), "--hemicube-res", "33"}).code, 2);
 }

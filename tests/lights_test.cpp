@@ -1,0 +1,104 @@
+// Punctual lights: direct irradiance against the closed forms SPEC.md gives (I cos / r^2,
+// I cos for directional, glTF's spot falloff), shadows, and energy with a light inside a room.
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "bspray/occluder.h"
+#include "ff_util.h"
+#include "solver/punctual.h"
+#include "solver/solver.h"
+
+using namespace baker;
+using namespace baker::test;
+
+TEST(PunctualLights, PointLightFollowsTheInverseSquareLaw) {
+  // A 4 x 4 floor under a point light at height 2, offset from the centre. H0 is evaluated at
+  // each patch centroid (one sample), so it must equal I cos(theta) / r^2 there to rounding.
+  GltfBuilder b;
+  b.addMesh(quadXY("floor", {-2, -2}, {2, 2}, 0, false, -1));
+  b.addPointLight("bulb", {0.3, -0.4, 2.0}, 10.0, {1.0, 0.5, 0.25});
+  TestScene s = makeScene(b, 0.5);
+  EmbreeOccluder occ(s.patches, s.level.size());
+  auto H = directPunctualIrradiance(s.level, s.patches, occ, 1, 1);
+  ASSERT_EQ(H.size(), s.patches.size());
+  for (PatchId p = 0; p < s.patches.size(); ++p) {
+    const glm::dvec3 d = glm::dvec3(0.3, -0.4, 2.0) - s.patches.centroid[p];
+    const double r = glm::length(d), cosT = d.z / r;
+    EXPECT_NEAR(H[p].x, 10.0 * cosT / (r * r), 1e-12);
+    EXPECT_NEAR(H[p].z, 0.25 * 10.0 * cosT / (r * r), 1e-12);
+  }
+}
+
+TEST(PunctualLights, BoxCastsAShadow) {
+  // A 0.5-wide plate at height 1 under a light at height 2: patch centroids whose segment to the
+  // light passes through the plate get nothing; the rest get the full inverse-square value.
+  GltfBuilder b;
+  b.addMesh(quadXY("floor", {-2, -2}, {2, 2}, 0, false, -1));
+  b.addMesh(quadXY("plate", {-0.25f, -0.25f}, {0.25f, 0.25f}, 1.0f, true, -1));
+  b.addPointLight("bulb", {0, 0, 2}, 10.0);
+  TestScene s = makeScene(b, 0.25);
+  EmbreeOccluder occ(s.patches, s.level.size());
+  auto H = directPunctualIrradiance(s.level, s.patches, occ, 1, 1);
+  int shadowed = 0, lit = 0;
+  for (PatchId p = 0; p < s.patches.size(); ++p) {
+    if (s.patches.node[p] != 0) continue;
+    const glm::dvec3 c = s.patches.centroid[p];
+    // The shadow of the plate on the floor is [-0.5, 0.5]^2 (similar triangles, ratio 2); a
+    // margin of one patch half-width keeps the test off the edge itself.
+    const double m = std::max(std::abs(c.x), std::abs(c.y));
+    if (m < 0.5 - 0.13) {
+      EXPECT_EQ(H[p].x, 0.0) << "patch at " << c.x << ", " << c.y;
+      ++shadowed;
+    } else if (m > 0.5 + 0.13) {
+      EXPECT_GT(H[p].x, 0.0);
+      ++lit;
+    }
+  }
+  EXPECT_GT(shadowed, 0);
+  EXPECT_GT(lit, 0);
+}
+
+TEST(PunctualLights, SpotAndDirectionalFalloff) {
+  PunctualLight spot;
+  spot.type = LightType::Spot;
+  spot.position = {0, 0, 1};
+  spot.direction = {0, 0, -1};
+  spot.innerCone = 0.2;
+  spot.outerCone = 0.4;
+  spot.intensity = 3.0;
+  glm::dvec3 dir;
+  double dist;
+  // Inside the inner cone: full I / r^2 cos; outside the outer cone: nothing; between: the
+  // glTF smooth falloff ((cd - cos outer) / (cos inner - cos outer))^2.
+  EXPECT_NEAR(punctualIrradiance(spot, {0, 0, 0}, {0, 0, 1}, &dir, &dist).x, 3.0, 1e-12);
+  const double x = std::tan(0.5);
+  EXPECT_EQ(punctualIrradiance(spot, {x, 0, 0}, {0, 0, 1}, &dir, &dist).x, 0.0);
+  const double a = 0.3, xm = std::tan(a), r2 = 1 + xm * xm;
+  const double t = (std::cos(a) - std::cos(0.4)) / (std::cos(0.2) - std::cos(0.4));
+  EXPECT_NEAR(punctualIrradiance(spot, {xm, 0, 0}, {0, 0, 1}, &dir, &dist).x, 3.0 * std::cos(a) / r2 * t * t, 1e-12);
+  PunctualLight sun;
+  sun.type = LightType::Directional;
+  sun.direction = glm::normalize(glm::dvec3(1, 0, -1));
+  sun.intensity = 2.0;
+  EXPECT_NEAR(punctualIrradiance(sun, {5, 5, 0}, {0, 0, 1}, &dir, &dist).x, 2.0 / std::sqrt(2.0), 1e-12);
+}
+
+TEST(PunctualLights, LightInAClosedRoomConservesEnergy) {
+  // All light the bulb delivers is absorbed: emitted (sum A H0) = absorbed to 1e-6 (solver
+  // tolerance 1e-11, closed-room row sums exact to 1e-9).
+  GltfBuilder b;
+  int wall = b.addMaterial({"wall", {0.6, 0.5, 0.4}});
+  b.addMesh(roomBox("room", {0, 0, 0}, {2, 1.5f, 1}, wall));
+  b.addPointLight("bulb", {1.0, 0.7, 0.6}, 5.0);
+  TestScene s = makeScene(b, 0.15);
+  EmbreeOccluder occ(s.patches, s.level.size());
+  auto H0 = directPunctualIrradiance(s.level, s.patches, occ, 1, 1);
+  FormFactorSettings fs;
+  fs.resolution = 64;
+  auto engine = makeFormFactorEngine(s.patches, fs, s.level.size());
+  SolverSettings ss;
+  ss.tolerance = 1e-11;
+  Radiosity r = solveProgressive(s.patches, *engine, H0, ss);
+  for (int c = 0; c < 3; ++c) EXPECT_NEAR(r.energy.absorbed[c], r.energy.emitted[c], 1e-6 * r.energy.emitted[c]);
+}
