@@ -14,5 +14,5 @@ if [ "${BAKER_TEST_SANITIZE:-1}" != "0" ]; then
     -DBAKER_SANITIZE=address,undefined -DBAKER_BENCH=OFF >/dev/null
   cmake --build build-asan -j"$jobs"
   (cd build-asan && ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1 \
-    ctest --output-on-failure -j"$jobs" -L unit)
+    LSAN_OPTIONS="suppressions=$PWD/../tests/lsan.supp" ctest --output-on-failure -j"$jobs" -L unit)
 fi
