@@ -78,16 +78,22 @@ struct TestScene {
   Patches patches;
 };
 
-inline TestScene makeScene(const GltfBuilder& b, double patchSize) {
-  const std::string path = tempDir() + "/scene.gltf";
-  b.write(path);
+// Level file -> surfaces -> patches, as the commands do.
+inline TestScene loadScene(const std::string& path, double patchSize, double maxReflectance = 0.99) {
   TestScene s;
   s.level = loadLevel(path);
   s.surfaces = buildSurfaces(s.level);
   PatchSettings ps;
   ps.patchSize = patchSize;
+  ps.maxReflectance = maxReflectance;
   s.patches = buildPatches(s.level, s.surfaces, ps);
   return s;
+}
+
+inline TestScene makeScene(const GltfBuilder& b, double patchSize, double maxReflectance = 0.99) {
+  const std::string path = tempDir() + "/scene.gltf";
+  b.write(path);
+  return loadScene(path, patchSize, maxReflectance);
 }
 
 inline std::vector<std::vector<double>> nodeFormFactors(const TestScene& s, const FormFactorSettings& fs) {

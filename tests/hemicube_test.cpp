@@ -65,6 +65,19 @@ GltfBuilder perpendicularSquares() {
   return b;
 }
 
+// A 1 mm patch under a 1 x 0.7 rectangle at height 1, placed so no edge is on a pixel line, and
+// its form factor by superposition of four Howell B-3 corner rectangles.
+TestScene elementUnderRectangle() {
+  GltfBuilder b;
+  b.addMesh(quadXY("dA", {-0.0005f, -0.0005f}, {0.0005f, 0.0005f}, 0, false, -1));
+  b.addMesh(quadXY("rect", {-0.23f, -0.31f}, {0.77f, 0.39f}, 1, true, -1));
+  return makeScene(b, 1.0);
+}
+double elementUnderRectangleExact() {
+  return ffPointToCornerRectangle(0.23, 0.31, 1) + ffPointToCornerRectangle(0.77, 0.31, 1) +
+         ffPointToCornerRectangle(0.23, 0.39, 1) + ffPointToCornerRectangle(0.77, 0.39, 1);
+}
+
 }  // namespace
 
 TEST(DeltaFormFactors, NormalisedToOneAndRawSumConvergesAsResSquared) {
@@ -110,13 +123,9 @@ TEST(Hemicube, DifferentialElementToARectangle) {
   // against the B-3 closed form by superposition. One hemicube: the per-hemicube pixel bound
   // 4/(pi R) applies. (The error of one fixed configuration is not monotone in R: it depends on
   // where each edge falls inside its pixel column; the averaged sequence is tested below.)
-  GltfBuilder b;
-  b.addMesh(quadXY("dA", {-0.0005f, -0.0005f}, {0.0005f, 0.0005f}, 0, false, -1));
-  b.addMesh(quadXY("rect", {-0.23f, -0.31f}, {0.77f, 0.39f}, 1, true, -1));
-  TestScene s = makeScene(b, 1.0);
+  const TestScene s = elementUnderRectangle();
   ASSERT_EQ(s.patches.size(), 2u);
-  const double exact = ffPointToCornerRectangle(0.23, 0.31, 1) + ffPointToCornerRectangle(0.77, 0.31, 1) +
-                       ffPointToCornerRectangle(0.23, 0.39, 1) + ffPointToCornerRectangle(0.77, 0.39, 1);
+  const double exact = elementUnderRectangleExact();
   for (int res : {32, 128, 512}) {
     SCOPED_TRACE(res);
     const double f = nodeFormFactors(s, hemicube(res))[0][1];
@@ -254,12 +263,8 @@ TEST(Hemicube, ReciprocityInAFurnishedRoom) {
 TEST(Hemicube, ErrorFallsWithResolutionAndSubsampling) {
   // Resolution, with random rotation (so no edge stays on a pixel line): error of one small
   // patch to a rectangle, R = 16 ... 512.
-  GltfBuilder b;
-  b.addMesh(quadXY("dA", {-0.0005f, -0.0005f}, {0.0005f, 0.0005f}, 0, false, -1));
-  b.addMesh(quadXY("rect", {-0.23f, -0.31f}, {0.77f, 0.39f}, 1, true, -1));
-  TestScene s = makeScene(b, 1.0);
-  const double exact = ffPointToCornerRectangle(0.23, 0.31, 1) + ffPointToCornerRectangle(0.77, 0.31, 1) +
-                       ffPointToCornerRectangle(0.23, 0.39, 1) + ffPointToCornerRectangle(0.77, 0.39, 1);
+  const TestScene s = elementUnderRectangle();
+  const double exact = elementUnderRectangleExact();
   // RMS error over 16 random rotations at each R: aliasing averages out, leaving the O(1/R)
   // trend (each step of 4x in R must cut the RMS error by at least 2x).
   std::vector<double> errs;

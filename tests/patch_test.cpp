@@ -7,7 +7,7 @@
 #include <cmath>
 
 #include "common/error.h"
-#include "gltf_builder.h"
+#include "ff_util.h"
 #include "patch/patch.h"
 
 using namespace baker;
@@ -15,24 +15,9 @@ using namespace baker::test;
 
 namespace {
 
-struct Built {
-  Level level;
-  Surfaces surfaces;
-  Patches patches;
-};
+using Built = TestScene;
 
-Built build(const GltfBuilder& b, double patchSize, double maxRho = 0.99) {
-  const std::string path = tempDir() + "/p.gltf";
-  b.write(path);
-  Built out;
-  out.level = loadLevel(path);
-  out.surfaces = buildSurfaces(out.level);
-  PatchSettings ps;
-  ps.patchSize = patchSize;
-  ps.maxReflectance = maxRho;
-  out.patches = buildPatches(out.level, out.surfaces, ps);
-  return out;
-}
+Built build(const GltfBuilder& b, double patchSize, double maxRho = 0.99) { return makeScene(b, patchSize, maxRho); }
 
 bool insideTriangle2(glm::dvec2 p, glm::dvec2 a, glm::dvec2 b, glm::dvec2 c, double tol) {
   auto edge = [](glm::dvec2 u, glm::dvec2 v, glm::dvec2 q) {

@@ -129,17 +129,8 @@ TEST(Solvers, ProgressiveAndGaussSeidelAgree) {
   // the brightest are compared absolutely (their relative error is all rounding).
   for (bool cornell : {false, true}) {
     SCOPED_TRACE(cornell ? "cornell" : "lit room");
-    TestScene s;
-    if (cornell) {
-      const std::string path = std::string(std::getenv("BAKER_SOURCE_DIR")) + "/data/cornell/cornell_box.gltf";
-      s.level = loadLevel(path);
-      s.surfaces = buildSurfaces(s.level);
-      PatchSettings ps;
-      ps.patchSize = 0.05;
-      s.patches = buildPatches(s.level, s.surfaces, ps);
-    } else {
-      s = makeScene(litRoom(), 0.1);
-    }
+    const TestScene s = cornell ? loadScene(std::string(std::getenv("BAKER_SOURCE_DIR")) + "/data/cornell/cornell_box.gltf", 0.05)
+                                : makeScene(litRoom(), 0.1);
     Solutions r = solveBoth(s);
     double maxB = 0;
     for (auto& b : r.gaussSeidel.B) maxB = std::max({maxB, b.x, b.y, b.z});
@@ -223,12 +214,7 @@ TEST(Solvers, HardCasesStayFiniteAndAccurate) {
     for (auto& n : j["nodes"]) n["translation"] = {1e5, -1e5, 1e5};
     const std::string path = tempDir() + "/far.gltf";
     writeFile(path, j.dump());
-    TestScene far;
-    far.level = loadLevel(path);
-    far.surfaces = buildSurfaces(far.level);
-    PatchSettings ps;
-    ps.patchSize = 0.1;
-    far.patches = buildPatches(far.level, far.surfaces, ps);
+    const TestScene far = loadScene(path, 0.1);
     ASSERT_EQ(far.patches.size(), ref.patches.size());
     Solutions r = solveBoth(far);
     // 1e-6: positions at 1e5 keep 1e-11 absolute precision in double, so the hemicube sees the
@@ -239,16 +225,7 @@ TEST(Solvers, HardCasesStayFiniteAndAccurate) {
   }
   {
     SCOPED_TRACE("rho = 0.999 furnace");
-    GltfBuilder b = furnaceRoom(0.999, 1.0);
-    const std::string path = tempDir() + "/r.gltf";
-    b.write(path);
-    TestScene s;
-    s.level = loadLevel(path);
-    s.surfaces = buildSurfaces(s.level);
-    PatchSettings ps;
-    ps.patchSize = 0.5;
-    ps.maxReflectance = 0.9995;  // let 0.999 through unclamped
-    s.patches = buildPatches(s.level, s.surfaces, ps);
+    const TestScene s = makeScene(furnaceRoom(0.999, 1.0), 0.5, 0.9995);  // 0.999 unclamped
     Solutions r = solveBoth(s);
     for (const Radiosity* sol : {&r.progressive, &r.gaussSeidel}) {
       EXPECT_TRUE(sol->converged) << toString(sol->method);
