@@ -19,10 +19,10 @@ namespace {
 // only to 1e-9.
 constexpr double kTight = 1e-11;
 
-SolverSettings tight(SolverMethod m) {
+SolverSettings tight(SolverMethod m, double tolerance = kTight) {
   SolverSettings s;
   s.method = m;
-  s.tolerance = kTight;
+  s.tolerance = tolerance;
   s.maxIterations = 50000000;
   return s;
 }
@@ -33,18 +33,18 @@ struct Solutions {
   double reciprocityDefect = 0.0;
 };
 
-Solutions solveBoth(const TestScene& scene, int res = 64) {
+Solutions solveBoth(const TestScene& scene, int res = 64, double tolerance = kTight) {
   FormFactorSettings fs;
   fs.resolution = res;
   FormFactorMatrix F = computeFormFactorMatrix(scene.patches, fs, scene.level.size());
   Solutions out;
   auto engine = makeFormFactorEngine(scene.patches, fs, scene.level.size());
-  out.rawProgressive = solveProgressive(scene.patches, *engine, {}, tight(SolverMethod::Progressive));
+  out.rawProgressive = solveProgressive(scene.patches, *engine, {}, tight(SolverMethod::Progressive, tolerance));
   balanceReciprocity(scene.patches, &F);
   out.reciprocityDefect = F.reciprocityDefect;
-  out.gaussSeidel = solveGaussSeidel(scene.patches, F, {}, tight(SolverMethod::GaussSeidel));
+  out.gaussSeidel = solveGaussSeidel(scene.patches, F, {}, tight(SolverMethod::GaussSeidel, tolerance));
   MatrixRowEngine rows(F);
-  out.progressive = solveProgressive(scene.patches, rows, {}, tight(SolverMethod::Progressive));
+  out.progressive = solveProgressive(scene.patches, rows, {}, tight(SolverMethod::Progressive, tolerance));
   return out;
 }
 
@@ -297,4 +297,58 @@ TEST(Solvers, HardCasesStayFiniteAndAccurate) {
       EXPECT_NEAR(nodeB(s, r.gaussSeidel, 1)[c], nodeB(ref, base.gaussSeidel, 1)[c], 1e-3 * nodeB(ref, base.gaussSeidel, 1)[c]);
     }
   }
+}
+
+TEST(Solvers, PatchesTenThousandTimesSmallerThanTheirNeighbours) {
+  // A 1 mm x 1 mm lamp (area 1e-6, against 1e-2 for the 0.1 m patches around it) with E = 1e4,
+  // against a 0.1 m lamp with E = 1: the same flux, 0.9 m above the floor. The floor's average
+  // irradiance must agree to 2%: a 0.1 m source at 0.9 m differs from a point source by about
+  // (0.1 / 0.9)^2 = 1.2% in its form factors. Both solutions finite, energy conserved to 1e-6.
+  auto room = [](float half, double E) {
+    GltfBuilder b;
+    int wall = b.addMaterial({"wall", {0.6, 0.6, 0.6}});
+    int lamp = b.addMaterial({"lamp", {0.5, 0.5, 0.5}, {1, 1, 1}, E});
+    b.addMesh(roomBox("room", {0, 0, 0}, {2, 1.5f, 1}, wall));
+    b.addMesh(quadXY("lamp", {1 - half, 0.75f - half}, {1 + half, 0.75f + half}, 0.9f, true, lamp));
+    return makeScene(b, 0.1);
+  };
+  const TestScene tiny = room(0.0005f, 1e4), plain = room(0.05f, 1.0);
+  // SPEC.md's Gauss-Seidel criterion is relative to the largest B, here the 1e4 lamp: at 1e-11
+  // it would allow 1e-7 changes in a room whose B is ~1e-2. Solving to 1e-15 keeps the room's
+  // error below 1e-9 (B_max 1e4 carries 1e-12 rounding, so 1e-15 is still reachable).
+  const Solutions a = solveBoth(tiny, 64, 1e-15), c = solveBoth(plain);
+  auto floorH = [](const TestScene& s, const Radiosity& r) {
+    double num = 0, den = 0;
+    for (PatchId p = 0; p < s.patches.size(); ++p)
+      if (s.patches.node[p] == 0 && s.patches.normal[p].z > 0.5 && s.patches.centroid[p].z < 1e-6) {
+        num += s.patches.area[p] * r.H[p].x;
+        den += s.patches.area[p];
+      }
+    return num / den;
+  };
+  for (const Radiosity* sol : {&a.progressive, &a.gaussSeidel}) {
+    SCOPED_TRACE(toString(sol->method));
+    for (PatchId p = 0; p < tiny.patches.size(); ++p) ASSERT_TRUE(std::isfinite(sol->B[p].x) && std::isfinite(sol->H[p].x));
+    EXPECT_NEAR(sol->energy.absorbed.x, sol->energy.emitted.x, 1e-6 * sol->energy.emitted.x);
+  }
+  const double ht = floorH(tiny, a.gaussSeidel), hp = floorH(plain, c.gaussSeidel);
+  EXPECT_GT(ht, 0.0);
+  EXPECT_NEAR(ht, hp, 0.02 * hp);
+  EXPECT_NEAR(floorH(tiny, a.progressive), ht, 1e-4 * ht);
+}
+
+TEST(Solvers, OvershootingReachesTheSameAnswerInFewerShots) {
+  // Over-relaxed shooting (w = 1.2) solves the same system: B within 1e-6 of plain shooting at
+  // tolerance 1e-11, in fewer shots (measured: about half on closed rooms).
+  const TestScene s = makeScene(litRoom(), 0.1);
+  FormFactorSettings fs;
+  fs.resolution = 64;
+  FormFactorMatrix F = computeFormFactorMatrix(s.patches, fs, s.level.size());
+  MatrixRowEngine rows(F);
+  SolverSettings plain = tight(SolverMethod::Progressive), over = plain;
+  over.overshoot = 1.2;
+  const Radiosity a = solveProgressive(s.patches, rows, {}, plain), b = solveProgressive(s.patches, rows, {}, over);
+  ASSERT_TRUE(a.converged && b.converged);
+  EXPECT_LT(b.iterations, a.iterations);
+  for (PatchId p = 0; p < s.patches.size(); ++p) EXPECT_NEAR(b.B[p].x, a.B[p].x, 1e-6 * std::max(a.B[p].x, 1e-3));
 }

@@ -38,6 +38,7 @@ nlohmann::json settingsJson(const BakeSettings& s, const Scene& scene) {
           {"tolerance", s.solver.tolerance},
           {"max_iterations", s.solver.maxIterations},
           {"ambient", s.solver.ambient},
+          {"overshoot", s.solver.overshoot},
           {"max_matrix_memory", s.solver.maxMatrixBytes > 0 ? s.solver.maxMatrixBytes : defaultMatrixMemoryLimit()},
           {"shadows", "embree"}};
 }

@@ -33,6 +33,7 @@ struct Options {
   double tolerance = 1e-3;
   uint64_t maxIterations = 0;
   bool noAmbient = false;
+  double overshoot = 1.0;
   double maxMatrixMemoryGB = 0.0;
   std::string outDir;
 };
@@ -106,6 +107,9 @@ void addSolverOptions(CLI::App* cmd, Options& o, bool chooseSolver) {
   cmd->add_option("--max-iterations", o.maxIterations, "Stop after this many shots or sweeps (0 = 100 x patches)")
       ->capture_default_str();
   cmd->add_flag("--no-ambient", o.noAmbient, "Progressive: do not add the ambient term to an unconverged result");
+  cmd->add_option("--overshoot", o.overshoot, "Progressive: shoot this times the unshot light (over-relaxation)")
+      ->check(CLI::Range(1.0, 1.9))
+      ->capture_default_str();
   cmd->add_option("--max-matrix-memory", o.maxMatrixMemoryGB, "Gauss-Seidel: largest matrix in GB (default half the RAM)")
       ->check(CLI::Range(1e-6, 1e6));
 }
@@ -121,6 +125,7 @@ BakeSettings bakeSettings(const Options& o) {
   b.solver.tolerance = o.tolerance;
   b.solver.maxIterations = o.maxIterations;
   b.solver.ambient = !o.noAmbient;
+  b.solver.overshoot = o.overshoot;
   b.solver.maxMatrixBytes = o.maxMatrixMemoryGB * 1e9;
   b.quiet = o.quiet;
   return b;

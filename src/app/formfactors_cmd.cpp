@@ -31,6 +31,8 @@ void printFormFactors(const Scene& scene, const FormFactorSettings& fs, const Fo
   for (size_t I = 0; I < n; ++I)
     for (size_t J = 0; J < n; ++J) F[I * n + J] = area[I] > 0 ? F[I * n + J] / area[I] : 0.0;
 
+  // How far the midpoint delta form factors summed from 1 before normalisation (issue 3).
+  const double rawSumError = fs.method == FormFactorMethod::Raycast ? 0.0 : makeDeltaFormFactors(fs.resolution).rawSum - 1.0;
   if (asJson) {
     nlohmann::json matrix = nlohmann::json::array();
     for (size_t I = 0; I < n; ++I) matrix.push_back(std::vector<double>(F.begin() + I * n, F.begin() + (I + 1) * n));
@@ -40,6 +42,7 @@ void printFormFactors(const Scene& scene, const FormFactorSettings& fs, const Fo
                           {"resolution", fs.resolution},
                           {"samples", fs.samples},
                           {"rotate", fs.rotate},
+                          {"delta_ff_raw_sum_error", rawSumError},
                           {"nodes", names},
                           {"matrix", matrix},
                           {"time_s", m.seconds}}},
@@ -51,6 +54,8 @@ void printFormFactors(const Scene& scene, const FormFactorSettings& fs, const Fo
   out << fmt::format("form factors: {} (resolution {}, {} hemicube{} per patch{}), {} patches, {:.3f} s\n",
                      toString(fs.method), fs.resolution, fs.samples, fs.samples == 1 ? "" : "s",
                      fs.rotate ? ", rotated" : "", P.size(), m.seconds);
+  if (fs.method != FormFactorMethod::Raycast)
+    out << fmt::format("delta form factors summed to 1 {:+.3e} before normalisation\n", rawSumError);
   out << "F[row][column]: fraction of the energy leaving the row's node that reaches the column's\n";
   out << fmt::format("{:<18}", "");
   for (const std::string& name : names) out << fmt::format(" {:>10.10}", name);

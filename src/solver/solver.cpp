@@ -3,7 +3,9 @@
 // Progressive refinement (Cohen, Chen, Wallace & Greenberg 1988, sec. 3): each patch holds B and
 // an unshot dB (initially E + rho H0). The shooter i maximises sum over channels of dB_i A_i; each
 // receiver j gets dH_j = dB_i F_ij A_i / A_j (reciprocity, A_i F_ij = A_j F_ji), adding rho_j dH_j
-// to B_j and dB_j. The ambient term (sec. 4) estimates the light not yet shot, spread evenly:
+// to B_j and dB_j. With overshooting (successive over-relaxation of the Southwell iteration
+// that shooting is, cf. Gortler, Cohen & Slusallek 1994) the shooter sends w dB_i and keeps
+// (1 - w) dB_i, which may be negative; shooters are then chosen by |dB| A. The ambient term (sec. 4) estimates the light not yet shot, spread evenly:
 // ambient = R * sum(dB A) / sum(A) with R = 1 / (1 - rho_avg), and adds rho_j ambient to B_j.
 //
 // Gauss-Seidel: B_i <- E_i + rho_i (H0_i + sum_j F_ij B_j), in place, in patch order; the
@@ -35,6 +37,7 @@ double seconds(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 }
 double sum3(const glm::dvec3& v) { return v.x + v.y + v.z; }
+double abs3(const glm::dvec3& v) { return std::abs(v.x) + std::abs(v.y) + std::abs(v.z); }
 
 }  // namespace
 
@@ -111,7 +114,7 @@ Radiosity solveProgressive(const Patches& P, FormFactorEngine& engine, const std
       // results do not depend on --threads.
       batch.clear();
       for (PatchId i = 0; i < n; ++i) {
-        const double f = sum3(unshot[i]) * P.area[i];
+        const double f = abs3(unshot[i]) * P.area[i];
         if (f <= 0.0) continue;
         if (batch.size() < kBatch) {
           batch.push_back({f, i});
@@ -160,9 +163,10 @@ Radiosity solveProgressive(const Patches& P, FormFactorEngine& engine, const std
         row = &batchRows[k];
         back = batchBack[k];
       }
-      const glm::dvec3 shoot = unshot[best] * P.area[best];
+      const glm::dvec3 shoot = s.overshoot * unshot[best] * P.area[best];
       backFlux += shoot * back;
-      unshot[best] = glm::dvec3(0.0);
+      const double before = abs3(unshot[best]) * P.area[best];
+      unshot[best] *= 1.0 - s.overshoot;
       for (const auto& [j, f] : *row) {
         const glm::dvec3 dH = shoot * (f / P.area[j]);
         r.H[j] += dH;
@@ -170,8 +174,10 @@ Radiosity solveProgressive(const Patches& P, FormFactorEngine& engine, const std
         r.B[j] += dB;
         unshot[j] += dB;
       }
-      unshotFlux -= sum3(shoot);
-      for (const auto& [j, f] : *row) unshotFlux += sum3(P.reflectance[j] * shoot * f);
+      // Running |unshot| flux: exact for the shooter, an upper bound for receivers (their signs
+      // may differ); the exact value is recomputed after every batch.
+      unshotFlux += abs3(unshot[best]) * P.area[best] - before;
+      for (const auto& [j, f] : *row) unshotFlux += abs3(P.reflectance[j] * shoot * f);
       r.iterations = it;
       if (it < 64 || it % 16 == 0) record(it);
       ++it;
@@ -179,12 +185,12 @@ Radiosity solveProgressive(const Patches& P, FormFactorEngine& engine, const std
       }
       // Recomputed each batch, not only updated incrementally, so rounding never drifts.
       unshotFlux = 0.0;
-      for (PatchId i = 0; i < n; ++i) unshotFlux += sum3(unshot[i]) * P.area[i];
+      for (PatchId i = 0; i < n; ++i) unshotFlux += abs3(unshot[i]) * P.area[i];
       if (progress && !progress(size_t(std::min(1.0, std::log(std::max(unshotFlux / emitted, 1e-300)) / std::log(s.tolerance)) * 1000), 1000))
         throw Cancelled();
     }
     unshotFlux = 0.0;
-    for (PatchId i = 0; i < n; ++i) unshotFlux += sum3(unshot[i]) * P.area[i];
+    for (PatchId i = 0; i < n; ++i) unshotFlux += abs3(unshot[i]) * P.area[i];
     r.converged = unshotFlux <= s.tolerance * emitted;
   } else {
     r.converged = true;

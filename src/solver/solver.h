@@ -26,6 +26,7 @@ struct SolverSettings {
   double tolerance = 1e-3;     // progressive: unshot / emitted flux; Gauss-Seidel: max dB / max B
   uint64_t maxIterations = 0;  // 0 = no limit other than convergence (progressive: 100 N)
   bool ambient = true;         // add the Cohen et al. ambient term when stopped unconverged
+  double overshoot = 1.0;      // progressive: shoot this times the unshot light (1 = plain)
   double rowCacheBytes = 2e9;  // progressive: keep computed rows up to this much memory
   double maxMatrixBytes = 0;   // Gauss-Seidel: refuse above this (0 = half the machine's RAM)
 };
