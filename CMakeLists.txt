@@ -67,6 +67,7 @@ add_library(baker_core STATIC
   src/solver/solver.cpp
   src/solver/punctual.cpp
   src/bspray/embree_occluder.cpp
+  src/bspray/bsp.cpp
   src/app/info.cpp
   src/app/formfactors_cmd.cpp
   src/app/progress.cpp

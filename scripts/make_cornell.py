@@ -1,6 +1,7 @@
 #!/usr/bin/env python3
 """Makes data/cornell/cornell_box.gltf (open at the front, as measured) and
-cornell_box_closed.gltf (a white front wall added, for conservation tests) from the Cornell
+cornell_box_closed.gltf (a white front wall and block bottoms added, so that every object is a
+closed solid: for conservation tests and the solid BSP) from the Cornell
 University measured box data in ../shared/data/cornell/cornell_box_data.txt.
 
 Geometry: the measured numbers in millimetres, written in metres (glTF's unit). The light quad
@@ -143,6 +144,11 @@ def main():
             faces = [q for _, q in quads[block]]
             pts = [v for f in faces for v in f]
             center = [sum(p[i] for p in pts) / len(pts) for i in range(3)]
+            if closed:
+                # The measured blocks have no bottom; the closed variant gives each one (the top
+                # face dropped to y = 0) so every object is a closed solid (for the solid BSP).
+                top = faces[0]
+                faces = faces + [[[v[0], 0.0, v[2]] for v in top]]
             objs.append((block, "white", [oriented_away(f, center) for f in faces]))
         if closed:
             front = [[0, 0, 0], [0.5528, 0, 0], [0.556, 0.5488, 0], [0, 0.5488, 0]]

@@ -85,6 +85,8 @@ void countEdges(const Level& level, const std::vector<uint32_t>& vertexOf, uint6
   Mesh mesh;
   std::vector<Mesh::VertexHandle> handles(vertexCount);
   for (auto& h : handles) h = mesh.add_vertex(Mesh::Point(0, 0, 0));
+  std::vector<glm::dvec3> position(vertexCount);
+  for (size_t c = 0; c < vertexOf.size(); ++c) position[vertexOf[c]] = level.cornerPosition[c];
   std::vector<Mesh::VertexHandle> face(3);
   // add_face prints to std::cerr on complex edges; that is expected for real levels.
   std::streambuf* old = std::cerr.rdbuf(nullptr);
@@ -95,7 +97,14 @@ void countEdges(const Level& level, const std::vector<uint32_t>& vertexOf, uint6
   }
   std::cerr.rdbuf(old);
   for (auto e : mesh.edges())
-    if (mesh.is_boundary(e)) ++stats->boundaryEdges;
+    if (mesh.is_boundary(e)) {
+      ++stats->boundaryEdges;
+      if (stats->openEdgeSamples.size() < 8) {
+        const auto h = mesh.halfedge_handle(e, 0);
+        const size_t a = size_t(mesh.from_vertex_handle(h).idx()), b = size_t(mesh.to_vertex_handle(h).idx());
+        stats->openEdgeSamples.push_back(0.5 * (position[a] + position[b]));
+      }
+    }
 }
 
 }  // namespace

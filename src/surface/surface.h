@@ -48,6 +48,7 @@ struct SurfaceStats {
   uint64_t boundaryEdges = 0;   // edges with one triangle (open edges, T-junction edges)
   uint64_t nonManifoldFaces = 0;  // triangles refused by OpenMesh: on an edge with two others already
   double weldTolerance = 0.0, planeTolerance = 0.0, angleTolerance = 0.0;  // as used
+  std::vector<glm::dvec3> openEdgeSamples;  // midpoints of the first 8 open edges (leaks)
 };
 
 struct Surfaces {

@@ -1,0 +1,75 @@
+// A solid BSP tree (Naylor, Amanatides & Thibault 1990, "Merging BSP trees yields polyhedral
+// set operations"; the "solid leaf" form used by Quake-era tools): space cut by the level's
+// surface planes into convex cells that are solid or empty. "Is this segment blocked?" becomes a
+// walk down the tree, splitting the segment where it crosses a plane.
+//
+// Needs: Level and Surfaces (each surface's plane and triangles). Gives: the tree as flat arrays
+// (STYLE.md), occlusion and clipping queries, a versioned binary save/load.
+//
+// The tree is only meaningful for a closed level: open edges let empty space and solid space
+// meet without a surface between them. buildSolidBsp() reports closedness; callers fall back to
+// Embree when it fails (SPEC.md --shadows auto).
+#pragma once
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include <glm/glm.hpp>
+
+#include "surface/surface.h"
+
+namespace baker {
+
+// Child references: >= 0 a node index, or one of the two leaves.
+inline constexpr int32_t kEmptyLeaf = -1;
+inline constexpr int32_t kSolidLeaf = -2;
+
+struct BspWeights {
+  // score = split * (polygons cut) + balance * |front - back| - coplanar * (polygons on the plane)
+  double split = 8.0, balance = 1.0, coplanar = 2.0;
+  int candidates = 24;  // planes tried per node (spread over the list); 0 = every unused plane
+};
+
+struct BspStats {
+  uint64_t nodes = 0, emptyLeaves = 0, solidLeaves = 0;
+  uint32_t depth = 0;
+  uint64_t polygonsIn = 0, polygonsAfterSplits = 0;
+  double seconds = 0.0;
+};
+
+struct SolidBsp {
+  std::vector<glm::dvec4> plane;  // per node: (n, d), front is n . x > d
+  std::vector<int32_t> front, back;
+  std::vector<glm::dvec3> boundsMin, boundsMax;  // per node: of the polygons below it
+  double epsilon = 0.0;  // plane thickness used to build and query (level units)
+  double offset = 0.0;   // segment ends are pulled in by this before a query
+  BspStats stats;
+
+  // True when the segment from a to b (each end moved inward by `offset`) passes through solid
+  // space. A segment that runs within `epsilon` of a plane is taken to lie on its front.
+  bool occluded(const glm::dvec3& a, const glm::dvec3& b) const;
+  // The segment up to its first solid cell, the end pulled back by `offset` into empty space
+  // (collision-style line clipping); b itself when nothing blocks.
+  glm::dvec3 clip(const glm::dvec3& a, const glm::dvec3& b) const;
+  // Which leaf a point is in (points within epsilon of a plane go front).
+  bool solidAt(const glm::dvec3& p) const;
+};
+
+struct Closedness {
+  bool closed = true;
+  uint64_t openEdges = 0;
+  std::vector<glm::dvec3> openEdgeSamples;  // midpoints of up to 8 open edges: where it leaks
+};
+
+// Welded-edge check over the surfaces' triangles: every edge must have exactly two triangles.
+Closedness checkClosed(const Level& level, const Surfaces& surfaces);
+
+SolidBsp buildSolidBsp(const Level& level, const Surfaces& surfaces, const BspWeights& weights = {});
+
+// Versioned binary file: magic "BKRBSP", version, epsilon, offset, then nodes depth-first, each
+// a flag byte (bit 0: front child is a node, bit 1: back child is a node, bits 2-3: the leaf
+// kinds otherwise) and its plane. load() checks every field and throws InputError on damage.
+void saveSolidBsp(const SolidBsp& bsp, const std::string& path);
+SolidBsp loadSolidBsp(const std::string& path);
+
+}  // namespace baker

@@ -1,0 +1,182 @@
+// Solid BSP against brute force (every triangle) and Embree on random segments, save/load,
+// closedness, clipping.
+#include <gtest/gtest.h>
+
+#include <cstdio>
+#include <filesystem>
+#include <random>
+
+#include "bspray/bsp.h"
+#include "bspray/occluder.h"
+#include "common/error.h"
+#include "ff_util.h"
+
+using namespace baker;
+using namespace baker::test;
+
+namespace {
+
+// A closed room with closed boxes floating inside it (every mesh watertight).
+GltfBuilder sealedRoom() {
+  GltfBuilder b;
+  b.addMesh(roomBox("room", {0, 0, 0}, {4, 3, 2.5f}, -1));
+  const glm::vec3 boxes[3][2] = {{{0.5f, 0.5f, 0.3f}, {1.5f, 1.2f, 1.1f}},
+                                 {{2.2f, 1.4f, 0.2f}, {3.1f, 2.6f, 0.9f}},
+                                 {{1.7f, 0.3f, 1.4f}, {2.9f, 0.9f, 2.1f}}};
+  for (int k = 0; k < 3; ++k) {
+    MeshSpec box = roomBox("box" + std::to_string(k), boxes[k][0], boxes[k][1], -1);
+    for (size_t t = 0; t < box.indices.size(); t += 3) std::swap(box.indices[t + 1], box.indices[t + 2]);
+    b.addMesh(box);
+  }
+  return b;
+}
+
+// Moller & Trumbore 1997 segment-triangle test, the segment shrunk by `offset` at both ends and
+// each triangle moved `grow` (level units) outward along its normal and its corners the same away
+// from its centroid (grow > 0: a slightly larger solid), or inward and toward it (grow < 0).
+bool bruteForce(const Level& L, const glm::dvec3& a, const glm::dvec3& b, double offset, double grow) {
+  const glm::dvec3 d = b - a;
+  const double len = glm::length(d);
+  const double t0 = offset / len, t1 = 1 - offset / len;
+  for (size_t t = 0; t < L.triangleCount(); ++t) {
+    glm::dvec3 v[3] = {L.cornerPosition[3 * t], L.cornerPosition[3 * t + 1], L.cornerPosition[3 * t + 2]};
+    const glm::dvec3 c = (v[0] + v[1] + v[2]) / 3.0;
+    const glm::dvec3 n = glm::normalize(glm::cross(v[1] - v[0], v[2] - v[0]));
+    for (auto& x : v) x = c + (x - c) * (1.0 + grow / glm::length(x - c)) + grow * n;
+    const glm::dvec3 e1 = v[1] - v[0], e2 = v[2] - v[0], p = glm::cross(d, e2);
+    const double det = glm::dot(e1, p);
+    if (std::abs(det) < 1e-300) continue;
+    const glm::dvec3 s = a - v[0];
+    const double u = glm::dot(s, p) / det;
+    if (u < 0 || u > 1) continue;
+    const glm::dvec3 q = glm::cross(s, e1);
+    const double w = glm::dot(d, q) / det;
+    if (w < 0 || u + w > 1) continue;
+    const double tt = glm::dot(e2, q) / det;
+    if (tt > t0 && tt < t1) return true;
+  }
+  return false;
+}
+
+// Empty space by ray parity: from an empty point inside a closed room a ray crosses the room
+// once and every closed solid twice (an odd total); from inside a solid or outside the room,
+// an even total. The direction is irrational so it never runs along an edge.
+bool emptyByParity(const Level& L, const glm::dvec3& p) {
+  const glm::dvec3 d = glm::normalize(glm::dvec3(0.5773, 0.6180, 0.7071));
+  int crossings = 0;
+  for (size_t t = 0; t < L.triangleCount(); ++t) {
+    const glm::dvec3 v0 = L.cornerPosition[3 * t], e1 = L.cornerPosition[3 * t + 1] - v0, e2 = L.cornerPosition[3 * t + 2] - v0;
+    const glm::dvec3 q = glm::cross(d, e2);
+    const double det = glm::dot(e1, q);
+    if (std::abs(det) < 1e-300) continue;
+    const glm::dvec3 s = p - v0;
+    const double u = glm::dot(s, q) / det;
+    if (u < 0 || u > 1) continue;
+    const glm::dvec3 r = glm::cross(s, e1);
+    const double w = glm::dot(d, r) / det;
+    if (w < 0 || u + w > 1) continue;
+    if (glm::dot(e2, r) / det > 0) ++crossings;
+  }
+  return crossings % 2 == 1;
+}
+
+// 100k segments between random points of empty space. Disagreements are allowed only for
+// segments whose crossing of the solid is within the BSP's epsilon of its surface (the brute-
+// force answer flips when every triangle is moved 2 epsilon out and grown, or in and shrunk);
+// those are counted, and must be rare.
+void checkAgainstBruteForce(const TestScene& s, int N) {
+  ASSERT_TRUE(checkClosed(s.level, s.surfaces).closed);
+  const SolidBsp bsp = buildSolidBsp(s.level, s.surfaces);
+  EXPECT_GT(bsp.stats.nodes, 10u);
+  const EmbreeOccluder embree(s.patches, s.level.size());
+  std::mt19937_64 rng(42);
+  const glm::dvec3 lo = s.level.boundsMin, hi = s.level.boundsMax;
+  std::uniform_real_distribution<double> u01(0.001, 0.999);
+  auto point = [&] {
+    for (;;) {
+      const glm::dvec3 p = lo + glm::dvec3(u01(rng), u01(rng), u01(rng)) * (hi - lo);
+      if (emptyByParity(s.level, p)) return p;
+    }
+  };
+  int disagreeBrute = 0, disagreeEmbree = 0, grazing = 0, occludedCount = 0;
+  for (int k = 0; k < N; ++k) {
+    const glm::dvec3 a = point(), b = point();
+    ASSERT_FALSE(bsp.solidAt(a)) << a.x << " " << a.y << " " << a.z;
+    const bool o = bsp.occluded(a, b);
+    occludedCount += o;
+    const bool bf = bruteForce(s.level, a, b, bsp.offset, 0.0);
+    const bool graze = bruteForce(s.level, a, b, bsp.offset, 2 * bsp.epsilon) != bruteForce(s.level, a, b, bsp.offset, -2 * bsp.epsilon);
+    grazing += graze;
+    if (o != bf && !graze) ++disagreeBrute;
+    if (o != embree.occluded(a, b) && !graze) ++disagreeEmbree;
+  }
+  std::printf("%zu triangles, %lu nodes: occluded %d of %d, within epsilon of a surface %d (epsilon %.3g)\n",
+              s.level.triangleCount(), (unsigned long)bsp.stats.nodes, occludedCount, N, grazing, bsp.epsilon);
+  EXPECT_GT(occludedCount, N / 20);  // the contents do hide things
+  EXPECT_LT(occludedCount, N - N / 20);
+  EXPECT_EQ(disagreeBrute, 0);
+  EXPECT_EQ(disagreeEmbree, 0);
+  EXPECT_LT(grazing, N / 500);
+}
+
+}  // namespace
+
+TEST(SolidBsp, AgreesWithBruteForceAndEmbreeOnRandomSegments) {
+  checkAgainstBruteForce(makeScene(sealedRoom(), 10.0), 100000);
+  // The closed Cornell box (made from ../shared/data/cornell): rotated blocks standing on the
+  // floor, whose bottoms lie in the floor's plane facing the other way.
+  checkAgainstBruteForce(loadScene(std::string(std::getenv("BAKER_SOURCE_DIR")) + "/data/cornell/cornell_box_closed.gltf", 1.0), 100000);
+}
+
+TEST(SolidBsp, SaveLoadRoundTripAndDamagedFiles) {
+  const TestScene s = makeScene(sealedRoom(), 10.0);
+  const SolidBsp bsp = buildSolidBsp(s.level, s.surfaces);
+  const std::string dir = tempDir(), path = dir + "/room.bsp";
+  saveSolidBsp(bsp, path);
+  const SolidBsp back = loadSolidBsp(path);
+  ASSERT_EQ(back.plane.size(), bsp.plane.size());
+  std::mt19937_64 rng(7);
+  std::uniform_real_distribution<double> u(-0.5, 4.5);
+  for (int k = 0; k < 10000; ++k) {
+    const glm::dvec3 a(u(rng), u(rng), u(rng)), b(u(rng), u(rng), u(rng));
+    ASSERT_EQ(back.occluded(a, b), bsp.occluded(a, b));
+  }
+  const std::vector<uint8_t> bytes = readFile(path);
+  for (size_t cut : {size_t(0), size_t(5), size_t(20), bytes.size() / 2, bytes.size() - 1}) {
+    writeFile(dir + "/cut.bsp", std::vector<uint8_t>(bytes.begin(), bytes.begin() + long(cut)));
+    EXPECT_THROW(loadSolidBsp(dir + "/cut.bsp"), InputError) << "cut at " << cut;
+  }
+  std::vector<uint8_t> bad = bytes;
+  bad[6] = 9;  // version
+  writeFile(dir + "/ver.bsp", bad);
+  EXPECT_THROW(loadSolidBsp(dir + "/ver.bsp"), InputError);
+  bad = bytes;
+  bad[34] = 0xFF;  // the first node's flags
+  writeFile(dir + "/flags.bsp", bad);
+  EXPECT_THROW(loadSolidBsp(dir + "/flags.bsp"), InputError);
+}
+
+TEST(SolidBsp, OpenLevelsAreReportedWithWhereTheyLeak) {
+  // The measured Cornell box is open at z = 0: the open edges found lie on that opening.
+  const TestScene s = loadScene(std::string(std::getenv("BAKER_SOURCE_DIR")) + "/data/cornell/cornell_box.gltf", 1.0);
+  const Closedness c = checkClosed(s.level, s.surfaces);
+  EXPECT_FALSE(c.closed);
+  EXPECT_GT(c.openEdges, 0u);
+  ASSERT_FALSE(c.openEdgeSamples.empty());
+  bool atFront = false;
+  for (const glm::dvec3& p : c.openEdgeSamples) atFront |= std::abs(p.z) < 1e-6;
+  EXPECT_TRUE(atFront);
+}
+
+TEST(SolidBsp, ClipStopsJustBeforeTheFirstWall) {
+  // From the room's middle through the wall x = 4: the clipped end is `offset` short of it.
+  const TestScene s = makeScene(sealedRoom(), 10.0);
+  const SolidBsp bsp = buildSolidBsp(s.level, s.surfaces);
+  const glm::dvec3 a(3.5, 2.0, 1.2), b(6.0, 2.0, 1.2);
+  EXPECT_TRUE(bsp.occluded(a, b));
+  const glm::dvec3 c = bsp.clip(a, b);
+  EXPECT_NEAR(c.x, 4.0 - bsp.offset, 1e-9);
+  EXPECT_FALSE(bsp.solidAt(c));
+  // A segment that touches no surface is returned whole.
+  EXPECT_EQ(bsp.clip(a, glm::dvec3(3.6, 2.1, 1.3)), glm::dvec3(3.6, 2.1, 1.3));
+}
