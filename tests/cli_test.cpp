@@ -120,3 +120,48 @@ TEST(Cli, CompareAgreesAndGaussSeidelRefusesAHugeMatrix) {
   EXPECT_EQ(run({"bake", cornell(), "--samples", "3"}).code, 2);
   EXPECT_EQ(run({"bake", cornell(), "--hemicube-res", "33"}).code, 2);
 }
+
+TEST(Cli, ShadowsFromTheBspMatchEmbreeAndOpenLevelsFallBack) {
+  // A sealed room with a floating box and a point light: both shadow methods light the same
+  // patches (patch centroids are never within epsilon of an edge here), so node irradiance
+  // agrees to 1e-9 relative. auto picks the BSP for the closed level, Embree for the open box.
+  const std::string dir = tempDir();
+  GltfBuilder b;
+  int wall = b.addMaterial({"wall", {0.6, 0.6, 0.6}});
+  b.addMesh(roomBox("room", {0, 0, 0}, {3, 2, 2}, wall));
+  MeshSpec box = roomBox("box", {1.0f, 0.6f, 0.3f}, {1.8f, 1.2f, 0.9f}, wall);
+  for (size_t t = 0; t < box.indices.size(); t += 3) std::swap(box.indices[t + 1], box.indices[t + 2]);
+  b.addMesh(box);
+  b.addPointLight("bulb", {1.4, 0.9, 1.7}, 4.0);
+  b.write(dir + "/sealed.gltf");
+  auto bake = [&](const std::string& shadows) {
+    CliRun r = run({"bake", dir + "/sealed.gltf", "--shadows", shadows, "--patch-size", "0.25", "--json", "--quiet"});
+    EXPECT_EQ(r.code, 0) << r.err;
+    return nlohmann::json::parse(r.out);
+  };
+  const auto viaBsp = bake("bsp"), viaEmbree = bake("embree"), viaAuto = bake("auto");
+  EXPECT_EQ(viaAuto["plan"]["shadows"]["method"], "bsp");
+  EXPECT_EQ(viaEmbree["plan"]["shadows"]["method"], "embree");
+  EXPECT_TRUE(viaBsp["timings_s"].contains("bsp"));
+  for (size_t n = 0; n < viaBsp["nodes"].size(); ++n)
+    for (int c = 0; c < 3; ++c) {
+      const double x = viaBsp["nodes"][n]["irradiance"][c], y = viaEmbree["nodes"][n]["irradiance"][c];
+      EXPECT_NEAR(x, y, 1e-9 * y) << viaBsp["nodes"][n]["name"];
+    }
+  // The open Cornell box with a light: auto falls back and says why; bsp is refused (exit 4).
+  const std::string src = std::string(std::getenv("BAKER_SOURCE_DIR")) + "/data/cornell/cornell_box.gltf";
+  const std::vector<uint8_t> srcBytes = readFile(src);
+  auto j = nlohmann::json::parse(std::string(srcBytes.begin(), srcBytes.end()));
+  j["extensions"]["KHR_lights_punctual"]["lights"] = {{{"type", "point"}, {"intensity", 1.0}}};
+  j["nodes"].push_back({{"name", "bulb"}, {"translation", {0.28, 0.4, 0.28}}, {"extensions", {{"KHR_lights_punctual", {{"light", 0}}}}}});
+  j["scenes"][0]["nodes"].push_back(int(j["nodes"].size()) - 1);
+  writeFile(dir + "/lit_cornell.gltf", j.dump());
+  CliRun open = run({"bake", dir + "/lit_cornell.gltf", "--patch-size", "0.1", "--json", "--quiet"});
+  ASSERT_EQ(open.code, 0) << open.err;
+  const auto plan = nlohmann::json::parse(open.out)["plan"]["shadows"];
+  EXPECT_EQ(plan["method"], "embree");
+  EXPECT_NE(plan["reason"].get<std::string>().find("not closed"), std::string::npos);
+  CliRun refused = run({"bake", dir + "/lit_cornell.gltf", "--shadows", "bsp", "--quiet"});
+  EXPECT_EQ(refused.code, 4);
+  EXPECT_NE(refused.err.find("open edge at"), std::string::npos) << refused.err;
+}

@@ -13,7 +13,7 @@
 #include "app/plot.h"
 #include "app/progress.h"
 #include "app/scene.h"
-#include "bspray/occluder.h"
+#include "bspray/bsp.h"
 #include "common/atomic_file.h"
 #include "common/error.h"
 #include "solver/punctual.h"
@@ -40,7 +40,7 @@ nlohmann::json settingsJson(const BakeSettings& s, const Scene& scene) {
           {"ambient", s.solver.ambient},
           {"overshoot", s.solver.overshoot},
           {"max_matrix_memory", s.solver.maxMatrixBytes > 0 ? s.solver.maxMatrixBytes : defaultMatrixMemoryLimit()},
-          {"shadows", "embree"}};
+          {"shadows", s.shadows}};
 }
 
 nlohmann::json solverJson(const Radiosity& r) {
@@ -98,17 +98,47 @@ void checkFinite(const Radiosity& r, const std::string& file) {
 struct Prepared {
   Scene scene;
   std::vector<glm::dvec3> directH;
+  nlohmann::json shadowPlan;  // what casts shadows, and why
 };
 
+// --shadows: the solid BSP when asked or, with auto, when the level is closed; Embree otherwise.
+std::unique_ptr<Occluder> makeOccluder(const BakeSettings& s, Scene& scene, nlohmann::json* plan) {
+  const Closedness closed = checkClosed(scene.level, scene.surfaces);
+  std::string where;
+  if (!closed.closed && !closed.openEdgeSamples.empty()) {
+    const glm::dvec3 p = closed.openEdgeSamples.front();
+    where = fmt::format(" (an open edge at [{:.6g}, {:.6g}, {:.6g}])", p.x, p.y, p.z);
+  }
+  if (s.shadows == "bsp" && !closed.closed)
+    throw ComputeError(scene.level.path, fmt::format("--shadows bsp needs a closed level, and this one has {} open or "
+                                                     "non-manifold edges{}; use --shadows embree or auto",
+                                                     closed.openEdges, where));
+  if (s.shadows != "embree" && closed.closed) {
+    const auto t0 = Clock::now();
+    SolidBsp tree = buildSolidBsp(scene.level, scene.surfaces);
+    scene.timings.add("bsp", since(t0));
+    *plan = {{"name", "shadows"}, {"method", "bsp"},
+             {"reason", fmt::format("the level is closed: solid BSP with {} nodes, depth {}", tree.stats.nodes, tree.stats.depth)}};
+    return std::make_unique<BspOccluder>(std::move(tree));
+  }
+  *plan = {{"name", "shadows"}, {"method", "embree"},
+           {"reason", s.shadows == "embree" ? std::string("asked for with --shadows embree")
+                                            : fmt::format("the level is not closed ({} open or non-manifold edges{}), so a "
+                                                          "solid BSP would leak", closed.openEdges, where)}};
+  return std::make_unique<EmbreeOccluder>(scene.patches, scene.level.size());
+}
+
 Prepared prepare(const BakeSettings& s, std::ostream& err) {
-  Prepared p{prepareScene(s.level, s.patch), {}};
+  Prepared p{prepareScene(s.level, s.patch), {}, {}};
   if (!s.quiet)
     for (const std::string& w : p.scene.warnings) err << "baker: warning: " << p.scene.level.path << ": " << w << "\n";
   if (!p.scene.level.lights.empty()) {
+    std::unique_ptr<Occluder> occluder = makeOccluder(s, p.scene, &p.shadowPlan);
     const auto t0 = Clock::now();
-    EmbreeOccluder occluder(p.scene.patches, p.scene.level.size());
-    p.directH = directPunctualIrradiance(p.scene.level, p.scene.patches, occluder, 1, s.formFactors.threads);
+    p.directH = directPunctualIrradiance(p.scene.level, p.scene.patches, *occluder, 1, s.formFactors.threads);
     p.scene.timings.add("lights", since(t0));
+  } else {
+    p.shadowPlan = {{"name", "shadows"}, {"reason", "no punctual lights: area emitters are shadowed by the hemicube itself"}};
   }
   return p;
 }
@@ -163,7 +193,7 @@ nlohmann::json runBake(const BakeSettings& s, std::ostream& err) {
   scene.timings.add("solve", since(t0) - ffSeconds);
   nlohmann::json plan = planJson(scene);
   plan["skipped"].push_back({{"name", "lightmaps"}, {"reason", "not implemented yet (issue 6): this bake writes report.json only"}});
-  plan["skipped"].push_back({{"name", "bsp"}, {"reason", "the solid BSP is not implemented yet (issue 5): shadows of punctual lights use Embree"}});
+  plan["shadows"] = prep.shadowPlan;
   nlohmann::json report = {{"scene", sceneJson(scene)},
                            {"settings", settingsJson(s, scene)},
                            {"plan", plan},

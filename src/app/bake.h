@@ -18,6 +18,7 @@ struct BakeSettings {
   PatchSettings patch;
   FormFactorSettings formFactors;
   SolverSettings solver;
+  std::string shadows = "auto";  // bsp | embree | auto (bsp when the level is closed)
   bool quiet = false;
 };
 

@@ -34,6 +34,7 @@ struct Options {
   uint64_t maxIterations = 0;
   bool noAmbient = false;
   double overshoot = 1.0;
+  std::string shadows = "auto";
   double maxMatrixMemoryGB = 0.0;
   std::string outDir;
 };
@@ -110,6 +111,9 @@ void addSolverOptions(CLI::App* cmd, Options& o, bool chooseSolver) {
   cmd->add_option("--overshoot", o.overshoot, "Progressive: shoot this times the unshot light (over-relaxation)")
       ->check(CLI::Range(1.0, 1.9))
       ->capture_default_str();
+  cmd->add_option("--shadows", o.shadows, "Shadow rays of punctual lights: bsp, embree, or auto (bsp if the level is closed)")
+      ->check(CLI::IsMember({"bsp", "embree", "auto"}))
+      ->capture_default_str();
   cmd->add_option("--max-matrix-memory", o.maxMatrixMemoryGB, "Gauss-Seidel: largest matrix in GB (default half the RAM)")
       ->check(CLI::Range(1e-6, 1e6));
 }
@@ -126,6 +130,7 @@ BakeSettings bakeSettings(const Options& o) {
   b.solver.maxIterations = o.maxIterations;
   b.solver.ambient = !o.noAmbient;
   b.solver.overshoot = o.overshoot;
+  b.shadows = o.shadows;
   b.solver.maxMatrixBytes = o.maxMatrixMemoryGB * 1e9;
   b.quiet = o.quiet;
   return b;

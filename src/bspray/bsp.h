@@ -16,6 +16,7 @@
 
 #include <glm/glm.hpp>
 
+#include "bspray/occluder.h"
 #include "surface/surface.h"
 
 namespace baker {
@@ -65,6 +66,18 @@ struct Closedness {
 Closedness checkClosed(const Level& level, const Surfaces& surfaces);
 
 SolidBsp buildSolidBsp(const Level& level, const Surfaces& surfaces, const BspWeights& weights = {});
+
+// The BSP as an Occluder (a closed level's outside is solid: a ray that leaves it is blocked).
+class BspOccluder final : public Occluder {
+ public:
+  explicit BspOccluder(SolidBsp bsp) : bsp_(std::move(bsp)) {}
+  bool occluded(const glm::dvec3& a, const glm::dvec3& b) const override { return bsp_.occluded(a, b); }
+  const char* name() const override { return "bsp"; }
+  const SolidBsp& tree() const { return bsp_; }
+
+ private:
+  SolidBsp bsp_;
+};
 
 // Versioned binary file: magic "BKRBSP", version, epsilon, offset, then nodes depth-first, each
 // a flag byte (bit 0: front child is a node, bit 1: back child is a node, bits 2-3: the leaf

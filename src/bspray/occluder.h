@@ -10,7 +10,20 @@
 
 namespace baker {
 
-class EmbreeOccluder {
+// Segment occlusion, whichever structure answers it.
+class Occluder {
+ public:
+  virtual ~Occluder() = default;
+  // True when something lies strictly between a and b (each end moved inward by an offset).
+  virtual bool occluded(const glm::dvec3& a, const glm::dvec3& b) const = 0;
+  // The same along the ray from a in direction dir (unit) up to maxDistance.
+  virtual bool occludedRay(const glm::dvec3& a, const glm::dvec3& dir, double maxDistance) const {
+    return occluded(a, a + maxDistance * dir);
+  }
+  virtual const char* name() const = 0;
+};
+
+class EmbreeOccluder final : public Occluder {
  public:
   // `sceneSize` is the level's L: ray ends are pulled in by eps::kRayOffsetRelative * L.
   EmbreeOccluder(const Patches& patches, double sceneSize);
@@ -18,10 +31,9 @@ class EmbreeOccluder {
   EmbreeOccluder(const EmbreeOccluder&) = delete;
   EmbreeOccluder& operator=(const EmbreeOccluder&) = delete;
 
-  // True when something lies strictly between a and b (each end moved inward by the offset).
-  bool occluded(const glm::dvec3& a, const glm::dvec3& b) const;
-  // True when something lies along the ray from a in direction dir (unit) within maxDistance.
-  bool occludedRay(const glm::dvec3& a, const glm::dvec3& dir, double maxDistance) const;
+  bool occluded(const glm::dvec3& a, const glm::dvec3& b) const override;
+  bool occludedRay(const glm::dvec3& a, const glm::dvec3& dir, double maxDistance) const override;
+  const char* name() const override { return "embree"; }
   double offset() const { return offset_; }
 
  private:

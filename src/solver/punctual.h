@@ -21,6 +21,6 @@ glm::dvec3 punctualIrradiance(const PunctualLight& light, const glm::dvec3& x, c
 // H0 per patch: the average over `samples` sub-patch points (a k x k grid) of the visible
 // punctual irradiance. Empty when the level has no lights.
 std::vector<glm::dvec3> directPunctualIrradiance(const Level& level, const Patches& patches,
-                                                 const EmbreeOccluder& occluder, int samples, unsigned threads);
+                                                 const Occluder& occluder, int samples, unsigned threads);
 
 }  // namespace baker
