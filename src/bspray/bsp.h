@@ -27,7 +27,10 @@ inline constexpr int32_t kSolidLeaf = -2;
 
 struct BspWeights {
   // score = split * (polygons cut) + balance * |front - back| - coplanar * (polygons on the plane)
-  double split = 8.0, balance = 1.0, coplanar = 2.0;
+  // Defaults from bench/bsp_bench: penalising splits alone gave the smallest trees and the
+  // fastest queries on every closed level measured (1.9x faster than 8/1/2 on 4.8k triangles,
+  // though 3x deeper); docs/measurements.md has the table.
+  double split = 32.0, balance = 0.0, coplanar = 0.0;
   int candidates = 24;  // planes tried per node (spread over the list); 0 = every unused plane
 };
 
