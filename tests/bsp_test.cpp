@@ -135,6 +135,7 @@ TEST(SolidBsp, SaveLoadRoundTripAndDamagedFiles) {
   saveSolidBsp(bsp, path);
   const SolidBsp back = loadSolidBsp(path);
   ASSERT_EQ(back.plane.size(), bsp.plane.size());
+  EXPECT_EQ(back.fingerprint, levelFingerprint(s.level, s.surfaces));
   std::mt19937_64 rng(7);
   std::uniform_real_distribution<double> u(-0.5, 4.5);
   for (int k = 0; k < 10000; ++k) {
@@ -151,7 +152,7 @@ TEST(SolidBsp, SaveLoadRoundTripAndDamagedFiles) {
   writeFile(dir + "/ver.bsp", bad);
   EXPECT_THROW(loadSolidBsp(dir + "/ver.bsp"), InputError);
   bad = bytes;
-  bad[34] = 0xFF;  // the first node's flags
+  bad[42] = 0xFF;  // the first node's flags (after magic, version, fingerprint, eps, offset, count)
   writeFile(dir + "/flags.bsp", bad);
   EXPECT_THROW(loadSolidBsp(dir + "/flags.bsp"), InputError);
 }
@@ -179,4 +180,30 @@ TEST(SolidBsp, ClipStopsJustBeforeTheFirstWall) {
   EXPECT_FALSE(bsp.solidAt(c));
   // A segment that touches no surface is returned whole.
   EXPECT_EQ(bsp.clip(a, glm::dvec3(3.6, 2.1, 1.3)), glm::dvec3(3.6, 2.1, 1.3));
+}
+
+TEST(SolidBsp, DegenerateSegmentsOnPlanesEdgesAndVertices) {
+  // The sealed room: box0 spans [0.5, 1.5] x [0.5, 1.2] x [0.3, 1.1].
+  const TestScene s = makeScene(sealedRoom(), 10.0);
+  const SolidBsp bsp = buildSolidBsp(s.level, s.surfaces);
+  // Starting and ending on surfaces (floor to ceiling, a patch centroid to another): the offset
+  // rule moves both ends into the room, so the segment is free.
+  EXPECT_FALSE(bsp.occluded({3.5, 0.2, 0.0}, {3.5, 0.2, 2.5}));
+  // Running along a plane: on the floor (z = 0), and along box0's top face plane (z = 1.1)
+  // beside it: within epsilon of a plane counts as its front, so both are free.
+  EXPECT_FALSE(bsp.occluded({0.2, 0.1, 0.0}, {3.8, 2.9, 0.0}));
+  EXPECT_FALSE(bsp.occluded({0.1, 2.0, 1.1}, {3.9, 2.0, 1.1}));
+  // Lying exactly in box0's top face (over the box): on the front of that plane, free; a hair
+  // below it, inside the solid, blocked.
+  EXPECT_FALSE(bsp.occluded({0.6, 0.8, 1.1}, {1.4, 0.8, 1.1}));
+  EXPECT_TRUE(bsp.occluded({0.6, 0.8, 1.1 - 10 * bsp.epsilon}, {1.4, 0.8, 1.1 - 10 * bsp.epsilon}));
+  // Through box0's vertex (1.5, 1.2, 1.1) exactly, from outside to outside without entering:
+  // free; the same line shifted 1 cm into the box: blocked.
+  const glm::dvec3 v(1.5, 1.2, 1.1), d = glm::normalize(glm::dvec3(1, -1, 1));
+  EXPECT_FALSE(bsp.occluded(v - 0.3 * d, v + 0.3 * d));
+  EXPECT_TRUE(bsp.occluded(v - 0.3 * d + glm::dvec3(-0.01, -0.01, -0.01), v + 0.3 * d + glm::dvec3(-0.01, -0.01, -0.01)));
+  // Along box0's top-front edge (y = 0.5, z = 1.1): free (on both faces' fronts); through the
+  // box's middle: blocked.
+  EXPECT_FALSE(bsp.occluded({0.2, 0.5, 1.1}, {1.8, 0.5, 1.1}));
+  EXPECT_TRUE(bsp.occluded({0.2, 0.85, 0.7}, {1.8, 0.85, 0.7}));
 }

@@ -140,6 +140,11 @@ TEST(Cli, ShadowsFromTheBspMatchEmbreeAndOpenLevelsFallBack) {
     return nlohmann::json::parse(r.out);
   };
   const auto viaBsp = bake("bsp"), viaEmbree = bake("embree"), viaAuto = bake("auto");
+  // A saved tree is reused, and refused for other geometry.
+  ASSERT_EQ(run({"bake", dir + "/sealed.gltf", "--shadows", "bsp", "--save-bsp", dir + "/t.bsp", "--quiet"}).code, 0);
+  CliRun reused = run({"bake", dir + "/sealed.gltf", "--shadows", "bsp", "--load-bsp", dir + "/t.bsp", "--patch-size", "0.25", "--json", "--quiet"});
+  ASSERT_EQ(reused.code, 0) << reused.err;
+  EXPECT_EQ(nlohmann::json::parse(reused.out)["nodes"], viaBsp["nodes"]);
   EXPECT_EQ(viaAuto["plan"]["shadows"]["method"], "bsp");
   EXPECT_EQ(viaEmbree["plan"]["shadows"]["method"], "embree");
   EXPECT_TRUE(viaBsp["timings_s"].contains("bsp"));
@@ -161,6 +166,9 @@ TEST(Cli, ShadowsFromTheBspMatchEmbreeAndOpenLevelsFallBack) {
   const auto plan = nlohmann::json::parse(open.out)["plan"]["shadows"];
   EXPECT_EQ(plan["method"], "embree");
   EXPECT_NE(plan["reason"].get<std::string>().find("not closed"), std::string::npos);
+  EXPECT_EQ(run({"bake", cornell().replace(cornell().find("cornell_box.gltf"), 16, "cornell_box_closed.gltf"), "--shadows", "bsp",
+                 "--load-bsp", dir + "/t.bsp", "--quiet"}).code,
+            0);  // no lights: no BSP is needed, so the file is not read
   CliRun refused = run({"bake", dir + "/lit_cornell.gltf", "--shadows", "bsp", "--quiet"});
   EXPECT_EQ(refused.code, 4);
   EXPECT_NE(refused.err.find("open edge at"), std::string::npos) << refused.err;

@@ -115,7 +115,16 @@ std::unique_ptr<Occluder> makeOccluder(const BakeSettings& s, Scene& scene, nloh
                                                      closed.openEdges, where));
   if (s.shadows != "embree" && closed.closed) {
     const auto t0 = Clock::now();
-    SolidBsp tree = buildSolidBsp(scene.level, scene.surfaces);
+    SolidBsp tree;
+    if (!s.loadBsp.empty()) {
+      tree = loadSolidBsp(s.loadBsp);
+      if (tree.fingerprint != levelFingerprint(scene.level, scene.surfaces))
+        throw InputError(s.loadBsp, "was built for other geometry than " + scene.level.path +
+                                        " (its fingerprint differs); rebuild it with --save-bsp");
+    } else {
+      tree = buildSolidBsp(scene.level, scene.surfaces);
+    }
+    if (!s.saveBsp.empty()) saveSolidBsp(tree, s.saveBsp);
     scene.timings.add("bsp", since(t0));
     *plan = {{"name", "shadows"}, {"method", "bsp"},
              {"reason", fmt::format("the level is closed: solid BSP with {} nodes, depth {}", tree.stats.nodes, tree.stats.depth)}};

@@ -19,6 +19,7 @@ struct BakeSettings {
   FormFactorSettings formFactors;
   SolverSettings solver;
   std::string shadows = "auto";  // bsp | embree | auto (bsp when the level is closed)
+  std::string saveBsp, loadBsp;  // write the built tree / use a saved one instead of building
   bool quiet = false;
 };
 

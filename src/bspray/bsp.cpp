@@ -21,6 +21,7 @@
 
 #include <fmt/format.h>
 
+#include "common/atomic_file.h"
 #include "common/error.h"
 #include "common/numeric.h"
 
@@ -203,6 +204,18 @@ Closedness checkClosed(const Level& level, const Surfaces& surfaces) {
   return c;
 }
 
+uint64_t levelFingerprint(const Level& level, const Surfaces& surfaces) {
+  uint64_t h = 1469598103934665603ull;  // FNV-1a over the corners' bytes, in surface order
+  for (uint32_t t = 0; t < surfaces.triangles.size(); ++t)
+    for (int k = 0; k < 3; ++k) {
+      const glm::dvec3 p = surfaces.corner(level, t, k);
+      unsigned char bytes[24];
+      std::memcpy(bytes, &p, 24);
+      for (unsigned char c : bytes) h = (h ^ c) * 1099511628211ull;
+    }
+  return h;
+}
+
 SolidBsp buildSolidBsp(const Level& level, const Surfaces& surfaces, const BspWeights& weights) {
   const auto t0 = std::chrono::steady_clock::now();
   Builder b{weights, {}, 0.0, {}};
@@ -228,6 +241,7 @@ SolidBsp buildSolidBsp(const Level& level, const Surfaces& surfaces, const BspWe
   } else {
     b.build(polys, true, 0);
   }
+  b.out.fingerprint = levelFingerprint(level, surfaces);
   b.out.stats.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return std::move(b.out);
 }
@@ -260,13 +274,14 @@ bool SolidBsp::solidAt(const glm::dvec3& p) const {
 
 namespace {
 constexpr char kMagic[6] = {'B', 'K', 'R', 'B', 'S', 'P'};
-constexpr uint32_t kVersion = 1;
+constexpr uint32_t kVersion = 2;  // 2: the level fingerprint after the version
 }  // namespace
 
 void saveSolidBsp(const SolidBsp& t, const std::string& path) {
   std::string bytes(kMagic, 6);
   auto put = [&](const void* p, size_t n) { bytes.append(static_cast<const char*>(p), n); };
   put(&kVersion, 4);
+  put(&t.fingerprint, 8);
   put(&t.epsilon, 8);
   put(&t.offset, 8);
   const uint64_t count = t.plane.size();
@@ -285,9 +300,7 @@ void saveSolidBsp(const SolidBsp& t, const std::string& path) {
     if (t.back[n] >= 0) stack.push_back(t.back[n]);
     if (t.front[n] >= 0) stack.push_back(t.front[n]);
   }
-  std::ofstream out(path, std::ios::binary | std::ios::trunc);
-  out.write(bytes.data(), std::streamsize(bytes.size()));
-  if (!out) throw ComputeError(path, "could not be written");
+  writeFileAtomic(path, bytes);
 }
 
 SolidBsp loadSolidBsp(const std::string& path) {
@@ -308,6 +321,7 @@ SolidBsp loadSolidBsp(const std::string& path) {
   if (version != kVersion) throw InputError(path, fmt::format("has BSP format version {}, this baker reads {}", version, kVersion));
   SolidBsp t;
   uint64_t count = 0;
+  get(&t.fingerprint, 8);
   get(&t.epsilon, 8);
   get(&t.offset, 8);
   get(&count, 8);

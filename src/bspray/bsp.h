@@ -45,6 +45,7 @@ struct SolidBsp {
   std::vector<glm::dvec4> plane;  // per node: (n, d), front is n . x > d
   std::vector<int32_t> front, back;
   std::vector<glm::dvec3> boundsMin, boundsMax;  // per node: of the polygons below it
+  uint64_t fingerprint = 0;  // of the geometry it was built from (levelFingerprint)
   double epsilon = 0.0;  // plane thickness used to build and query (level units)
   double offset = 0.0;   // segment ends are pulled in by this before a query
   BspStats stats;
@@ -82,7 +83,11 @@ class BspOccluder final : public Occluder {
   SolidBsp bsp_;
 };
 
-// Versioned binary file: magic "BKRBSP", version, epsilon, offset, then nodes depth-first, each
+// A hash of the surfaces' triangle corners (exact bits): a saved tree is used only for the
+// geometry it was built from.
+uint64_t levelFingerprint(const Level& level, const Surfaces& surfaces);
+
+// Versioned binary file: magic "BKRBSP", version, fingerprint, epsilon, offset, then nodes depth-first, each
 // a flag byte (bit 0: front child is a node, bit 1: back child is a node, bits 2-3: the leaf
 // kinds otherwise) and its plane. load() checks every field and throws InputError on damage.
 void saveSolidBsp(const SolidBsp& bsp, const std::string& path);
