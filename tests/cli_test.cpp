@@ -40,6 +40,9 @@ TEST(Cli, InfoJsonHasTheSpecKeys) {
   EXPECT_EQ(j["scene"]["emitters"], 1);
   EXPECT_TRUE(j["plan"]["effects"].is_array());
   EXPECT_TRUE(j["plan"]["skipped"].is_array());
+  // The measured box is open at the front: no solid BSP, and the reason says where.
+  EXPECT_EQ(j["plan"]["shadows"]["method"], "embree");
+  EXPECT_NE(j["plan"]["shadows"]["reason"].get<std::string>().find("open edge at"), std::string::npos);
   // Node areas from the measured box: floor 552.8/549.6 x 559.2 mm trapezoid = 0.308231 m^2.
   bool found = false;
   for (auto& n : j["nodes"])

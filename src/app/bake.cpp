@@ -202,7 +202,7 @@ nlohmann::json runBake(const BakeSettings& s, std::ostream& err) {
   scene.timings.add("solve", since(t0) - ffSeconds);
   nlohmann::json plan = planJson(scene);
   plan["skipped"].push_back({{"name", "lightmaps"}, {"reason", "not implemented yet (issue 6): this bake writes report.json only"}});
-  plan["shadows"] = prep.shadowPlan;
+  plan["shadows"] = prep.shadowPlan;  // what was used (info's plan says what auto would use)
   nlohmann::json report = {{"scene", sceneJson(scene)},
                            {"settings", settingsJson(s, scene)},
                            {"plan", plan},

@@ -139,7 +139,20 @@ nlohmann::json planJson(const Scene& scene) {
       skipped.push_back({{"name", "interreflection"},
                          {"reason", "every reflectance is zero: direct light only"}});
   }
-  return {{"effects", effects}, {"skipped", skipped}};
+  // What --shadows auto would choose for punctual lights (bake repeats this in plan.shadows).
+  const SurfaceStats& st = scene.surfaces.stats;
+  const uint64_t open = st.boundaryEdges + st.nonManifoldFaces;
+  nlohmann::json shadows = {{"name", "shadows"}, {"method", open == 0 ? "bsp" : "embree"}};
+  if (open == 0) {
+    shadows["reason"] = "the level is closed: a solid BSP answers shadow rays";
+  } else {
+    std::string where;
+    if (!st.openEdgeSamples.empty())
+      where = fmt::format(" (an open edge at [{:.6g}, {:.6g}, {:.6g}])", st.openEdgeSamples[0].x,
+                          st.openEdgeSamples[0].y, st.openEdgeSamples[0].z);
+    shadows["reason"] = fmt::format("the level is not closed: {} open or non-manifold edges{}; Embree answers shadow rays", open, where);
+  }
+  return {{"effects", effects}, {"skipped", skipped}, {"shadows", shadows}};
 }
 
 nlohmann::json patchAreaJson(const Patches& patches) {
@@ -203,6 +216,7 @@ void printInfo(const Scene& scene, bool asJson, std::ostream& out) {
   for (const auto& e : plan["effects"]) out << "  simulate  " << e.get<std::string>() << "\n";
   for (const auto& s : plan["skipped"])
     out << "  skip      " << s["name"].get<std::string>() << ": " << s["reason"].get<std::string>() << "\n";
+  out << "  shadows   " << plan["shadows"]["method"].get<std::string>() << ": " << plan["shadows"]["reason"].get<std::string>() << "\n";
 }
 
 }  // namespace baker
