@@ -65,6 +65,20 @@ GltfBuilder perpendicularSquares() {
   return b;
 }
 
+// Node 0 -> 1 from both rasterisers at res 256: within kPixelTol of the exact midpoint value,
+// and of the closed form by that plus the midpoint rule's own error. Returns both matrices.
+std::vector<std::vector<std::vector<double>>> expectClosedForm(const TestScene& s, double exact) {
+  const double mid = midpointNodeFF(s, 0, 1);
+  std::vector<std::vector<std::vector<double>>> out;
+  for (FormFactorMethod m : {FormFactorMethod::Hemicube, FormFactorMethod::OSMesa}) {
+    SCOPED_TRACE(toString(m));
+    out.push_back(nodeFormFactors(s, hemicube(256, m)));
+    EXPECT_NEAR(out.back()[0][1], mid, kPixelTol);
+    EXPECT_NEAR(out.back()[0][1], exact, std::abs(mid - exact) + kPixelTol);
+  }
+  return out;
+}
+
 // A 1 mm patch under a 1 x 0.7 rectangle at height 1, placed so no edge is on a pixel line, and
 // its form factor by superposition of four Howell B-3 corner rectangles.
 TestScene elementUnderRectangle() {
@@ -136,16 +150,8 @@ TEST(Hemicube, DifferentialElementToARectangle) {
 TEST(Hemicube, ParallelSquaresMatchClosedForm) {
   for (float d : {0.5f, 1.0f, 2.0f}) {
     SCOPED_TRACE(d);
-    TestScene s = makeScene(parallelSquares(d), 0.125);
-    const double exact = ffParallelRectangles(1, 1, d);
-    const double mid = midpointNodeFF(s, 0, 1);
-    for (FormFactorMethod m : {FormFactorMethod::Hemicube, FormFactorMethod::OSMesa}) {
-      SCOPED_TRACE(toString(m));
-      auto F = nodeFormFactors(s, hemicube(256, m));
-      EXPECT_NEAR(F[0][1], mid, kPixelTol);
-      EXPECT_NEAR(F[0][1], exact, std::abs(mid - exact) + kPixelTol);
+    for (const auto& F : expectClosedForm(makeScene(parallelSquares(d), 0.125), ffParallelRectangles(1, 1, d)))
       EXPECT_NEAR(F[1][0], F[0][1], kPixelTol);  // equal areas: reciprocity is symmetry
-    }
   }
   EXPECT_NEAR(ffParallelRectangles(1, 1, 1), 0.19982, 5e-6);  // the shared reference values
   EXPECT_NEAR(ffParallelRectangles(1, 1, 0.5), 0.41525, 5e-6);
@@ -154,15 +160,7 @@ TEST(Hemicube, ParallelSquaresMatchClosedForm) {
 
 TEST(Hemicube, PerpendicularSquaresMatchClosedForm) {
   EXPECT_NEAR(ffPerpendicularRectangles(1, 1, 1), 0.20004, 5e-6);
-  TestScene s = makeScene(perpendicularSquares(), 0.125);
-  const double exact = ffPerpendicularRectangles(1, 1, 1);
-  const double mid = midpointNodeFF(s, 0, 1);
-  for (FormFactorMethod m : {FormFactorMethod::Hemicube, FormFactorMethod::OSMesa}) {
-    SCOPED_TRACE(toString(m));
-    auto F = nodeFormFactors(s, hemicube(256, m));
-    EXPECT_NEAR(F[0][1], mid, kPixelTol);
-    EXPECT_NEAR(F[0][1], exact, std::abs(mid - exact) + kPixelTol);
-  }
+  expectClosedForm(makeScene(perpendicularSquares(), 0.125), ffPerpendicularRectangles(1, 1, 1));
 }
 
 TEST(Hemicube, CoaxialDisksMatchClosedForm) {
