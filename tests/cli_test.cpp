@@ -176,3 +176,27 @@ TEST(Cli, ShadowsFromTheBspMatchEmbreeAndOpenLevelsFallBack) {
   EXPECT_EQ(refused.code, 4);
   EXPECT_NE(refused.err.find("open edge at"), std::string::npos) << refused.err;
 }
+
+TEST(Cli, NothingEmitsSkipsTheSolveAndGivesTheSameZeros) {
+  // Issue 7's first rule: a dark room bakes to all zeros without form factors or a solve; the
+  // full computation (--simulate-all) gives the same zeros exactly (B = 0 is the unique
+  // solution), and the skip spends no time on form factors.
+  const std::string dir = tempDir();
+  GltfBuilder b;
+  b.addMesh(roomBox("room", {0, 0, 0}, {2, 2, 2}, -1));
+  b.write(dir + "/dark.gltf");
+  for (const char* solver : {"progressive", "gauss-seidel"}) {
+    SCOPED_TRACE(solver);
+    CliRun fast = run({"bake", dir + "/dark.gltf", "--solver", solver, "--patch-size", "0.2", "--json", "--quiet"});
+    CliRun full = run({"bake", dir + "/dark.gltf", "--solver", solver, "--patch-size", "0.2", "--json", "--quiet", "--simulate-all"});
+    ASSERT_EQ(fast.code, 0) << fast.err;
+    ASSERT_EQ(full.code, 0) << full.err;
+    const auto a = nlohmann::json::parse(fast.out), c = nlohmann::json::parse(full.out);
+    EXPECT_EQ(a["nodes"], c["nodes"]);
+    for (int ch = 0; ch < 3; ++ch) EXPECT_EQ(a["nodes"][0]["radiosity"][ch].get<double>(), 0.0);
+    EXPECT_EQ(a["timings_s"]["formfactors"].get<double>(), 0.0);
+    bool said = false;
+    for (const auto& k : a["plan"]["skipped"]) said |= k["reason"].get<std::string>().find("nothing emits") != std::string::npos;
+    EXPECT_TRUE(said);
+  }
+}

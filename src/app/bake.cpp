@@ -40,7 +40,8 @@ nlohmann::json settingsJson(const BakeSettings& s, const Scene& scene) {
           {"ambient", s.solver.ambient},
           {"overshoot", s.solver.overshoot},
           {"max_matrix_memory", s.solver.maxMatrixBytes > 0 ? s.solver.maxMatrixBytes : defaultMatrixMemoryLimit()},
-          {"shadows", s.shadows}};
+          {"shadows", s.shadows},
+          {"simulate_all", s.simulateAll}};
 }
 
 nlohmann::json solverJson(const Radiosity& r) {
@@ -152,6 +153,14 @@ Prepared prepare(const BakeSettings& s, std::ostream& err) {
   return p;
 }
 
+bool nothingEmits(const Scene& scene, const std::vector<glm::dvec3>& directH) {
+  for (const glm::dvec3& e : scene.patches.emission)
+    if (e.x > 0 || e.y > 0 || e.z > 0) return false;
+  for (const glm::dvec3& h : directH)
+    if (h.x > 0 || h.y > 0 || h.z > 0) return false;
+  return true;
+}
+
 void checkMatrixMemory(const BakeSettings& s, const Scene& scene) {
   const double limit = s.solver.maxMatrixBytes > 0 ? s.solver.maxMatrixBytes : defaultMatrixMemoryLimit();
   const double need = matrixBytesUpperBound(scene.patches.size());
@@ -180,7 +189,17 @@ nlohmann::json runBake(const BakeSettings& s, std::ostream& err) {
   Radiosity r;
   const auto t0 = Clock::now();
   double ffSeconds = 0.0;
-  if (s.solver.method == SolverMethod::GaussSeidel) {
+  // Issue 7's first rule: with nothing emitting, the solution is zero everywhere (B = E + rho H
+  // with E = 0 and no punctual light has the unique solution 0 for rho < 1): no form factors,
+  // no solve. --simulate-all runs the full computation anyway, for checking.
+  const bool dark = nothingEmits(scene, prep.directH) && !s.simulateAll;
+  if (dark) {
+    r.method = s.solver.method;
+    r.B.assign(scene.patches.size(), glm::dvec3(0.0));
+    r.H = r.B;
+    r.converged = true;
+    r.history.push_back({0, 0.0, 0.0});
+  } else if (s.solver.method == SolverMethod::GaussSeidel) {
     checkMatrixMemory(s, scene);
     ProgressBar bar(err, "form factors", !s.quiet);
     FormFactorMatrix F = computeFormFactorMatrix(scene.patches, s.formFactors, scene.level.size(), bar.callback());
@@ -201,6 +220,9 @@ nlohmann::json runBake(const BakeSettings& s, std::ostream& err) {
   scene.timings.add("formfactors", ffSeconds);
   scene.timings.add("solve", since(t0) - ffSeconds);
   nlohmann::json plan = planJson(scene);
+  if (dark)
+    plan["skipped"].push_back({{"name", "formfactors and solve"},
+                               {"reason", "nothing emits light, so every B and H is zero (override with --simulate-all)"}});
   plan["skipped"].push_back({{"name", "lightmaps"}, {"reason", "not implemented yet (issue 6): this bake writes report.json only"}});
   plan["shadows"] = prep.shadowPlan;  // what was used (info's plan says what auto would use)
   nlohmann::json report = {{"scene", sceneJson(scene)},

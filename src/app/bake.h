@@ -20,6 +20,7 @@ struct BakeSettings {
   SolverSettings solver;
   std::string shadows = "auto";  // bsp | embree | auto (bsp when the level is closed)
   std::string saveBsp, loadBsp;  // write the built tree / use a saved one instead of building
+  bool simulateAll = false;      // run every stage even where the plan would skip it
   bool quiet = false;
 };
 

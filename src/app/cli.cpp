@@ -36,6 +36,7 @@ struct Options {
   double overshoot = 1.0;
   std::string shadows = "auto";
   std::string saveBsp, loadBsp;
+  bool simulateAll = false;
   double maxMatrixMemoryGB = 0.0;
   std::string outDir;
 };
@@ -115,6 +116,7 @@ void addSolverOptions(CLI::App* cmd, Options& o, bool chooseSolver) {
   cmd->add_option("--shadows", o.shadows, "Shadow rays of punctual lights: bsp, embree, or auto (bsp if the level is closed)")
       ->check(CLI::IsMember({"bsp", "embree", "auto"}))
       ->capture_default_str();
+  cmd->add_flag("--simulate-all", o.simulateAll, "Run every stage even where the plan would skip it (for checking)");
   cmd->add_option("--save-bsp", o.saveBsp, "Write the solid BSP built for shadows to this file");
   cmd->add_option("--load-bsp", o.loadBsp, "Use a BSP saved by --save-bsp for this level instead of building one");
   cmd->add_option("--max-matrix-memory", o.maxMatrixMemoryGB, "Gauss-Seidel: largest matrix in GB (default half the RAM)")
@@ -135,6 +137,7 @@ BakeSettings bakeSettings(const Options& o) {
   b.solver.overshoot = o.overshoot;
   b.shadows = o.shadows;
   b.saveBsp = o.saveBsp;
+  b.simulateAll = o.simulateAll;
   b.loadBsp = o.loadBsp;
   b.solver.maxMatrixBytes = o.maxMatrixMemoryGB * 1e9;
   b.quiet = o.quiet;
