@@ -85,7 +85,7 @@ bool emptyByParity(const Level& L, const glm::dvec3& p) {
 // force answer flips when every triangle is moved 2 epsilon out and grown, or in and shrunk);
 // those are counted, and must be rare.
 void checkAgainstBruteForce(const TestScene& s, int N) {
-  ASSERT_TRUE(checkClosed(s.level, s.surfaces).closed);
+  ASSERT_TRUE(checkClosed(s.surfaces).closed);
   const SolidBsp bsp = buildSolidBsp(s.level, s.surfaces);
   EXPECT_GT(bsp.stats.nodes, 10u);
   const EmbreeOccluder embree(s.patches, s.level.size());
@@ -160,7 +160,7 @@ TEST(SolidBsp, SaveLoadRoundTripAndDamagedFiles) {
 TEST(SolidBsp, OpenLevelsAreReportedWithWhereTheyLeak) {
   // The measured Cornell box is open at z = 0: the open edges found lie on that opening.
   const TestScene s = loadScene(std::string(std::getenv("BAKER_SOURCE_DIR")) + "/data/cornell/cornell_box.gltf", 1.0);
-  const Closedness c = checkClosed(s.level, s.surfaces);
+  const Closedness c = checkClosed(s.surfaces);
   EXPECT_FALSE(c.closed);
   EXPECT_GT(c.openEdges, 0u);
   ASSERT_FALSE(c.openEdgeSamples.empty());

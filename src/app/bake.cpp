@@ -104,16 +104,11 @@ struct Prepared {
 
 // --shadows: the solid BSP when asked or, with auto, when the level is closed; Embree otherwise.
 std::unique_ptr<Occluder> makeOccluder(const BakeSettings& s, Scene& scene, nlohmann::json* plan) {
-  const Closedness closed = checkClosed(scene.level, scene.surfaces);
-  std::string where;
-  if (!closed.closed && !closed.openEdgeSamples.empty()) {
-    const glm::dvec3 p = closed.openEdgeSamples.front();
-    where = fmt::format(" (an open edge at [{:.6g}, {:.6g}, {:.6g}])", p.x, p.y, p.z);
-  }
+  const Closedness closed = checkClosed(scene.surfaces);
   if (s.shadows == "bsp" && !closed.closed)
-    throw ComputeError(scene.level.path, fmt::format("--shadows bsp needs a closed level, and this one has {} open or "
-                                                     "non-manifold edges{}; use --shadows embree or auto",
-                                                     closed.openEdges, where));
+    throw ComputeError(scene.level.path, fmt::format("--shadows bsp needs a closed level, and this one has {}; use "
+                                                     "--shadows embree or auto",
+                                                     closed.describe()));
   if (s.shadows != "embree" && closed.closed) {
     const auto t0 = Clock::now();
     SolidBsp tree;
@@ -133,8 +128,8 @@ std::unique_ptr<Occluder> makeOccluder(const BakeSettings& s, Scene& scene, nloh
   }
   *plan = {{"name", "shadows"}, {"method", "embree"},
            {"reason", s.shadows == "embree" ? std::string("asked for with --shadows embree")
-                                            : fmt::format("the level is not closed ({} open or non-manifold edges{}), so a "
-                                                          "solid BSP would leak", closed.openEdges, where)}};
+                                            : fmt::format("the level is not closed ({}), so a solid BSP would leak",
+                                                          closed.describe())}};
   return std::make_unique<EmbreeOccluder>(scene.patches, scene.level.size());
 }
 
@@ -232,6 +227,7 @@ nlohmann::json runBake(const BakeSettings& s, std::ostream& err) {
                            {"energy", energyJson(r.energy)},
                            {"nodes", solutionNodesJson(scene, r)},
                            {"warnings", scene.warnings}};
+  // Written twice on purpose: the first write is timed, the second puts that time in the file.
   const auto tWrite = Clock::now();
   report["timings_s"] = scene.timings.json();
   writeReport(s, report);

@@ -123,12 +123,18 @@ void addSolverOptions(CLI::App* cmd, Options& o, bool chooseSolver) {
       ->check(CLI::Range(1e-6, 1e6));
 }
 
+PatchSettings patchSettings(const Options& o) {
+  PatchSettings ps;
+  ps.patchSize = o.patchSize;
+  ps.maxReflectance = o.maxReflectance;
+  return ps;
+}
+
 BakeSettings bakeSettings(const Options& o) {
   BakeSettings b;
   b.level = o.level;
   b.outDir = o.outDir;
-  b.patch.patchSize = o.patchSize;
-  b.patch.maxReflectance = o.maxReflectance;
+  b.patch = patchSettings(o);
   b.formFactors = formFactorSettings(o);
   b.solver.method = parseSolverMethod(o.solver);
   b.solver.tolerance = o.tolerance;
@@ -151,10 +157,7 @@ void printWarnings(const Scene& scene, const Options& o, std::ostream& err) {
 }
 
 int runInfo(const Options& o, std::ostream& out, std::ostream& err) {
-  PatchSettings ps;
-  ps.patchSize = o.patchSize;
-  ps.maxReflectance = o.maxReflectance;
-  Scene scene = prepareScene(o.level, ps);
+  Scene scene = prepareScene(o.level, patchSettings(o));
   printWarnings(scene, o, err);
   printInfo(scene, o.json, out);
   return 0;
@@ -162,10 +165,7 @@ int runInfo(const Options& o, std::ostream& out, std::ostream& err) {
 
 int runFormFactors(const Options& o, std::ostream& out, std::ostream& err) {
   const FormFactorSettings fs = formFactorSettings(o);  // usage errors before any work
-  PatchSettings ps;
-  ps.patchSize = o.patchSize;
-  ps.maxReflectance = o.maxReflectance;
-  Scene scene = prepareScene(o.level, ps);
+  Scene scene = prepareScene(o.level, patchSettings(o));
   printWarnings(scene, o, err);
   ProgressBar bar(err, "form factors", !o.quiet);
   FormFactorMatrix m = computeFormFactorMatrix(scene.patches, fs, scene.level.size(), bar.callback());

@@ -6,6 +6,7 @@
 #include <fmt/format.h>
 
 #include "app/scene.h"
+#include "bspray/bsp.h"
 
 namespace baker {
 namespace {
@@ -140,18 +141,10 @@ nlohmann::json planJson(const Scene& scene) {
                          {"reason", "every reflectance is zero: direct light only"}});
   }
   // What --shadows auto would choose for punctual lights (bake repeats this in plan.shadows).
-  const SurfaceStats& st = scene.surfaces.stats;
-  const uint64_t open = st.boundaryEdges + st.nonManifoldFaces;
-  nlohmann::json shadows = {{"name", "shadows"}, {"method", open == 0 ? "bsp" : "embree"}};
-  if (open == 0) {
-    shadows["reason"] = "the level is closed: a solid BSP answers shadow rays";
-  } else {
-    std::string where;
-    if (!st.openEdgeSamples.empty())
-      where = fmt::format(" (an open edge at [{:.6g}, {:.6g}, {:.6g}])", st.openEdgeSamples[0].x,
-                          st.openEdgeSamples[0].y, st.openEdgeSamples[0].z);
-    shadows["reason"] = fmt::format("the level is not closed: {} open or non-manifold edges{}; Embree answers shadow rays", open, where);
-  }
+  const Closedness closed = checkClosed(scene.surfaces);
+  nlohmann::json shadows = {{"name", "shadows"}, {"method", closed.closed ? "bsp" : "embree"}};
+  shadows["reason"] = closed.closed ? std::string("the level is closed: a solid BSP answers shadow rays")
+                                    : "the level is not closed: " + closed.describe() + "; Embree answers shadow rays";
   return {{"effects", effects}, {"skipped", skipped}, {"shadows", shadows}};
 }
 

@@ -195,8 +195,7 @@ double firstSolid(const SolidBsp& t, int32_t n, const glm::dvec3& a, const glm::
 
 }  // namespace
 
-Closedness checkClosed(const Level& level, const Surfaces& surfaces) {
-  (void)level;
+Closedness checkClosed(const Surfaces& surfaces) {
   Closedness c;
   c.openEdges = surfaces.stats.boundaryEdges + surfaces.stats.nonManifoldFaces;
   c.closed = c.openEdges == 0;
@@ -214,6 +213,14 @@ uint64_t levelFingerprint(const Level& level, const Surfaces& surfaces) {
       for (unsigned char c : bytes) h = (h ^ c) * 1099511628211ull;
     }
   return h;
+}
+
+std::string Closedness::describe() const {
+  std::string s = fmt::format("{} open or non-manifold edges", openEdges);
+  if (!openEdgeSamples.empty())
+    s += fmt::format(" (an open edge at [{:.6g}, {:.6g}, {:.6g}])", openEdgeSamples[0].x, openEdgeSamples[0].y,
+                     openEdgeSamples[0].z);
+  return s;
 }
 
 SolidBsp buildSolidBsp(const Level& level, const Surfaces& surfaces, const BspWeights& weights) {

@@ -64,10 +64,12 @@ struct Closedness {
   bool closed = true;
   uint64_t openEdges = 0;
   std::vector<glm::dvec3> openEdgeSamples;  // midpoints of up to 8 open edges: where it leaks
+  // "N open or non-manifold edges (an open edge at [x, y, z])", for messages and the plan.
+  std::string describe() const;
 };
 
-// Welded-edge check over the surfaces' triangles: every edge must have exactly two triangles.
-Closedness checkClosed(const Level& level, const Surfaces& surfaces);
+// From the surface stage's welded-edge counts: every edge must have exactly two triangles.
+Closedness checkClosed(const Surfaces& surfaces);
 
 SolidBsp buildSolidBsp(const Level& level, const Surfaces& surfaces, const BspWeights& weights = {});
 

@@ -189,9 +189,7 @@ Radiosity solveProgressive(const Patches& P, FormFactorEngine& engine, const std
       if (progress && !progress(size_t(std::min(1.0, std::log(std::max(unshotFlux / emitted, 1e-300)) / std::log(s.tolerance)) * 1000), 1000))
         throw Cancelled();
     }
-    unshotFlux = 0.0;
-    for (PatchId i = 0; i < n; ++i) unshotFlux += abs3(unshot[i]) * P.area[i];
-    r.converged = unshotFlux <= s.tolerance * emitted;
+    r.converged = unshotFlux <= s.tolerance * emitted;  // exact: every batch ends with a recount
   } else {
     r.converged = true;
   }
