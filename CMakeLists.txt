@@ -74,6 +74,9 @@ add_library(baker_core STATIC
   src/app/bake.cpp
   src/app/plot.cpp
   src/common/atomic_file.cpp
+  src/lightmap/lightmap.cpp
+  src/lightmap/outputs.cpp
+  src/lightmap/preview.cpp
 )
 target_include_directories(baker_core PUBLIC src)
 target_link_libraries(baker_core PUBLIC glm::glm nlohmann_json::nlohmann_json fmt::fmt Threads::Threads

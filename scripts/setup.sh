@@ -6,7 +6,7 @@ packages=(
   build-essential cmake pkg-config python3
   libembree-dev libopenmesh-dev libopenimageio-dev openimageio-tools libtinygltf-dev
   libglm-dev libosmesa6-dev libgtest-dev libtbb-dev nlohmann-json3-dev libcli11-dev
-  libbenchmark-dev libfmt-dev
+  libbenchmark-dev libfmt-dev libstb-dev
 )
 missing=()
 for p in "${packages[@]}"; do

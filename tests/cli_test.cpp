@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <filesystem>
+#include <set>
 #include <sstream>
 
 #include "app/cli.h"
@@ -102,10 +103,18 @@ TEST(Cli, BakeWritesAReportWithTheSpecKeys) {
   EXPECT_GT(j["energy"]["escaped"][0].get<double>(), 0.0);
   EXPECT_LT(j["energy"]["absorbed"][0].get<double>(), j["energy"]["emitted"][0].get<double>());
   for (auto& n : j["nodes"]) EXPECT_TRUE(n.contains("irradiance") && n.contains("radiosity")) << n["name"];
-  // No temporary file is left behind.
-  size_t files = 0;
-  for (auto& e : std::filesystem::directory_iterator(dir)) (void)e, ++files;
-  EXPECT_EQ(files, 1u);
+  // The lightmap files the report lists are there, with nothing else and no temporary file.
+  ASSERT_TRUE(j.contains("lightmaps"));
+  std::set<std::string> listed{"report.json"};
+  for (auto& f : j["lightmaps"]["files"]) listed.insert(f.get<std::string>());
+  for (const char* f : {"baked.glb", "preview.png", "lightmap_0.exr", "lightmap_0.png", "baked_0.png"})
+    EXPECT_TRUE(listed.count(f)) << f;
+  std::set<std::string> found;
+  for (auto& e : std::filesystem::directory_iterator(dir)) found.insert(e.path().filename().string());
+  EXPECT_EQ(found, listed);
+  EXPECT_GT(j["lightmaps"]["covered_texels"].get<double>(), 1000.0);
+  EXPECT_GT(j["lightmaps"]["exposure"].get<double>(), 0.0);
+  EXPECT_TRUE(j["timings_s"].contains("lightmaps"));
 }
 
 TEST(Cli, CompareAgreesAndGaussSeidelRefusesAHugeMatrix) {
@@ -170,8 +179,13 @@ TEST(Cli, ShadowsFromTheBspMatchEmbreeAndOpenLevelsFallBack) {
   EXPECT_EQ(plan["method"], "embree");
   EXPECT_NE(plan["reason"].get<std::string>().find("not closed"), std::string::npos);
   EXPECT_EQ(run({"bake", cornell().replace(cornell().find("cornell_box.gltf"), 16, "cornell_box_closed.gltf"), "--shadows", "bsp",
+                 "--load-bsp", dir + "/t.bsp", "--no-lightmaps", "--quiet"}).code,
+            0);  // no lights and no lightmaps: no BSP is needed, so the file is not read
+  // With lightmaps the texels need shadows, so the saved tree is read, and refused: it was
+  // built for another level.
+  EXPECT_EQ(run({"bake", cornell().replace(cornell().find("cornell_box.gltf"), 16, "cornell_box_closed.gltf"), "--shadows", "bsp",
                  "--load-bsp", dir + "/t.bsp", "--quiet"}).code,
-            0);  // no lights: no BSP is needed, so the file is not read
+            3);
   CliRun refused = run({"bake", dir + "/lit_cornell.gltf", "--shadows", "bsp", "--quiet"});
   EXPECT_EQ(refused.code, 4);
   EXPECT_NE(refused.err.find("open edge at"), std::string::npos) << refused.err;

@@ -99,7 +99,8 @@ void checkFinite(const Radiosity& r, const std::string& file) {
 struct Prepared {
   Scene scene;
   std::vector<glm::dvec3> directH;
-  nlohmann::json shadowPlan;  // what casts shadows, and why
+  std::unique_ptr<Occluder> occluder;  // null when nothing needed shadows
+  nlohmann::json shadowPlan;           // what casts shadows, and why
 };
 
 // --shadows: the solid BSP when asked or, with auto, when the level is closed; Embree otherwise.
@@ -126,23 +127,27 @@ std::unique_ptr<Occluder> makeOccluder(const BakeSettings& s, Scene& scene, nloh
              {"reason", fmt::format("the level is closed: solid BSP with {} nodes, depth {}", tree.stats.nodes, tree.stats.depth)}};
     return std::make_unique<BspOccluder>(std::move(tree));
   }
+  const auto t0 = Clock::now();
+  auto embree = std::make_unique<EmbreeOccluder>(scene.patches, scene.level.size());
+  scene.timings.add("bsp", since(t0));  // the shadow structure's build, whichever it is
   *plan = {{"name", "shadows"}, {"method", "embree"},
            {"reason", s.shadows == "embree" ? std::string("asked for with --shadows embree")
                                             : fmt::format("the level is not closed ({}), so a solid BSP would leak",
                                                           closed.describe())}};
-  return std::make_unique<EmbreeOccluder>(scene.patches, scene.level.size());
+  return embree;
 }
 
-Prepared prepare(const BakeSettings& s, std::ostream& err) {
-  Prepared p{prepareScene(s.level, s.patch), {}, {}};
+// `forLightmaps`: texels need shadow rays even when the level has no punctual lights.
+Prepared prepare(const BakeSettings& s, std::ostream& err, bool forLightmaps) {
+  Prepared p{prepareScene(s.level, s.patch), {}, nullptr, {}};
   if (!s.quiet)
     for (const std::string& w : p.scene.warnings) err << "baker: warning: " << p.scene.level.path << ": " << w << "\n";
+  if (!p.scene.level.lights.empty() || forLightmaps) p.occluder = makeOccluder(s, p.scene, &p.shadowPlan);
   if (!p.scene.level.lights.empty()) {
-    std::unique_ptr<Occluder> occluder = makeOccluder(s, p.scene, &p.shadowPlan);
     const auto t0 = Clock::now();
-    p.directH = directPunctualIrradiance(p.scene.level, p.scene.patches, *occluder, 1, s.formFactors.threads);
+    p.directH = directPunctualIrradiance(p.scene.level, p.scene.patches, *p.occluder, 1, s.formFactors.threads);
     p.scene.timings.add("lights", since(t0));
-  } else {
+  } else if (!forLightmaps) {
     p.shadowPlan = {{"name", "shadows"}, {"reason", "no punctual lights: area emitters are shadowed by the hemicube itself"}};
   }
   return p;
@@ -179,8 +184,15 @@ void writeReport(const BakeSettings& s, const nlohmann::json& report) {
 
 nlohmann::json runBake(const BakeSettings& s, std::ostream& err) {
   const auto tStart = Clock::now();
-  Prepared prep = prepare(s, err);
+  Prepared prep = prepare(s, err, s.lightmaps);
   Scene& scene = prep.scene;
+  LightmapSettings lms = s.lightmap;
+  lms.maxReflectance = s.patch.maxReflectance;
+  lms.threads = s.formFactors.threads;
+  const LightmapSplit split = s.lightmaps ? chooseLightmapSplit(scene.surfaces, scene.patches, lms) : LightmapSplit{};
+  SolverSettings solverSettings = s.solver;
+  // Without lightmaps nothing is recomputed per texel; Hdirect then counts every emitter.
+  solverSettings.directEmitters = split.texelEmitter;
   Radiosity r;
   const auto t0 = Clock::now();
   double ffSeconds = 0.0;
@@ -191,7 +203,7 @@ nlohmann::json runBake(const BakeSettings& s, std::ostream& err) {
   if (dark) {
     r.method = s.solver.method;
     r.B.assign(scene.patches.size(), glm::dvec3(0.0));
-    r.H = r.B;
+    r.H = r.Hdirect = r.B;
     r.converged = true;
     r.history.push_back({0, 0.0, 0.0});
   } else if (s.solver.method == SolverMethod::GaussSeidel) {
@@ -202,12 +214,12 @@ nlohmann::json runBake(const BakeSettings& s, std::ostream& err) {
     balanceReciprocity(scene.patches, &F);
     ffSeconds = F.seconds + F.balanceSeconds;
     ProgressBar sbar(err, "solve", !s.quiet);
-    r = solveGaussSeidel(scene.patches, F, prep.directH, s.solver, sbar.callback());
+    r = solveGaussSeidel(scene.patches, F, prep.directH, solverSettings, sbar.callback());
     sbar.finish();
   } else {
     std::unique_ptr<FormFactorEngine> engine = makeFormFactorEngine(scene.patches, s.formFactors, scene.level.size());
     ProgressBar bar(err, "solve", !s.quiet);
-    r = solveProgressive(scene.patches, *engine, prep.directH, s.solver, bar.callback());
+    r = solveProgressive(scene.patches, *engine, prep.directH, solverSettings, bar.callback());
     bar.finish();
     ffSeconds = r.rowSeconds;
   }
@@ -218,8 +230,43 @@ nlohmann::json runBake(const BakeSettings& s, std::ostream& err) {
   if (dark)
     plan["skipped"].push_back({{"name", "formfactors and solve"},
                                {"reason", "nothing emits light, so every B and H is zero (override with --simulate-all)"}});
-  plan["skipped"].push_back({{"name", "lightmaps"}, {"reason", "not implemented yet (issue 6): this bake writes report.json only"}});
   plan["shadows"] = prep.shadowPlan;  // what was used (info's plan says what auto would use)
+  nlohmann::json lightmapJson;
+  Lightmaps maps;
+  if (s.lightmaps) {
+    const auto tl = Clock::now();
+    ProgressBar lbar(err, "lightmaps", !s.quiet);
+    maps = bakeLightmaps(scene.level, scene.surfaces, scene.patches, r, *prep.occluder, split, lms, lbar.callback());
+    lbar.finish();
+    scene.timings.add("lightmaps", since(tl));
+    for (const std::string& w : maps.warnings) {
+      if (!s.quiet) err << "baker: warning: " << scene.level.path << ": " << w << "\n";
+      scene.warnings.push_back(w);
+    }
+    for (const glm::vec3& h : maps.H)
+      if (!std::isfinite(h.x) || !std::isfinite(h.y) || !std::isfinite(h.z) || h.x < 0 || h.y < 0 || h.z < 0)
+        throw InvariantError(fmt::format("{}: a lightmap texel is negative or not finite", scene.level.path));
+    plan["lightmap_split"] = {{"name", "direct light"},
+                              {"texel_emitter_surfaces", split.texelEmitterSurfaces},
+                              {"patch_emitter_surfaces", split.patchEmitterSurfaces},
+                              {"punctual_lights", scene.level.lights.size()},
+                              {"reason", split.reason}};
+    plan["effects"].push_back("lightmaps");
+    lightmapJson = {{"texel_size", maps.texelSize},
+                    {"supersample", lms.supersample},
+                    {"padding", lms.padding},
+                    {"max_lightmap_size", lms.maxSize},
+                    {"surfaces", maps.surfaces.size()},
+                    {"texels", maps.H.size()},
+                    {"covered_texels", maps.coveredTexels},
+                    {"samples", maps.samples},
+                    {"shadow_rays", maps.shadowRays},
+                    {"atlas_size", maps.atlasSize},
+                    {"pages", maps.pages},
+                    {"fill", maps.fill}};
+  } else {
+    plan["skipped"].push_back({{"name", "lightmaps"}, {"reason", "--no-lightmaps: the patch solution only"}});
+  }
   nlohmann::json report = {{"scene", sceneJson(scene)},
                            {"settings", settingsJson(s, scene)},
                            {"plan", plan},
@@ -229,6 +276,19 @@ nlohmann::json runBake(const BakeSettings& s, std::ostream& err) {
                            {"warnings", scene.warnings}};
   // Written twice on purpose: the first write is timed, the second puts that time in the file.
   const auto tWrite = Clock::now();
+  if (s.lightmaps && !s.outDir.empty()) {
+    OutputSettings os;
+    os.outDir = s.outDir;
+    os.exposure = s.exposure;
+    os.perSurface = s.perSurface;
+    const WrittenFiles files = writeLightmapOutputs(scene.level, scene.surfaces, scene.patches, maps, os);
+    lightmapJson["exposure"] = files.exposure;
+    lightmapJson["exposure_automatic"] = !(s.exposure > 0.0);
+    lightmapJson["files"] = files.files;
+    lightmapJson["preview_view"] = files.previewView;
+    lightmapJson["write_s"] = {{"images", files.imageSeconds}, {"glb", files.glbSeconds}, {"preview", files.previewSeconds}};
+  }
+  if (s.lightmaps) report["lightmaps"] = lightmapJson;
   report["timings_s"] = scene.timings.json();
   writeReport(s, report);
   scene.timings.add("write", since(tWrite));
@@ -241,7 +301,7 @@ nlohmann::json runBake(const BakeSettings& s, std::ostream& err) {
 
 nlohmann::json runCompare(const BakeSettings& s, std::ostream& err) {
   const auto tStart = Clock::now();
-  Prepared prep = prepare(s, err);
+  Prepared prep = prepare(s, err, false);
   Scene& scene = prep.scene;
   checkMatrixMemory(s, scene);
   ProgressBar bar(err, "form factors", !s.quiet);

@@ -1,5 +1,5 @@
 // `baker bake` and `baker compare`: the pipeline from a level to a radiosity solution and its
-// report (SPEC.md report.json). Lightmaps come later (issue 6); the report says so.
+// report (SPEC.md report.json), lightmaps and their files.
 #pragma once
 #include <ostream>
 #include <string>
@@ -7,6 +7,7 @@
 #include <nlohmann/json.hpp>
 
 #include "hemicube/hemicube.h"
+#include "lightmap/lightmap.h"
 #include "patch/patch.h"
 #include "solver/solver.h"
 
@@ -22,10 +23,15 @@ struct BakeSettings {
   std::string saveBsp, loadBsp;  // write the built tree / use a saved one instead of building
   bool simulateAll = false;      // run every stage even where the plan would skip it
   bool quiet = false;
+  bool lightmaps = true;         // bake texels (and, with outDir, write the images and .glb)
+  LightmapSettings lightmap;
+  double exposure = 0.0;         // tone mapping of PNGs and the .glb; 0 = automatic
+  bool perSurface = false;       // also one EXR + PNG per surface
 };
 
-// Runs load -> surfaces -> patches -> punctual lights -> solve; returns report.json's object
-// and writes it (atomically) into outDir when one is given.
+// Runs load -> surfaces -> patches -> punctual lights -> solve -> lightmaps; returns
+// report.json's object and, when outDir is given, writes it with the lightmap files there
+// (each atomically).
 nlohmann::json runBake(const BakeSettings& settings, std::ostream& err);
 
 // Both solvers on the same patches and form factors (SPEC.md `compare`); writes the report and

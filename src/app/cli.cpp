@@ -39,6 +39,15 @@ struct Options {
   bool simulateAll = false;
   double maxMatrixMemoryGB = 0.0;
   std::string outDir;
+  double texelSize = 0.0;
+  int supersample = 1;
+  int padding = 1;
+  int maxLightmapSize = 1024;
+  int atlasSize = 0;
+  int emitterPoints = 16;
+  double exposure = 0.0;
+  bool perSurface = false;
+  bool noLightmaps = false;
 };
 
 // CLI11's PositiveNumber lets NaN through (every comparison with NaN is false).
@@ -59,7 +68,7 @@ void addLevel(CLI::App* cmd, Options& o) {
 }
 void addPatchOptions(CLI::App* cmd, Options& o) {
   cmd->add_option("--patch-size", o.patchSize,
-                  "Largest patch edge in level units (default: sqrt(area / 4000), reported)")
+                  "Largest patch edge in level units (default: sqrt(area / 1000), reported)")
       ->check(kFinitePositive);
   cmd->add_option("--max-reflectance", o.maxReflectance,
                   "Reflectance above this is clamped, with a warning")
@@ -123,6 +132,30 @@ void addSolverOptions(CLI::App* cmd, Options& o, bool chooseSolver) {
       ->check(CLI::Range(1e-6, 1e6));
 }
 
+void addLightmapOptions(CLI::App* cmd, Options& o) {
+  cmd->add_option("--texel-size", o.texelSize, "Lightmap texel edge in level units (default: sqrt(area / 2^18), reported)")
+      ->check(kFinitePositive);
+  cmd->add_option("--supersample", o.supersample, "N x N sample points per texel (antialiased shadow edges)")
+      ->check(CLI::Range(1, 8))
+      ->capture_default_str();
+  cmd->add_option("--padding", o.padding, "Border texels around each surface's lightmap, filled by dilation")
+      ->check(CLI::Range(0, 16))
+      ->capture_default_str();
+  cmd->add_option("--max-lightmap-size", o.maxLightmapSize,
+                  "Longest side of one surface's lightmap in texels; larger surfaces get coarser texels, with a warning")
+      ->check(CLI::Range(1, 16384))
+      ->capture_default_str();
+  cmd->add_option("--atlas-size", o.atlasSize, "Atlas page side in texels (default: the smallest power of two that fits, at most 4096)")
+      ->check(CLI::Range(16, 16384));
+  cmd->add_option("--emitter-points", o.emitterPoints, "Visibility points per emitting surface for per-texel direct light (soft shadows)")
+      ->check(CLI::Range(1, 1024))
+      ->capture_default_str();
+  cmd->add_option("--exposure", o.exposure, "Tone-mapping scale for the PNGs, the baked .glb and the preview (default: automatic, reported)")
+      ->check(kFinitePositive);
+  cmd->add_flag("--per-surface", o.perSurface, "Also write one EXR and PNG per surface under OUTDIR/surfaces/");
+  cmd->add_flag("--no-lightmaps", o.noLightmaps, "Solve the patches only: no texels and no image or .glb files");
+}
+
 PatchSettings patchSettings(const Options& o) {
   PatchSettings ps;
   ps.patchSize = o.patchSize;
@@ -147,6 +180,15 @@ BakeSettings bakeSettings(const Options& o) {
   b.loadBsp = o.loadBsp;
   b.solver.maxMatrixBytes = o.maxMatrixMemoryGB * 1e9;
   b.quiet = o.quiet;
+  b.lightmaps = !o.noLightmaps;
+  b.lightmap.texelSize = o.texelSize;
+  b.lightmap.supersample = o.supersample;
+  b.lightmap.padding = o.padding;
+  b.lightmap.maxSize = o.maxLightmapSize;
+  b.lightmap.atlasSize = o.atlasSize;
+  b.lightmap.emitterPoints = o.emitterPoints;
+  b.exposure = o.exposure;
+  b.perSurface = o.perSurface;
   return b;
 }
 
@@ -179,7 +221,13 @@ int runBakeCmd(const Options& o, std::ostream& out, std::ostream& err) {
   if (o.json) out << report.dump(2) << "\n";
   else {
     printBakeSummary(report, out);
-    if (!o.outDir.empty()) out << "wrote " << o.outDir << "/report.json\n";
+    if (o.outDir.empty())
+      out << "nothing written: give -o OUTDIR for the lightmaps, baked.glb, preview.png and report.json\n";
+    else if (report.contains("lightmaps") && report["lightmaps"].contains("files"))
+      out << "wrote " << o.outDir << "/: preview.png (look here first), baked.glb (open in any glTF viewer), "
+          << report["lightmaps"]["pages"].get<int>() << " atlas page(s) lightmap_N.exr/.png, report.json\n";
+    else
+      out << "wrote " << o.outDir << "/report.json\n";
   }
   return 0;
 }
@@ -213,11 +261,12 @@ int runCli(int argc, char** argv, std::ostream& out, std::ostream& err) {
   addFormFactorOptions(ff, o, "--method,--formfactors");
   ff->add_flag("--json", o.json, "Print one JSON object instead of a table");
 
-  CLI::App* bake = app.add_subcommand("bake", "The whole job: solve and write report.json (lightmaps: issue 6)");
+  CLI::App* bake = app.add_subcommand("bake", "The whole job: solve, bake lightmaps, write images, baked.glb, preview.png, report.json");
   addLevel(bake, o);
   addPatchOptions(bake, o);
   addFormFactorOptions(bake, o, "--formfactors");
   addSolverOptions(bake, o, true);
+  addLightmapOptions(bake, o);
   bake->add_option("-o,--output", o.outDir, "Output directory (created if missing)");
   bake->add_flag("--json", o.json, "Print report.json to stdout too");
 

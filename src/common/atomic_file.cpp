@@ -31,4 +31,24 @@ void writeFileAtomic(const std::string& path, const std::string& bytes) {
   }
 }
 
+void writeFileAtomicVia(const std::string& path, const std::function<void(const std::string& tmp)>& write) {
+  const std::filesystem::path target(path);
+  // Built by append: GCC 12 reports a false -Wrestrict on the chain of operator+ here.
+  std::string name = ".";
+  name.append(target.stem().string()).append(".tmp").append(std::to_string(getpid())).append(target.extension().string());
+  const std::string tmp = (target.parent_path() / name).string();
+  try {
+    write(tmp);
+  } catch (...) {
+    std::remove(tmp.c_str());
+    throw;
+  }
+  std::error_code ec;
+  std::filesystem::rename(tmp, path, ec);
+  if (ec) {
+    std::remove(tmp.c_str());
+    throw ComputeError(path, "could not be moved into place: " + ec.message());
+  }
+}
+
 }  // namespace baker

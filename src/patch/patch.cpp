@@ -100,7 +100,7 @@ glm::dvec3 textureAverage(const Level& level, const Surfaces& surfaces, const Su
 double defaultPatchSize(const Surfaces& surfaces) {
   double total = 0.0;
   for (const Surface& s : surfaces.surfaces) total += s.area;
-  double size = std::sqrt(total / 4000.0);
+  double size = std::sqrt(total / 1000.0);
   if (!(size > 0.0)) return 1.0;
   const double mag = std::pow(10.0, std::floor(std::log10(size)) - 1.0);
   return std::round(size / mag) * mag;
@@ -237,9 +237,12 @@ Patches buildPatches(const Level& level, const Surfaces& surfaces, const PatchSe
         ++out.mergedSlivers;
       }
 
+    const size_t cellBase = out.cellPatch.size();
+    out.cellPatch.resize(cellBase + cells.size(), kInvalidPatch);
     for (size_t ci = 0; ci < cells.size(); ++ci) {
       const Cell& c = cells[ci];
       if (c.area <= 0.0) continue;
+      out.cellPatch[cellBase + ci] = PatchId(out.area.size());
       // A cell the surface covers completely is drawn as its rectangle: one polygon instead of
       // two or more pieces, with corners computed from the grid alone, so neighbouring cells share
       // bit-identical corners. "Completely": pieces adding up to the cell's area within 1e-9
@@ -269,6 +272,15 @@ Patches buildPatches(const Level& level, const Surfaces& surfaces, const PatchSe
       }
       out.pieceOffsets.push_back(uint32_t(out.vertexOffsets.size() - 1));
     }
+    // Sliver cells point at the patch they were merged into (a target may itself have been
+    // merged on later, so the chain is followed; it ends because each link gains area).
+    for (size_t ci = 0; ci < cells.size(); ++ci) {
+      size_t t = ci;
+      while (cells[t].mergedInto >= 0) t = size_t(cells[t].mergedInto);
+      out.cellPatch[cellBase + ci] = out.cellPatch[cellBase + t];
+    }
+    out.gridSize.push_back({nu, nv});
+    out.cellOffsets.push_back(out.cellPatch.size());
     out.surfacePatchOffsets.push_back(uint32_t(out.area.size()));
   }
   return out;

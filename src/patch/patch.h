@@ -40,6 +40,13 @@ struct Patches {
 
   // Per surface: its patches are [surfacePatchOffsets[s], surfacePatchOffsets[s+1]).
   std::vector<uint32_t> surfacePatchOffsets{0};
+  // Per surface: the patch grid, gridSize[s] = (nu, nv) cells over the surface's (u, v) bounds,
+  // and the patch of each cell (row-major, v outer) at [cellOffsets[s], cellOffsets[s+1]) of
+  // cellPatch: kInvalidPatch where the surface does not reach, the merged-into patch for a
+  // sliver cell. Lightmaps interpolate patch values over this grid.
+  std::vector<glm::ivec2> gridSize;
+  std::vector<uint64_t> cellOffsets{0};
+  std::vector<PatchId> cellPatch;
 
   double patchSize = 0.0;        // as used
   uint64_t mergedSlivers = 0;    // cells merged into a neighbour
@@ -48,8 +55,10 @@ struct Patches {
   size_t size() const { return area.size(); }
 };
 
-// sqrt(total area / 4000), rounded to two significant digits: about four thousand patches on
-// any level, whatever its units, before every surface's minimum of one.
+// sqrt(total area / 1000), rounded to two significant digits: about a thousand patches on any
+// level, whatever its units, before every surface's minimum of one. Patches carry the indirect
+// light only (lightmaps recompute direct light per texel), which is smooth, so a coarse solve
+// is enough by default; sweeps over --patch-size show what finer costs (docs/measurements.md).
 double defaultPatchSize(const Surfaces& surfaces);
 
 Patches buildPatches(const Level& level, const Surfaces& surfaces, const PatchSettings& settings);

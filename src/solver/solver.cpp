@@ -80,13 +80,15 @@ Radiosity solveProgressive(const Patches& P, FormFactorEngine& engine, const std
   r.method = SolverMethod::Progressive;
   r.B.resize(n);
   r.H.assign(n, glm::dvec3(0.0));
-  std::vector<glm::dvec3> unshot(n);
+  std::vector<glm::dvec3> unshot(n), unshotEmission(n, glm::dvec3(0.0));
+  r.Hdirect.assign(n, glm::dvec3(0.0));
   double emitted = 0.0, totalArea = 0.0;
   glm::dvec3 rhoArea(0.0);
   for (PatchId i = 0; i < n; ++i) {
-    if (!directH.empty()) r.H[i] = directH[i];
+    if (!directH.empty()) r.H[i] = r.Hdirect[i] = directH[i];
     r.B[i] = P.emission[i] + P.reflectance[i] * r.H[i];
     unshot[i] = r.B[i];
+    if (s.directEmitters.empty() || s.directEmitters[i]) unshotEmission[i] = P.emission[i];
     emitted += P.area[i] * sum3(unshot[i]);
     totalArea += P.area[i];
     rhoArea += P.area[i] * P.reflectance[i];
@@ -164,12 +166,18 @@ Radiosity solveProgressive(const Patches& P, FormFactorEngine& engine, const std
         back = batchBack[k];
       }
       const glm::dvec3 shoot = s.overshoot * unshot[best] * P.area[best];
+      // The emission's share of this shot (all of it at the first shot when w = 1; with
+      // overshooting the geometric series of later shots adds up to it).
+      const glm::dvec3 shootEmission = s.overshoot * unshotEmission[best] * P.area[best];
+      unshotEmission[best] *= 1.0 - s.overshoot;
       backFlux += shoot * back;
       const double before = abs3(unshot[best]) * P.area[best];
       unshot[best] *= 1.0 - s.overshoot;
+      const bool direct = shootEmission != glm::dvec3(0.0);
       for (const auto& [j, f] : *row) {
         const glm::dvec3 dH = shoot * (f / P.area[j]);
         r.H[j] += dH;
+        if (direct) r.Hdirect[j] += shootEmission * (f / P.area[j]);
         const glm::dvec3 dB = P.reflectance[j] * dH;
         r.B[j] += dB;
         unshot[j] += dB;
@@ -229,6 +237,7 @@ Radiosity solveGaussSeidel(const Patches& P, const FormFactorMatrix& F, const st
   std::vector<glm::dvec3> H0(n, glm::dvec3(0.0));
   if (!directH.empty()) H0 = directH;
   for (PatchId i = 0; i < n; ++i) r.B[i] = P.emission[i] + P.reflectance[i] * H0[i];
+  r.Hdirect = H0;
   // Gather rows G_i = {(j, F_ji A_j / A_i)}: the transpose of the hemicube rows, scaled.
   std::vector<uint64_t> gOff(n + 1, 0);
   for (uint64_t k = 0; k < F.columns.size(); ++k) ++gOff[F.columns[k] + 1];
@@ -244,6 +253,11 @@ Radiosity solveGaussSeidel(const Patches& P, const FormFactorMatrix& F, const st
         gVal[fill[i]++] = F.values[k] * P.area[j] / P.area[i];
       }
   }
+  for (PatchId i = 0; i < n; ++i)
+    for (uint64_t k = gOff[i]; k < gOff[i + 1]; ++k) {
+      const PatchId j = gCol[k];
+      if (s.directEmitters.empty() || s.directEmitters[j]) r.Hdirect[i] += gVal[k] * P.emission[j];
+    }
   const uint64_t maxIter = s.maxIterations ? s.maxIterations : 100000;
   for (uint64_t it = 1; it <= maxIter; ++it) {
     double maxChange = 0.0, maxB = 0.0;

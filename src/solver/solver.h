@@ -29,6 +29,9 @@ struct SolverSettings {
   double overshoot = 1.0;      // progressive: shoot this times the unshot light (1 = plain)
   double rowCacheBytes = 2e9;  // progressive: keep computed rows up to this much memory
   double maxMatrixBytes = 0;   // Gauss-Seidel: refuse above this (0 = half the machine's RAM)
+  // Per patch: 1 where its emission counts as "direct" in Radiosity::Hdirect (the emitters a
+  // lightmap recomputes per texel); empty = every emitter.
+  std::vector<uint8_t> directEmitters;
 };
 
 struct HistoryPoint {
@@ -48,6 +51,10 @@ struct Energy {
 struct Radiosity {
   SolverMethod method = SolverMethod::Progressive;
   std::vector<glm::dvec3> B, H;  // per patch, ambient term included when settings.ambient
+  // The part of H that came straight from a source: punctual lights (H0) plus one bounce from
+  // the emission of the directEmitters, in the solver's own form factors. H - Hdirect is then
+  // the light the lightmaps take from the patches; they recompute Hdirect per texel.
+  std::vector<glm::dvec3> Hdirect;
   uint64_t iterations = 0;
   bool converged = false;
   double finalValue = 0.0;  // unshot fraction or residual at the end

@@ -1,0 +1,122 @@
+// Lightmaps: one texel grid per surface in the surface's own frame, lit per texel, packed into
+// atlas pages and written out (EXR of linear irradiance H, tone-mapped PNG, a baked .glb whose
+// surfaces show B = E + rho H in any viewer, a preview picture).
+//
+// Per texel: H = direct + indirect. Direct light is recomputed at every sample point: from the
+// "texel emitters" (emitting patches, point-to-polygon form factor times the visible share of
+// points on the emitter, so shadows are soft where the emitter is large) and from punctual
+// lights (one shadow ray each). Indirect light is the solution's H minus the solver's own direct
+// part (Radiosity::Hdirect), averaged onto the patch-grid vertices and interpolated bilinearly,
+// so it is smooth and never blocky. Emitters left out of the texel set stay in the indirect part
+// at patch resolution (the split is in LightmapSplit).
+//
+// Needs: Level, Surfaces, Patches (with their grids), a Radiosity with Hdirect, an Occluder.
+// Gives: Lightmaps (texel arrays per surface, atlas placement), and files on request.
+#pragma once
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include <glm/glm.hpp>
+
+#include "bspray/occluder.h"
+#include "common/parallel.h"
+#include "level/level.h"
+#include "patch/patch.h"
+#include "solver/solver.h"
+#include "surface/surface.h"
+
+namespace baker {
+
+struct LightmapSettings {
+  double texelSize = 0.0;   // texel edge, level units; 0 = defaultTexelSize()
+  int supersample = 1;      // N x N sample points per texel (against jagged shadow edges)
+  int padding = 1;          // texels of border around each surface's lightmap, filled by dilation
+  int maxSize = 1024;       // longest side of one surface's lightmap, padding excluded
+  int atlasSize = 0;        // atlas page side in texels; 0 = the smallest power of two that fits
+  int emitterPoints = 16;   // visibility points spread over each texel emitter surface
+  double maxReflectance = 0.99;
+  unsigned threads = 0;
+};
+
+// Which emitters are lit per texel and which stay at patch resolution, and why.
+struct LightmapSplit {
+  std::vector<uint8_t> texelEmitter;  // per patch: 1 = its emission is recomputed per texel
+  uint32_t texelEmitterSurfaces = 0, patchEmitterSurfaces = 0;
+  std::string reason;
+};
+
+// Chooses the texel emitters: every emitting surface, brightest flux first, while the per-texel
+// cost (visibility points and polygon edges over all of them) stays within a budget; larger
+// emitters beyond that are smooth sources whose light the patch solution carries well.
+LightmapSplit chooseLightmapSplit(const Surfaces& surfaces, const Patches& patches, const LightmapSettings& settings);
+
+struct SurfaceLightmap {
+  int width = 0, height = 0;  // texels, padding included
+  double texelSize = 0.0;     // may exceed the global one where maxSize capped it
+  glm::dvec2 origin{0.0};     // (u, v) of texel (0, 0)'s lower-left corner in the surface frame
+  uint64_t firstTexel = 0;    // into Lightmaps::H and friends, row-major, row 0 at v = origin.y
+  uint32_t page = 0;          // atlas page and the texel position of (0, 0) in it
+  int atlasX = 0, atlasY = 0;
+};
+
+// glTF UV (v = 0 at the top row) of surface point q (in the surface frame) in its atlas page.
+struct Lightmaps;
+glm::dvec2 atlasUV(const Lightmaps& maps, SurfaceId s, glm::dvec2 q);
+
+struct Lightmaps {
+  std::vector<SurfaceLightmap> surfaces;  // one per Surface
+  std::vector<glm::vec3> H;               // irradiance per texel (padding filled by dilation)
+  std::vector<glm::vec3> B;               // exitance E + rho H per texel
+  std::vector<float> coverage;            // share of the texel inside the surface (0 = padding)
+  double texelSize = 0.0;                 // as used (the global value)
+  int atlasSize = 0;                      // page width (packing square); each page is cropped
+  std::vector<int> pageHeight;            // to the rows it uses (a multiple of 4)
+  uint32_t pages = 0;
+  double fill = 0.0;                      // covered texels / page texels
+  uint64_t coveredTexels = 0, samples = 0, shadowRays = 0;
+  std::vector<std::string> warnings;
+};
+
+// sqrt(total area / 2^18), two significant digits: a quarter of a million texels on any level.
+double defaultTexelSize(const Surfaces& surfaces);
+
+Lightmaps bakeLightmaps(const Level& level, const Surfaces& surfaces, const Patches& patches,
+                        const Radiosity& solution, const Occluder& occluder, const LightmapSplit& split,
+                        const LightmapSettings& settings, const ProgressFn& progress = {});
+
+// An atlas page as linear float RGB, atlasSize x pageHeight[page], row 0 at the top (image order).
+// `which`: the H or the B texels. Texels no surface uses are black.
+std::vector<float> atlasPage(const Lightmaps& maps, uint32_t page, bool radiosity);
+
+// The exposure that maps the 99th percentile of covered non-emitting texels' B luminance to 0.8
+// (tone-mapped PNGs, the baked .glb, the preview); 1 when everything is black.
+double autoExposure(const Lightmaps& maps, const Patches& patches, const Surfaces& surfaces);
+
+struct OutputSettings {
+  std::string outDir;
+  double exposure = 0.0;  // 0 = autoExposure
+  bool perSurface = false;
+  int previewWidth = 960, previewHeight = 720;
+};
+
+struct WrittenFiles {
+  std::vector<std::string> files;  // relative to outDir
+  double exposure = 1.0;
+  std::string previewView;         // "camera '<name>'" or how the default view was chosen
+  double imageSeconds = 0.0, glbSeconds = 0.0, previewSeconds = 0.0;
+};
+
+// Writes lightmap_<page>.exr (H), lightmap_<page>.png (H tone-mapped), baked_<page>.png (B
+// tone-mapped), baked.glb, preview.png and, with perSurface, surfaces/<node>_<surface>.{exr,png}.
+// Each file goes to a temporary name first and is renamed.
+WrittenFiles writeLightmapOutputs(const Level& level, const Surfaces& surfaces, const Patches& patches,
+                                  const Lightmaps& maps, const OutputSettings& settings);
+
+// Renders the baked level (B tone-mapped as textures) with OSMesa into `rgb` (8-bit sRGB,
+// width x height x 3, row 0 at the top) from the level's first camera or a default view.
+std::string renderPreview(const Level& level, const Surfaces& surfaces, const Lightmaps& maps,
+                          const std::vector<std::vector<uint8_t>>& bakedPages, int width, int height,
+                          std::vector<uint8_t>* rgb);
+
+}  // namespace baker

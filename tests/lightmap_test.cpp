@@ -1,0 +1,367 @@
+// Lightmaps against closed forms (inverse square law, a point light's hard shadow, the
+// point-to-rectangle form factor of Howell B-3), against the patch solution (a second method),
+// and the written files against their own structure (tinygltf, baker's loader, OpenImageIO).
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <filesystem>
+
+#include <OpenImageIO/imageio.h>
+#include <tiny_gltf.h>
+
+#include "bspray/occluder.h"
+#include "ff_util.h"
+#include "lightmap/lightmap.h"
+#include "solver/punctual.h"
+#include "solver/solver.h"
+
+using namespace baker;
+using namespace baker::test;
+
+namespace {
+
+struct Baked {
+  TestScene scene;
+  Radiosity solution;
+  LightmapSplit split;
+  Lightmaps maps;
+};
+
+// The pipeline as `baker bake` runs it: punctual lights, texel-emitter split, progressive
+// solve on hemicube rows, lightmaps; shadows by Embree.
+Baked bake(TestScene scene, LightmapSettings ls) {
+  Baked b{std::move(scene), {}, {}, {}};
+  const TestScene& s = b.scene;
+  EmbreeOccluder occ(s.patches, s.level.size());
+  const auto H0 = directPunctualIrradiance(s.level, s.patches, occ, 1, 0);
+  b.split = chooseLightmapSplit(s.surfaces, s.patches, ls);
+  FormFactorSettings fs;
+  auto engine = makeFormFactorEngine(s.patches, fs, s.level.size());
+  SolverSettings ss;
+  ss.tolerance = 1e-6;
+  ss.directEmitters = b.split.texelEmitter;
+  b.solution = solveProgressive(s.patches, *engine, H0, ss);
+  b.maps = bakeLightmaps(s.level, s.surfaces, s.patches, b.solution, occ, b.split, ls);
+  return b;
+}
+
+// World position of the centre of texel (i, j) of surface sid.
+glm::dvec3 texelCentre(const Baked& b, SurfaceId sid, int i, int j) {
+  const SurfaceLightmap& m = b.maps.surfaces[sid];
+  return b.scene.surfaces.surfaces[sid].fromPlane(m.origin + m.texelSize * glm::dvec2(i + 0.5, j + 0.5));
+}
+
+template <class F>
+void forEachTexel(const Baked& b, SurfaceId sid, F f) {
+  const SurfaceLightmap& m = b.maps.surfaces[sid];
+  for (int j = 0; j < m.height; ++j)
+    for (int i = 0; i < m.width; ++i) {
+      const uint64_t t = m.firstTexel + uint64_t(j) * m.width + i;
+      f(i, j, t);
+    }
+}
+
+SurfaceId surfaceOfNode(const Baked& b, const std::string& node) {
+  for (SurfaceId s = 0; s < b.scene.surfaces.surfaces.size(); ++s)
+    if (b.scene.level.nodes[b.scene.surfaces.surfaces[s].node].name == node) return s;
+  ADD_FAILURE() << "no surface on node " << node;
+  return 0;
+}
+
+// A closed box [-a, a]^2 x [lo, hi], faces outward.
+MeshSpec boxMesh(const std::string& name, float a, float lo, float hi, int material) {
+  MeshSpec m;
+  m.name = name;
+  m.material = material;
+  const std::vector<std::vector<glm::vec3>> faces = {
+      {{-a, -a, hi}, {a, -a, hi}, {a, a, hi}, {-a, a, hi}},
+      {{-a, a, lo}, {a, a, lo}, {a, -a, lo}, {-a, -a, lo}},
+      {{a, -a, lo}, {a, a, lo}, {a, a, hi}, {a, -a, hi}},
+      {{-a, a, lo}, {-a, -a, lo}, {-a, -a, hi}, {-a, a, hi}},
+      {{a, a, lo}, {-a, a, lo}, {-a, a, hi}, {a, a, hi}},
+      {{-a, -a, lo}, {a, -a, lo}, {a, -a, hi}, {-a, -a, hi}}};
+  for (const auto& f : faces) {
+    const uint32_t base = uint32_t(m.positions.size());
+    m.positions.insert(m.positions.end(), f.begin(), f.end());
+    m.indices.insert(m.indices.end(), {base, base + 1, base + 2, base, base + 2, base + 3});
+  }
+  return m;
+}
+
+}  // namespace
+
+TEST(Lightmaps, FloorUnderAPointLightFollowsTheInverseSquareLaw) {
+  // A black floor (no interreflection) under a point light. Every full texel samples its centre,
+  // so H must be I cos(theta) / r^2 there; texels are stored in float, so the tolerance is a few
+  // float ulps (1e-6 relative), far inside the 1%.
+  GltfBuilder b;
+  const int black = b.addMaterial({"black", glm::dvec3(0.0)});
+  b.addMesh(quadXY("floor", {-2, -2}, {2, 2}, 0, false, black));
+  b.addPointLight("bulb", {0.3, -0.4, 2.0}, 10.0, {1.0, 0.5, 0.25});
+  LightmapSettings ls;
+  ls.texelSize = 0.05;
+  Baked r = bake(makeScene(b, 0.5), ls);
+  const SurfaceId floor = surfaceOfNode(r, "floor");
+  int full = 0;
+  forEachTexel(r, floor, [&](int i, int j, uint64_t t) {
+    if (r.maps.coverage[t] < 1.0f) return;
+    const glm::dvec3 x = texelCentre(r, floor, i, j), d = glm::dvec3(0.3, -0.4, 2.0) - x;
+    const double rr = glm::length(d), expect = 10.0 * (d.z / rr) / (rr * rr);
+    EXPECT_NEAR(r.maps.H[t].x, expect, 1e-6 * expect) << "texel " << i << ", " << j;
+    EXPECT_NEAR(r.maps.H[t].z, 0.25 * expect, 1e-6 * expect);
+    ++full;
+  });
+  EXPECT_EQ(full, 80 * 80);
+}
+
+TEST(Lightmaps, FloatingBoxCastsAHardShadowOfTheRightSize) {
+  // A box over [-0.25, 0.25]^2 x [0.5, 1] under a point light at (0, 0, 2): its top face's
+  // edges project to the square [-0.5, 0.5]^2 on the floor (similar triangles, ratio 2). Black
+  // materials, so shadowed texels are exactly 0 and lit ones exactly the inverse-square value.
+  // Texels whose whole square is on one side of the shadow edge must be classified exactly;
+  // only texels the edge crosses may take values in between (with supersampling, by their
+  // shadowed share), so the penumbra band is at most one texel wide.
+  for (int ss : {1, 4}) {
+    SCOPED_TRACE("supersample " + std::to_string(ss));
+    GltfBuilder b;
+    const int black = b.addMaterial({"black", glm::dvec3(0.0)});
+    b.addMesh(quadXY("floor", {-2, -2}, {2, 2}, 0, false, black));
+    b.addMesh(boxMesh("box", 0.25f, 0.5f, 1.0f, black));
+    b.addPointLight("bulb", {0, 0, 2}, 10.0);
+    LightmapSettings ls;
+    ls.texelSize = 0.04;
+    ls.supersample = ss;
+    Baked r = bake(makeScene(b, 0.5), ls);
+    const SurfaceId floor = surfaceOfNode(r, "floor");
+    const double ts = r.maps.surfaces[floor].texelSize;
+    int dark = 0, lit = 0, band = 0;
+    forEachTexel(r, floor, [&](int i, int j, uint64_t t) {
+      if (r.maps.coverage[t] < 1.0f) return;
+      const glm::dvec3 x = texelCentre(r, floor, i, j);
+      // A lit texel is the mean of the inverse-square value over its ss x ss sample points.
+      double full = 0.0;
+      for (int q = 0; q < ss * ss; ++q) {
+        const glm::dvec3 p = x + ts * glm::dvec3((q % ss + 0.5) / ss - 0.5, (q / ss + 0.5) / ss - 0.5, 0.0);
+        const glm::dvec3 d = glm::dvec3(0, 0, 2) - p;
+        const double rr = glm::length(d);
+        full += 10.0 * (d.z / rr) / (rr * rr) / (ss * ss);
+      }
+      // Texel square [x - ts/2, x + ts/2]^2 against the shadow square [-0.5, 0.5]^2.
+      const double inner = std::max(std::abs(x.x), std::abs(x.y)) + 0.5 * ts;   // farthest corner
+      const double outer = std::max(std::abs(x.x), std::abs(x.y)) - 0.5 * ts;   // nearest side
+      if (inner < 0.5 - 1e-9) {
+        EXPECT_EQ(r.maps.H[t].x, 0.0f) << "texel at " << x.x << ", " << x.y;
+        ++dark;
+      } else if (outer > 0.5 + 1e-9) {
+        EXPECT_NEAR(r.maps.H[t].x, full, 1e-6 * full) << "texel at " << x.x << ", " << x.y;
+        ++lit;
+      } else {
+        EXPECT_GE(r.maps.H[t].x, 0.0f);
+        EXPECT_LE(r.maps.H[t].x, full * (1 + 1e-6));
+        ++band;
+      }
+    });
+    EXPECT_GT(dark, 400);
+    EXPECT_GT(lit, 5000);
+    EXPECT_GT(band, 0);
+    // The band is the ring of texels the square's edge crosses: 4 sides of 1 / 0.04 = 25 texels
+    // each, at most two texels thick where the edge lies on a texel boundary.
+    EXPECT_LE(band, 4 * 2 * 27);
+  }
+}
+
+TEST(Lightmaps, AreaLightMatchesThePointToRectangleFormFactor) {
+  // A 0.6 x 0.4 emitter (E = 2) facing down at height 1 over a black floor. Per texel H must be
+  // E F(point -> rectangle), F from Howell B-3 by superposition of four corner rectangles. The
+  // texel emitter's form factor is Lambert's contour integral: exact, so the tolerance is
+  // float storage (1e-6 relative) plus the 1e-12 absolute rounding of the closed form.
+  GltfBuilder b;
+  const int black = b.addMaterial({"black", glm::dvec3(0.0)});
+  const int lamp = b.addMaterial({"lamp", glm::dvec3(0.0), glm::dvec3(1.0), 2.0});
+  b.addMesh(quadXY("floor", {-2, -2}, {2, 2}, 0, false, black));
+  b.addMesh(quadXY("lamp", {-0.3f, -0.1f}, {0.3f, 0.3f}, 1.0f, true, lamp));
+  LightmapSettings ls;
+  ls.texelSize = 0.1;
+  Baked r = bake(makeScene(b, 0.1), ls);
+  EXPECT_EQ(r.split.texelEmitterSurfaces, 1u);
+  const SurfaceId floor = surfaceOfNode(r, "floor");
+  auto G = [](double a, double bb) {
+    if (a == 0.0 || bb == 0.0) return 0.0;
+    return (a > 0 ? 1.0 : -1.0) * (bb > 0 ? 1.0 : -1.0) * ffPointToCornerRectangle(std::abs(a), std::abs(bb), 1.0);
+  };
+  int n = 0;
+  forEachTexel(r, floor, [&](int i, int j, uint64_t t) {
+    if (r.maps.coverage[t] < 1.0f) return;
+    const glm::dvec3 x = texelCentre(r, floor, i, j);
+    const double x0 = -0.3 - x.x, x1 = 0.3 - x.x, y0 = -0.1 - x.y, y1 = 0.3 - x.y;
+    const double F = G(x1, y1) - G(x0, y1) - G(x1, y0) + G(x0, y0);
+    EXPECT_NEAR(r.maps.H[t].y, 2.0 * F, 1e-6 * 2.0 * F + 1e-12) << "texel at " << x.x << ", " << x.y;
+    ++n;
+  });
+  EXPECT_EQ(n, 40 * 40);
+}
+
+TEST(Lightmaps, CornellBoxTexelsAgreeWithThePatchSolutionAndFilesAreWhole) {
+  const std::string src = std::getenv("BAKER_SOURCE_DIR") ? std::getenv("BAKER_SOURCE_DIR") : ".";
+  LightmapSettings ls;
+  ls.texelSize = 0.01;
+  ls.supersample = 2;
+  Baked r = bake(loadScene(src + "/data/cornell/cornell_box.gltf", 0.05), ls);
+  const Lightmaps& m = r.maps;
+  const Patches& P = r.scene.patches;
+
+  // No NaN, nothing negative, and every texel of a lit surface filled (padding by dilation).
+  for (const glm::vec3& h : m.H)
+    for (int c = 0; c < 3; ++c) {
+      ASSERT_TRUE(std::isfinite(h[c]));
+      ASSERT_GE(h[c], 0.0f);
+    }
+  for (SurfaceId s = 0; s < m.surfaces.size(); ++s) {
+    bool any = false;
+    forEachTexel(r, s, [&](int, int, uint64_t t) { any = any || m.H[t].y > 0.0f; });
+    if (!any) continue;
+    forEachTexel(r, s, [&](int i, int j, uint64_t t) {
+      EXPECT_GT(m.H[t].y, 0.0f) << "surface " << s << " texel " << i << ", " << j << " coverage " << m.coverage[t];
+    });
+  }
+
+  // A second method: the area-weighted texel H of each node against the patch solution's. The
+  // patches' direct part comes from hemicubes (0.5-2% pixel and proximity error at res 128),
+  // the texels' from exact contour integrals, so they agree to a few percent, not to rounding.
+  std::vector<glm::dvec3> texelH(r.scene.level.nodes.size(), glm::dvec3(0.0)), patchH = texelH;
+  std::vector<double> texelA(texelH.size(), 0.0), patchA(texelH.size(), 0.0);
+  for (SurfaceId s = 0; s < m.surfaces.size(); ++s) {
+    const NodeId node = r.scene.surfaces.surfaces[s].node;
+    const double ta = m.surfaces[s].texelSize * m.surfaces[s].texelSize;
+    forEachTexel(r, s, [&](int, int, uint64_t t) {
+      texelH[node] += double(m.coverage[t]) * ta * glm::dvec3(m.H[t]);
+      texelA[node] += double(m.coverage[t]) * ta;
+    });
+  }
+  for (PatchId p = 0; p < P.size(); ++p) {
+    patchH[P.node[p]] += P.area[p] * r.solution.H[p];
+    patchA[P.node[p]] += P.area[p];
+  }
+  for (NodeId n = 0; n < texelH.size(); ++n) {
+    if (patchA[n] == 0.0) continue;
+    SCOPED_TRACE(r.scene.level.nodes[n].name);
+    EXPECT_NEAR(texelA[n], patchA[n], 1e-9 * patchA[n]);  // texel coverage is exact clipping
+    for (int c = 0; c < 3; ++c) {
+      const double a = texelH[n][c] / texelA[n], b = patchH[n][c] / patchA[n];
+      EXPECT_NEAR(a, b, 0.04 * b) << "channel " << c;
+    }
+  }
+
+  // Colour bleeding: the white ceiling near the red (left, x = 0.55) wall is redder than near the
+  // green (right, x = 0) wall, in red-to-green ratio, by a clear margin (a few percent would be
+  // noise; the measured ratio differs by about 1.5x).
+  const SurfaceId ceiling = surfaceOfNode(r, "ceiling");
+  glm::dvec3 nearRed(0.0), nearGreen(0.0);
+  forEachTexel(r, ceiling, [&](int i, int j, uint64_t t) {
+    if (m.coverage[t] <= 0.0f) return;
+    const glm::dvec3 x = texelCentre(r, ceiling, i, j);
+    if (x.x > 0.50) nearRed += glm::dvec3(m.H[t]);
+    if (x.x < 0.05) nearGreen += glm::dvec3(m.H[t]);
+  });
+  EXPECT_GT(nearRed.x / nearRed.y, 1.2 * nearGreen.x / nearGreen.y);
+  EXPECT_GT(nearGreen.y / nearGreen.x, 1.2 * nearRed.y / nearRed.x);
+
+  // The files: written whole, loadable, and consistent with the maps.
+  const std::string dir = tempDir() + "/out";
+  OutputSettings os;
+  os.outDir = dir;
+  os.perSurface = true;
+  const WrittenFiles w = writeLightmapOutputs(r.scene.level, r.scene.surfaces, P, m, os);
+  EXPECT_GT(w.exposure, 0.0);
+  for (const std::string& f : w.files) EXPECT_TRUE(std::filesystem::exists(dir + "/" + f)) << f;
+  for (const auto& e : std::filesystem::recursive_directory_iterator(dir))
+    EXPECT_EQ(e.path().filename().string().find(".tmp"), std::string::npos) << "left behind: " << e.path();
+
+  // EXR page 0 holds H exactly (float), at the texel's atlas position.
+  {
+    auto in = OIIO::ImageInput::open(dir + "/lightmap_0.exr");
+    ASSERT_TRUE(in);
+    const OIIO::ImageSpec& spec = in->spec();
+    EXPECT_EQ(spec.width, m.atlasSize);
+    EXPECT_EQ(spec.height, m.pageHeight[0]);
+    std::vector<float> px(size_t(spec.width) * spec.height * 3);
+    ASSERT_TRUE(in->read_image(0, 0, 0, 3, OIIO::TypeDesc::FLOAT, px.data()));
+    for (SurfaceId s = 0; s < m.surfaces.size(); ++s) {
+      const SurfaceLightmap& sl = m.surfaces[s];
+      if (sl.page != 0) continue;
+      const int i = sl.width / 2, j = sl.height / 2;
+      const float* v = &px[(size_t(sl.atlasY + j) * spec.width + size_t(sl.atlasX + i)) * 3];
+      EXPECT_EQ(v[1], m.H[sl.firstTexel + uint64_t(j) * sl.width + i].y) << "surface " << s;
+    }
+  }
+
+  // The baked .glb: tinygltf loads it (images decoded), and every primitive carries TEXCOORD_1
+  // whose triangle centroids land on covered texels of their own surface.
+  tinygltf::TinyGLTF loader;
+  tinygltf::Model g;
+  std::string err, warn;
+  ASSERT_TRUE(loader.LoadBinaryFromFile(&g, &err, &warn, dir + "/baked.glb")) << err;
+  EXPECT_TRUE(err.empty()) << err;
+  ASSERT_EQ(g.images.size(), m.pages);
+  EXPECT_EQ(g.images[0].width, m.atlasSize);
+  EXPECT_EQ(g.images[0].height, m.pageHeight[0]);
+  EXPECT_NE(std::find(g.extensionsUsed.begin(), g.extensionsUsed.end(), "KHR_materials_unlit"), g.extensionsUsed.end());
+  size_t triangles = 0;
+  for (const tinygltf::Mesh& mesh : g.meshes)
+    for (const tinygltf::Primitive& prim : mesh.primitives) {
+      ASSERT_TRUE(prim.attributes.count("POSITION") && prim.attributes.count("TEXCOORD_1") &&
+                  prim.attributes.count("NORMAL") && prim.attributes.count("TEXCOORD_0"));
+      const tinygltf::Material& mat = g.materials[size_t(prim.material)];
+      EXPECT_EQ(mat.pbrMetallicRoughness.baseColorTexture.texCoord, 1);
+      EXPECT_TRUE(mat.extensions.count("KHR_materials_unlit"));
+      const tinygltf::Accessor& pa = g.accessors[size_t(prim.attributes.at("POSITION"))];
+      const tinygltf::Accessor& ua = g.accessors[size_t(prim.attributes.at("TEXCOORD_1"))];
+      ASSERT_EQ(pa.count, ua.count);
+      EXPECT_EQ(pa.minValues.size(), 3u);
+      const tinygltf::BufferView& uv = g.bufferViews[size_t(ua.bufferView)];
+      ASSERT_LE(uv.byteOffset + ua.byteOffset + ua.count * 8, g.buffers[size_t(uv.buffer)].data.size());
+      const float* f = reinterpret_cast<const float*>(&g.buffers[size_t(uv.buffer)].data[uv.byteOffset + ua.byteOffset]);
+      const int page = mat.pbrMetallicRoughness.baseColorTexture.index;
+      for (size_t t = 0; t + 2 < ua.count; t += 3) {
+        const double u = (f[2 * t] + f[2 * t + 2] + f[2 * t + 4]) / 3.0, v = (f[2 * t + 1] + f[2 * t + 3] + f[2 * t + 5]) / 3.0;
+        ASSERT_GE(u, 0.0);
+        ASSERT_LE(u, 1.0);
+        ASSERT_GE(v, 0.0);
+        ASSERT_LE(v, 1.0);
+        const int px = int(u * m.atlasSize), py = int(v * m.pageHeight[size_t(page)]);
+        bool covered = false;
+        for (const SurfaceLightmap& sl : m.surfaces)
+          if (int(sl.page) == page && px >= sl.atlasX && px < sl.atlasX + sl.width && py >= sl.atlasY &&
+              py < sl.atlasY + sl.height)
+            covered = m.coverage[sl.firstTexel + uint64_t(py - sl.atlasY) * sl.width + uint64_t(px - sl.atlasX)] > 0.0f;
+        EXPECT_TRUE(covered) << "triangle centroid uv " << u << ", " << v;
+        ++triangles;
+      }
+    }
+  EXPECT_EQ(triangles, r.scene.surfaces.triangles.size());
+  // baker's own loader reads it back as the same geometry.
+  const Level again = loadLevel(dir + "/baked.glb");
+  EXPECT_EQ(again.triangleCount(), r.scene.level.triangleCount());
+  EXPECT_NEAR(again.size(), r.scene.level.size(), 1e-6 * r.scene.level.size());
+
+  // preview.png: the Cornell camera's square view, red wall on the left, green on the right.
+  auto in = OIIO::ImageInput::open(dir + "/preview.png");
+  ASSERT_TRUE(in);
+  const int W = in->spec().width, H = in->spec().height;
+  EXPECT_EQ(W, H);  // the camera states aspect ratio 1
+  std::vector<uint8_t> px(size_t(W) * H * 3);
+  ASSERT_TRUE(in->read_image(0, 0, 0, 3, OIIO::TypeDesc::UINT8, px.data()));
+  auto mean = [&](int x0, int x1, int y0, int y1) {
+    glm::dvec3 s(0.0);
+    for (int y = y0; y < y1; ++y)
+      for (int x = x0; x < x1; ++x)
+        for (int c = 0; c < 3; ++c) s[c] += px[(size_t(y) * W + x) * 3 + c];
+    return s / double((x1 - x0) * (y1 - y0));
+  };
+  const glm::dvec3 left = mean(W / 20, W / 8, H / 3, H / 2), right = mean(W - W / 8, W - W / 20, H / 3, H / 2);
+  // Measured (same settings, CLI bake): red wall region (159, 44, 18), green wall (82, 117, 27) in sRGB codes (the
+  // Cornell lamp is yellowish, so green is only 1.4 x red there); the bounds leave margin.
+  EXPECT_GT(left.x, 2.0 * left.y) << "left wall should look red";
+  EXPECT_GT(right.y, 1.25 * right.x) << "right wall should look green";
+  EXPECT_GT(left.x, 60.0) << "and lit";
+}
