@@ -12,5 +12,7 @@ out=${1:-out/cornell}
 echo
 ./build/baker bake "$level" -o "$out"
 echo
-echo "Look at $out/report.json (SPEC.md keys). Lightmaps, the baked .glb and preview.png are not"
-echo "written yet (issue 6); 'baker compare $level -o $out' adds convergence.svg."
+echo "Look at $out/preview.png first (the baked level from its camera), open $out/baked.glb in any"
+echo "glTF viewer (the baked light, lightmap UVs in TEXCOORD_1), $out/lightmap_0.exr holds the"
+echo "irradiance atlas (linear H) and $out/report.json everything measured (SPEC.md keys)."
+echo "'baker compare $level -o $out' adds both solvers side by side and convergence.svg."

@@ -34,7 +34,7 @@ Baked bake(TestScene scene, LightmapSettings ls) {
   const TestScene& s = b.scene;
   EmbreeOccluder occ(s.patches, s.level.size());
   const auto H0 = directPunctualIrradiance(s.level, s.patches, occ, 1, 0);
-  b.split = chooseLightmapSplit(s.surfaces, s.patches, ls);
+  b.split = chooseLightmapSplit(s.level, s.surfaces, s.patches, ls);
   FormFactorSettings fs;
   auto engine = makeFormFactorEngine(s.patches, fs, s.level.size());
   SolverSettings ss;

@@ -75,6 +75,38 @@ TEST(Patches, AreasSumToSurfaceAreaAndLieInside) {
   }
 }
 
+TEST(Patches, MergedPiecesAreConvexAndKeepTheArea) {
+  // A 64-gon fan (long thin triangles from one corner) cut by a fine grid: many cells hold
+  // several clipped pieces, which are merged where the union stays convex. Each patch's drawn
+  // polygons must still add up to its area (1e-9 relative: rounding of the shoelace sums) and
+  // each must be convex with no corner turning back (a spike, found by the coaxial-disks
+  // form-factor test when merging allowed one).
+  std::vector<glm::vec3> ring;
+  for (int k = 0; k < 64; ++k) ring.push_back({std::cos(2 * float(M_PI) * k / 64), std::sin(2 * float(M_PI) * k / 64), 0});
+  GltfBuilder b;
+  b.addMesh(fanMesh("disk", ring));
+  Built r = build(b, 0.1);
+  const Patches& P = r.patches;
+  EXPECT_GT(P.mergedPieces, 100u);
+  for (PatchId p = 0; p < P.size(); ++p) {
+    double area = 0.0;
+    for (uint32_t q = P.pieceOffsets[p]; q < P.pieceOffsets[p + 1]; ++q) {
+      const uint32_t v0 = P.vertexOffsets[q], n = P.vertexOffsets[q + 1] - v0;
+      for (uint32_t k = 1; k + 1 < n; ++k)
+        area += 0.5 * glm::length(glm::cross(P.vertices[v0 + k] - P.vertices[v0], P.vertices[v0 + k + 1] - P.vertices[v0]));
+      for (uint32_t k = 0; k < n; ++k) {
+        const glm::dvec3 a = P.vertices[v0 + (k + n - 1) % n], c = P.vertices[v0 + k], d = P.vertices[v0 + (k + 1) % n];
+        const double turn = glm::dot(glm::cross(c - a, d - c), P.normal[p]);
+        EXPECT_GE(turn, -1e-12) << "reflex corner in patch " << p;
+        if (std::abs(turn) <= 1e-12) {
+          EXPECT_GT(glm::dot(c - a, d - c), 0.0) << "spike in patch " << p;
+        }
+      }
+    }
+    EXPECT_NEAR(area, P.area[p], 1e-9 * P.area[p]) << "patch " << p;
+  }
+}
+
 TEST(Patches, SliversAreMerged) {
   // A triangle whose slanted edge crosses the 4 x 4 grid away from cell corners, leaving
   // corner slivers in the cells it barely enters.

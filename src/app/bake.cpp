@@ -189,7 +189,7 @@ nlohmann::json runBake(const BakeSettings& s, std::ostream& err) {
   LightmapSettings lms = s.lightmap;
   lms.maxReflectance = s.patch.maxReflectance;
   lms.threads = s.formFactors.threads;
-  const LightmapSplit split = s.lightmaps ? chooseLightmapSplit(scene.surfaces, scene.patches, lms) : LightmapSplit{};
+  const LightmapSplit split = s.lightmaps ? chooseLightmapSplit(scene.level, scene.surfaces, scene.patches, lms) : LightmapSplit{};
   SolverSettings solverSettings = s.solver;
   // Without lightmaps nothing is recomputed per texel; Hdirect then counts every emitter.
   solverSettings.directEmitters = split.texelEmitter;
@@ -374,12 +374,27 @@ void printBakeSummary(const nlohmann::json& r, std::ostream& out) {
                      e["absorbed"][0].get<double>() + e["absorbed"][1].get<double>() + e["absorbed"][2].get<double>(),
                      e["escaped"][0].get<double>() + e["escaped"][1].get<double>() + e["escaped"][2].get<double>());
   out << fmt::format("{:<24} {:>28} {:>28}\n", "node", "irradiance H (r g b)", "radiosity B (r g b)");
+  // At most kRows nodes on the terminal (a real level has hundreds); report.json has them all.
+  constexpr size_t kRows = 24;
+  size_t shown = 0, total = 0;
   for (const auto& n : r["nodes"]) {
     if (!n.contains("irradiance")) continue;
+    if (++total > kRows) continue;
+    ++shown;
     auto v = [](const nlohmann::json& a) {
       return fmt::format("{:8.4g} {:8.4g} {:8.4g}", a[0].get<double>(), a[1].get<double>(), a[2].get<double>());
     };
     out << fmt::format("{:<24} {:>28} {:>28}\n", n["name"].get<std::string>(), v(n["irradiance"]), v(n["radiosity"]));
+  }
+  if (total > shown) out << fmt::format("... and {} more nodes (all of them in report.json, or with --json)\n", total - shown);
+  if (r.contains("lightmaps")) {
+    const auto& l = r["lightmaps"];
+    out << fmt::format("lightmaps: {} texels of {:.3g} units ({} covered) on {} atlas page(s) of {} wide, fill {:.0f}%, "
+                       "{} shadow rays\n",
+                       l["texels"].get<uint64_t>(), l["texel_size"].get<double>(), l["covered_texels"].get<uint64_t>(),
+                       l["pages"].get<int>(), l["atlas_size"].get<int>(), 100.0 * l["fill"].get<double>(),
+                       l["shadow_rays"].get<uint64_t>());
+    out << "direct light: " << r["plan"]["lightmap_split"]["reason"].get<std::string>() << "\n";
   }
   std::string times;
   for (const auto& [k, v] : r["timings_s"].items()) times += fmt::format(" {} {:.3f}", k, v.get<double>());

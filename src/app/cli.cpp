@@ -44,7 +44,7 @@ struct Options {
   int padding = 1;
   int maxLightmapSize = 1024;
   int atlasSize = 0;
-  int emitterPoints = 16;
+  int emitterPoints = 4;
   double exposure = 0.0;
   bool perSurface = false;
   bool noLightmaps = false;

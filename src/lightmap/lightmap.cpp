@@ -143,6 +143,26 @@ glm::dvec3 materialAt(const Level& level, const Surfaces& surfaces, const Surfac
   return factor * sampleTexture(level.textures[ref.texture], uv[0] + b1 * (uv[1] - uv[0]) + b2 * (uv[2] - uv[0]));
 }
 
+// Can emitting patch j light any point of surface s? Some vertex of j in front of s's plane,
+// and some corner of s in front of j. Conservative (visibility is left to the rays).
+bool canLight(const Level& level, const Surfaces& surfaces, const Patches& P, SurfaceId sid, PatchId j) {
+  const Surface& s = surfaces.surfaces[sid];
+  if (P.surface[j] == sid) return false;
+  bool front = false;
+  for (uint32_t v = P.vertexOffsets[P.pieceOffsets[j]]; v < P.vertexOffsets[P.pieceOffsets[j + 1]] && !front; ++v)
+    front = glm::dot(s.normal, P.vertices[v]) - s.offset > 0.0;
+  if (!front) return false;
+  for (uint32_t t = s.firstTriangle; t < s.firstTriangle + s.triangleCount; ++t)
+    for (int k = 0; k < 3; ++k)
+      if (glm::dot(P.normal[j], surfaces.corner(level, t, k) - P.centroid[j]) > 0.0) return true;
+  return false;
+}
+
+int emitterGrid(const Patches& P, SurfaceId s, int emitterPoints) {
+  const uint32_t n = P.surfacePatchOffsets[s + 1] - P.surfacePatchOffsets[s];
+  return std::max(1, int(std::lround(std::sqrt(double(emitterPoints) / std::max(1u, n)))));
+}
+
 }  // namespace
 
 double defaultTexelSize(const Surfaces& surfaces) {
@@ -151,23 +171,31 @@ double defaultTexelSize(const Surfaces& surfaces) {
   return roundTwoDigits(std::sqrt(total / 262144.0));
 }
 
-LightmapSplit chooseLightmapSplit(const Surfaces& surfaces, const Patches& P, const LightmapSettings& settings) {
+LightmapSplit chooseLightmapSplit(const Level& level, const Surfaces& surfaces, const Patches& P,
+                                  const LightmapSettings& settings) {
   LightmapSplit split;
   split.texelEmitter.assign(P.size(), 0);
   struct Emitter {
     SurfaceId surface;
     double flux, cost;
   };
+  double totalArea = 0.0;
+  for (const Surface& f : surfaces.surfaces) totalArea += f.area;
   std::vector<Emitter> emitters;
   for (SurfaceId s = 0; s < surfaces.surfaces.size(); ++s) {
-    double flux = 0.0, cost = 0.0;
-    const uint32_t n = P.surfacePatchOffsets[s + 1] - P.surfacePatchOffsets[s];
-    const int k = std::max(1, int(std::lround(std::sqrt(double(settings.emitterPoints) / std::max(1u, n)))));
+    double flux = 0.0, perTexel = 0.0;
+    const int k = emitterGrid(P, s, settings.emitterPoints);
     for (PatchId p = P.surfacePatchOffsets[s]; p < P.surfacePatchOffsets[s + 1]; ++p) {
       flux += P.area[p] * sum3(P.emission[p]);
-      cost += k * k + (P.vertexOffsets[P.pieceOffsets[p + 1]] - P.vertexOffsets[P.pieceOffsets[p]]);
+      perTexel += k * k + (P.vertexOffsets[P.pieceOffsets[p + 1]] - P.vertexOffsets[P.pieceOffsets[p]]);
     }
-    if (flux > 0.0) emitters.push_back({s, flux, cost});
+    if (!(flux > 0.0)) continue;
+    // Only texels of surfaces it can light pay for an emitter: its cost is weighted by their
+    // share of the level's area (its first patch stands for the surface's orientation).
+    double reach = 0.0;
+    for (SurfaceId r = 0; r < surfaces.surfaces.size(); ++r)
+      if (canLight(level, surfaces, P, r, P.surfacePatchOffsets[s])) reach += surfaces.surfaces[r].area;
+    emitters.push_back({s, flux, perTexel * reach / std::max(totalArea, 1e-300)});
   }
   std::sort(emitters.begin(), emitters.end(), [](const Emitter& a, const Emitter& b) {
     return a.flux > b.flux || (a.flux == b.flux && a.surface < b.surface);
@@ -188,12 +216,12 @@ LightmapSplit chooseLightmapSplit(const Surfaces& surfaces, const Patches& P, co
   if (emitters.empty())
     split.reason = "no emitting surfaces";
   else if (split.patchEmitterSurfaces == 0)
-    split.reason = fmt::format("all {} emitting surfaces are lit per texel (cost {:.0f} of {:.0f} rays and edges per texel)",
+    split.reason = fmt::format("all {} emitting surfaces are lit per texel (cost {:.0f} of {:.0f} rays and edges per texel on average)",
                                split.texelEmitterSurfaces, cost, kTexelEmitterBudget);
   else
     split.reason = fmt::format(
         "the {} brightest emitting surfaces ({:.1f}% of the emitted flux) are lit per texel; the other {} stay in the "
-        "patch solution (per-texel cost budget {:.0f} rays and edges)",
+        "patch solution (budget {:.0f} rays and edges per texel on average)",
         split.texelEmitterSurfaces, 100.0 * fluxIn / fluxAll, split.patchEmitterSurfaces, kTexelEmitterBudget);
   return split;
 }
@@ -251,8 +279,7 @@ Lightmaps bakeLightmaps(const Level& level, const Surfaces& surfaces, const Patc
   std::vector<TexelEmitter> emitters;
   std::vector<SubSample> points, scratch;
   for (SurfaceId s = 0; s < surfaces.surfaces.size(); ++s) {
-    const uint32_t n = P.surfacePatchOffsets[s + 1] - P.surfacePatchOffsets[s];
-    const int k = std::max(1, int(std::lround(std::sqrt(double(settings.emitterPoints) / std::max(1u, n)))));
+    const int k = emitterGrid(P, s, settings.emitterPoints);
     for (PatchId p = P.surfacePatchOffsets[s]; p < P.surfacePatchOffsets[s + 1]; ++p) {
       if (split.texelEmitter.empty() || !split.texelEmitter[p]) continue;
       TexelEmitter e{p, uint32_t(points.size()), 0, 0, 0};
@@ -291,17 +318,8 @@ Lightmaps bakeLightmaps(const Level& level, const Surfaces& surfaces, const Patc
     // Emitters that can light this surface: some vertex in front of its plane, and some corner of
     // the surface in front of the emitter.
     std::vector<uint32_t> mine;
-    for (uint32_t e = 0; e < emitters.size(); ++e) {
-      const PatchId j = emitters[e].patch;
-      if (P.surface[j] == sid) continue;
-      bool front = false, faces = false;
-      for (uint32_t v = P.vertexOffsets[P.pieceOffsets[j]]; v < P.vertexOffsets[P.pieceOffsets[j + 1]] && !front; ++v)
-        front = glm::dot(s.normal, P.vertices[v]) - s.offset > 0.0;
-      for (uint32_t t = s.firstTriangle; t < s.firstTriangle + s.triangleCount && front && !faces; ++t)
-        for (int k = 0; k < 3 && !faces; ++k)
-          faces = glm::dot(P.normal[j], surfaces.corner(level, t, k) - P.centroid[j]) > 0.0;
-      if (front && faces) mine.push_back(e);
-    }
+    for (uint32_t e = 0; e < emitters.size(); ++e)
+      if (canLight(level, surfaces, P, sid, emitters[e].patch)) mine.push_back(e);
 
     // Indirect light on the patch-grid vertices: the mean of the non-empty cells around each.
     const glm::ivec2 g = P.gridSize[sid];

@@ -34,7 +34,8 @@ struct LightmapSettings {
   int padding = 1;          // texels of border around each surface's lightmap, filled by dilation
   int maxSize = 1024;       // longest side of one surface's lightmap, padding excluded
   int atlasSize = 0;        // atlas page side in texels; 0 = the smallest power of two that fits
-  int emitterPoints = 16;   // visibility points spread over each texel emitter surface
+  int emitterPoints = 4;    // visibility points spread over each texel emitter surface (4x as
+                            // many where they disagree: the penumbra)
   double maxReflectance = 0.99;
   unsigned threads = 0;
 };
@@ -46,10 +47,12 @@ struct LightmapSplit {
   std::string reason;
 };
 
-// Chooses the texel emitters: every emitting surface, brightest flux first, while the per-texel
-// cost (visibility points and polygon edges over all of them) stays within a budget; larger
-// emitters beyond that are smooth sources whose light the patch solution carries well.
-LightmapSplit chooseLightmapSplit(const Surfaces& surfaces, const Patches& patches, const LightmapSettings& settings);
+// Chooses the texel emitters: every emitting surface, brightest flux first, while the average
+// per-texel cost (visibility points and polygon edges, weighted by the share of the level each
+// emitter can light) stays within a budget; the dimmer emitters beyond it stay in the patch
+// solution, which carries their light at patch resolution.
+LightmapSplit chooseLightmapSplit(const Level& level, const Surfaces& surfaces, const Patches& patches,
+                                  const LightmapSettings& settings);
 
 struct SurfaceLightmap {
   int width = 0, height = 0;  // texels, padding included

@@ -95,6 +95,54 @@ glm::dvec3 textureAverage(const Level& level, const Surfaces& surfaces, const Su
   return wsum > 0.0 ? sum / wsum : glm::dvec3(1.0);
 }
 
+// Merges the convex pieces of one patch that share an edge wherever the union is still convex
+// (the Hertel & Mehlhorn 1983 idea run in reverse: fewer, larger convex parts), so a hemicube
+// draws one polygon where it drew several: pieces are the costly unit of a hemicube row on levels
+// of many small triangles. Only internal edges go; every outer vertex stays bit-identical, so
+// the edges neighbouring patches share are untouched. Two ends match within `tol` (their copies
+// come from clipping the same triangle edge from either side and may differ by an ulp).
+void mergeConvexPieces(std::vector<Poly2>& polys, double tol) {
+  auto same = [tol](glm::dvec2 a, glm::dvec2 b) { return std::abs(a.x - b.x) <= tol && std::abs(a.y - b.y) <= tol; };
+  auto convex = [](const Poly2& q, double sign) {
+    const size_t n = q.size();
+    double scale = 0.0;
+    for (const glm::dvec2& v : q) scale = std::max({scale, std::abs(v.x), std::abs(v.y)});
+    for (size_t k = 0; k < n; ++k) {
+      const glm::dvec2 a = q[(k + n - 1) % n], b = q[k], c = q[(k + 1) % n];
+      const double cr = (b.x - a.x) * (c.y - b.y) - (b.y - a.y) * (c.x - b.x);
+      const double dt = (b.x - a.x) * (c.x - b.x) + (b.y - a.y) * (c.y - b.y);
+      // A reflex corner beyond rounding, or a collinear one that turns back (a spike);
+      // straight-through collinear corners are kept as they are.
+      if (sign * cr < -1e-12 * scale * scale) return false;
+      if (std::abs(cr) <= 1e-12 * scale * scale && dt <= 0.0) return false;
+    }
+    return true;
+  };
+  bool merged = true;
+  Poly2 joined;
+  while (merged && polys.size() > 1) {
+    merged = false;
+    for (size_t a = 0; a < polys.size() && !merged; ++a)
+      for (size_t b = a + 1; b < polys.size() && !merged; ++b) {
+        const Poly2 &A = polys[a], &B = polys[b];
+        const double sign = polygonArea(A) >= 0.0 ? 1.0 : -1.0;
+        for (size_t i = 0; i < A.size() && !merged; ++i)
+          for (size_t j = 0; j < B.size() && !merged; ++j) {
+            const size_t i1 = (i + 1) % A.size(), j1 = (j + 1) % B.size();
+            if (!same(A[i], B[j1]) || !same(A[i1], B[j])) continue;
+            // A from A[i1] round to A[i], then B strictly between B[j1] and B[j].
+            joined.clear();
+            for (size_t k = 0; k < A.size(); ++k) joined.push_back(A[(i1 + k) % A.size()]);
+            for (size_t k = 2; k < B.size(); ++k) joined.push_back(B[(j + k) % B.size()]);
+            if (!convex(joined, sign)) continue;
+            polys[a] = joined;
+            polys.erase(polys.begin() + long(b));
+            merged = true;
+          }
+      }
+  }
+}
+
 }  // namespace
 
 double defaultPatchSize(const Surfaces& surfaces) {
@@ -265,8 +313,12 @@ Patches buildPatches(const Level& level, const Surfaces& surfaces, const PatchSe
           out.vertices.push_back(s.fromPlane(q));
         out.vertexOffsets.push_back(uint32_t(out.vertices.size()));
       } else {
-        for (const Piece& p : c.pieces) {
-          for (const glm::dvec2& q : p.poly) out.vertices.push_back(s.fromPlane(q));
+        std::vector<Poly2> polys;
+        for (const Piece& p : c.pieces) polys.push_back(p.poly);
+        mergeConvexPieces(polys, 1e-9 * std::max(cu, cv));
+        out.mergedPieces += c.pieces.size() - polys.size();
+        for (const Poly2& poly : polys) {
+          for (const glm::dvec2& q : poly) out.vertices.push_back(s.fromPlane(q));
           out.vertexOffsets.push_back(uint32_t(out.vertices.size()));
         }
       }

@@ -50,6 +50,7 @@ struct Patches {
 
   double patchSize = 0.0;        // as used
   uint64_t mergedSlivers = 0;    // cells merged into a neighbour
+  uint64_t mergedPieces = 0;     // clipped pieces joined into a convex neighbour of the same patch
   std::vector<std::string> warnings;
 
   size_t size() const { return area.size(); }
