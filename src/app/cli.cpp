@@ -133,7 +133,7 @@ void addSolverOptions(CLI::App* cmd, Options& o, bool chooseSolver) {
 }
 
 void addLightmapOptions(CLI::App* cmd, Options& o) {
-  cmd->add_option("--texel-size", o.texelSize, "Lightmap texel edge in level units (default: sqrt(area / 2^18), reported)")
+  cmd->add_option("--texel-size", o.texelSize, "Lightmap texel edge in level units (default: sqrt(area / 2^17), reported)")
       ->check(kFinitePositive);
   cmd->add_option("--supersample", o.supersample, "N x N sample points per texel (antialiased shadow edges)")
       ->check(CLI::Range(1, 8))

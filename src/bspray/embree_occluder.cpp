@@ -89,4 +89,44 @@ bool EmbreeOccluder::occluded(const glm::dvec3& a, const glm::dvec3& b) const {
   return occludedRay(a, d / len, len);
 }
 
+void EmbreeOccluder::occludedMany(const glm::dvec3& a, const glm::dvec3* ends, size_t n, uint8_t* blocked) const {
+  const glm::dvec3 o = a - impl_->centre;
+  for (size_t base = 0; base < n; base += 8) {
+    alignas(32) int valid[8];
+    alignas(32) RTCRay8 r;
+    for (int l = 0; l < 8; ++l) {
+      const size_t k = base + size_t(l);
+      valid[l] = 0;
+      r.org_x[l] = float(o.x);
+      r.org_y[l] = float(o.y);
+      r.org_z[l] = float(o.z);
+      r.dir_x[l] = r.dir_y[l] = 0.0f;
+      r.dir_z[l] = 1.0f;
+      r.tnear[l] = 0.0f;
+      r.tfar[l] = 0.0f;
+      r.time[l] = 0.0f;
+      r.mask[l] = ~0u;
+      r.flags[l] = 0;
+      r.id[l] = 0;
+      if (k >= n) continue;
+      // The same segment as occluded(): ends pulled in by the offset, short ones never blocked.
+      const glm::dvec3 d = ends[k] - a;
+      const double len = glm::length(d);
+      if (len <= 2.0 * offset_) continue;
+      const glm::dvec3 u = d / len;
+      r.dir_x[l] = float(u.x);
+      r.dir_y[l] = float(u.y);
+      r.dir_z[l] = float(u.z);
+      r.tnear[l] = float(offset_);
+      r.tfar[l] = float(len - offset_);
+      valid[l] = -1;
+    }
+    RTCIntersectContext ctx;
+    rtcInitIntersectContext(&ctx);
+    ctx.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;  // one origin: the rays are coherent
+    rtcOccluded8(valid, impl_->scene, &ctx, &r);
+    for (int l = 0; l < 8 && base + size_t(l) < n; ++l) blocked[base + size_t(l)] = valid[l] && !(r.tfar[l] >= 0.0f);
+  }
+}
+
 }  // namespace baker

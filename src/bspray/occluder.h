@@ -2,6 +2,7 @@
 // BSP (issue 5) will be one implementation; Embree is the other and the fallback.
 // Needs: patch geometry (Patches). Thread-safe for concurrent queries after construction.
 #pragma once
+#include <cstdint>
 #include <memory>
 
 #include <glm/glm.hpp>
@@ -20,6 +21,11 @@ class Occluder {
   virtual bool occludedRay(const glm::dvec3& a, const glm::dvec3& dir, double maxDistance) const {
     return occluded(a, a + maxDistance * dir);
   }
+  // The segments from a to each of ends[0..n): blocked[k] = occluded(a, ends[k]). One origin,
+  // many ends (a texel and the points on an emitter): implementations may trace them together.
+  virtual void occludedMany(const glm::dvec3& a, const glm::dvec3* ends, size_t n, uint8_t* blocked) const {
+    for (size_t k = 0; k < n; ++k) blocked[k] = occluded(a, ends[k]);
+  }
   virtual const char* name() const = 0;
 };
 
@@ -33,6 +39,8 @@ class EmbreeOccluder final : public Occluder {
 
   bool occluded(const glm::dvec3& a, const glm::dvec3& b) const override;
   bool occludedRay(const glm::dvec3& a, const glm::dvec3& dir, double maxDistance) const override;
+  // rtcOccluded8 packets of the segments (1.7x the single-ray rate in bench/bsp_bench).
+  void occludedMany(const glm::dvec3& a, const glm::dvec3* ends, size_t n, uint8_t* blocked) const override;
   const char* name() const override { return "embree"; }
   double offset() const { return offset_; }
 

@@ -168,7 +168,7 @@ int emitterGrid(const Patches& P, SurfaceId s, int emitterPoints) {
 double defaultTexelSize(const Surfaces& surfaces) {
   double total = 0.0;
   for (const Surface& s : surfaces.surfaces) total += s.area;
-  return roundTwoDigits(std::sqrt(total / 262144.0));
+  return roundTwoDigits(std::sqrt(total / 131072.0));
 }
 
 LightmapSplit chooseLightmapSplit(const Level& level, const Surfaces& surfaces, const Patches& P,
@@ -369,6 +369,8 @@ Lightmaps bakeLightmaps(const Level& level, const Surfaces& surfaces, const Patc
     uint64_t rays = 0, samples = 0;
     std::vector<glm::dvec2> pts;
     std::vector<double> ff(mine.size()), vis(mine.size());
+    std::vector<glm::dvec3> ends;
+    std::vector<uint8_t> blocked;
     for (int j = 0; j < m.height; ++j)
       for (int i = 0; i < m.width; ++i) {
         const size_t idx = size_t(j) * m.width + i;
@@ -390,6 +392,30 @@ Lightmaps bakeLightmaps(const Level& level, const Surfaces& surfaces, const Patc
             size_t eb = ea;
             while (eb < mine.size() && P.surface[emitters[mine[eb]].patch] == es) ++eb;
             bool lit = false, shadowed = false;
+            // Visible share of each patch from a set of its points (coarse or fine), traced together.
+            auto visibility = [&](bool fine) {
+              ends.clear();
+              for (size_t k = ea; k < eb; ++k) {
+                const TexelEmitter& te = emitters[mine[k]];
+                if (!(ff[k - ea] > 0.0)) continue;
+                const uint32_t first = fine ? te.firstFine : te.firstPoint, count = fine ? te.fineCount : te.pointCount;
+                for (uint32_t pt = first; pt < first + count; ++pt) ends.push_back(points[pt].point);
+              }
+              blocked.resize(ends.size());
+              occluder.occludedMany(x, ends.data(), ends.size(), blocked.data());
+              rays += ends.size();
+              size_t at = 0;
+              for (size_t k = ea; k < eb; ++k) {
+                const TexelEmitter& te = emitters[mine[k]];
+                vis[k - ea] = 0.0;
+                if (!(ff[k - ea] > 0.0)) continue;
+                const uint32_t first = fine ? te.firstFine : te.firstPoint, count = fine ? te.fineCount : te.pointCount;
+                for (uint32_t pt = first; pt < first + count; ++pt, ++at)
+                  if (!blocked[at]) vis[k - ea] += points[pt].weight;
+                lit = lit || vis[k - ea] > 0.0;
+                shadowed = shadowed || vis[k - ea] < 1.0 - 1e-12;
+              }
+            };
             for (size_t k = ea; k < eb; ++k) {
               const TexelEmitter& te = emitters[mine[k]];
               double f = 0.0;
@@ -397,23 +423,9 @@ Lightmaps bakeLightmaps(const Level& level, const Surfaces& surfaces, const Patc
                 f += pointToPolygonFormFactor(x, s.normal, &P.vertices[P.vertexOffsets[piece]],
                                               P.vertexOffsets[piece + 1] - P.vertexOffsets[piece]);
               ff[k - ea] = f;
-              vis[k - ea] = 0.0;
-              if (!(f > 0.0)) continue;
-              for (uint32_t pt = te.firstPoint; pt < te.firstPoint + te.pointCount; ++pt)
-                if (!occluder.occluded(x, points[pt].point)) vis[k - ea] += points[pt].weight;
-              rays += te.pointCount;
-              lit = lit || vis[k - ea] > 0.0;
-              shadowed = shadowed || vis[k - ea] < 1.0 - 1e-12;
             }
-            if (lit && shadowed)
-              for (size_t k = ea; k < eb; ++k) {
-                const TexelEmitter& te = emitters[mine[k]];
-                if (!(ff[k - ea] > 0.0)) continue;
-                vis[k - ea] = 0.0;
-                for (uint32_t pt = te.firstFine; pt < te.firstFine + te.fineCount; ++pt)
-                  if (!occluder.occluded(x, points[pt].point)) vis[k - ea] += points[pt].weight;
-                rays += te.fineCount;
-              }
+            visibility(false);
+            if (lit && shadowed) visibility(true);
             for (size_t k = ea; k < eb; ++k)
               if (ff[k - ea] > 0.0) h += P.emission[emitters[mine[k]].patch] * (ff[k - ea] * vis[k - ea]);
             ea = eb;

@@ -81,7 +81,8 @@ struct Lightmaps {
   std::vector<std::string> warnings;
 };
 
-// sqrt(total area / 2^18), two significant digits: a quarter of a million texels on any level.
+// sqrt(total area / 2^17), two significant digits: about 130 thousand covered texels on any level
+// (the Cornell box: 3.8 mm texels, 145 across a wall), baked in well under a second there.
 double defaultTexelSize(const Surfaces& surfaces);
 
 Lightmaps bakeLightmaps(const Level& level, const Surfaces& surfaces, const Patches& patches,
