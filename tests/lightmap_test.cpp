@@ -9,6 +9,7 @@
 #include <OpenImageIO/imageio.h>
 #include <tiny_gltf.h>
 
+#include "bspray/bsp.h"
 #include "bspray/occluder.h"
 #include "ff_util.h"
 #include "lightmap/lightmap.h"
@@ -364,4 +365,47 @@ TEST(Lightmaps, CornellBoxTexelsAgreeWithThePatchSolutionAndFilesAreWhole) {
   EXPECT_GT(left.x, 2.0 * left.y) << "left wall should look red";
   EXPECT_GT(right.y, 1.25 * right.x) << "right wall should look green";
   EXPECT_GT(left.x, 60.0) << "and lit";
+}
+
+TEST(Lightmaps, NoLightLeaksThroughAWallWithEitherShadowMethod) {
+  // Two sealed rooms side by side, 1 cm apart (a wall 1 cm thick; coincident walls would make
+  // non-manifold edges, so no closed level), a small emitting cube hanging in room A: every object is a closed solid, so
+  // the solid BSP applies. Room B can receive nothing: its texels must be exactly 0, with the BSP
+  // and with Embree alike; room A is lit.
+  GltfBuilder b;
+  const int grey = b.addMaterial({"grey", glm::dvec3(0.5)});
+  const int lamp = b.addMaterial({"lamp", glm::dvec3(0.0), glm::dvec3(1.0), 5.0});
+  b.addMesh(roomBox("roomA", {0, 0, 0}, {1, 1, 1}, grey));
+  b.addMesh(roomBox("roomB", {1.01f, 0, 0}, {2, 1, 1}, grey));
+  MeshSpec cube = boxMesh("lamp", 0.05f, 0.8f, 0.9f, lamp);
+  cube.translation = {0.5, 0.5, 0.0};
+  b.addMesh(cube);
+  TestScene scene = makeScene(b, 0.1);
+  ASSERT_TRUE(checkClosed(scene.surfaces).closed);
+  LightmapSettings ls;
+  ls.texelSize = 0.02;
+  for (const char* method : {"embree", "bsp"}) {
+    SCOPED_TRACE(method);
+    Baked r = bake(scene, ls);
+    std::unique_ptr<Occluder> occ;
+    if (std::string(method) == "bsp") {
+      occ = std::make_unique<BspOccluder>(buildSolidBsp(r.scene.level, r.scene.surfaces));
+    } else {
+      occ = std::make_unique<EmbreeOccluder>(r.scene.patches, r.scene.level.size());
+    }
+    const Lightmaps maps = bakeLightmaps(r.scene.level, r.scene.surfaces, r.scene.patches, r.solution, *occ, r.split, ls);
+    double litA = 0.0;
+    for (SurfaceId s = 0; s < maps.surfaces.size(); ++s) {
+      const std::string& node = r.scene.level.nodes[r.scene.surfaces.surfaces[s].node].name;
+      const SurfaceLightmap& m = maps.surfaces[s];
+      for (uint64_t t = m.firstTexel; t < m.firstTexel + uint64_t(m.width) * m.height; ++t) {
+        if (node == "roomB") {
+          ASSERT_EQ(maps.H[t].x, 0.0f) << "surface " << s << " of room B is lit";
+        } else if (node == "roomA") {
+          litA = std::max(litA, double(maps.H[t].x));
+        }
+      }
+    }
+    EXPECT_GT(litA, 0.05);  // about 5 W/m^2 x 0.06 m^2 of cube / (pi 0.8^2) below it
+  }
 }
