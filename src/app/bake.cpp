@@ -182,8 +182,17 @@ void writeReport(const BakeSettings& s, const nlohmann::json& report) {
 
 }  // namespace
 
+// The output directory is made (or found unwritable) before any work, not after a long bake.
+void prepareOutDir(const BakeSettings& s) {
+  if (s.outDir.empty()) return;
+  std::error_code ec;
+  std::filesystem::create_directories(s.outDir, ec);
+  if (ec) throw ComputeError(s.outDir, "cannot create the output directory: " + ec.message());
+}
+
 nlohmann::json runBake(const BakeSettings& s, std::ostream& err) {
   const auto tStart = Clock::now();
+  prepareOutDir(s);
   Prepared prep = prepare(s, err, s.lightmaps);
   Scene& scene = prep.scene;
   LightmapSettings lms = s.lightmap;
@@ -301,6 +310,7 @@ nlohmann::json runBake(const BakeSettings& s, std::ostream& err) {
 
 nlohmann::json runCompare(const BakeSettings& s, std::ostream& err) {
   const auto tStart = Clock::now();
+  prepareOutDir(s);
   Prepared prep = prepare(s, err, false);
   Scene& scene = prep.scene;
   checkMatrixMemory(s, scene);
