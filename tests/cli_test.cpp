@@ -214,3 +214,57 @@ TEST(Cli, NothingEmitsSkipsTheSolveAndGivesTheSameZeros) {
     EXPECT_TRUE(said);
   }
 }
+
+TEST(Cli, ZeroReflectanceComputesOnlyTheEmitterRows) {
+  // Issue 7: with every reflectance zero, B = E and H is one bounce from the emitters, so only
+  // the emitting patches' rows are computed, whichever solver is asked for. Against the full
+  // Gauss-Seidel bake (--simulate-all): the skip uses the raw hemicube rows of the emitters, the
+  // full bake their reciprocity-balanced version, so node H agree to the hemicube's reciprocity
+  // error (1.05% measured on this box at patch size 0.1), bounded here by 3%.
+  const std::string dir = tempDir();
+  const std::vector<uint8_t> src = readFile(cornell());
+  auto j = nlohmann::json::parse(std::string(src.begin(), src.end()));
+  for (auto& m : j["materials"]) m["pbrMetallicRoughness"]["baseColorFactor"] = {0, 0, 0, 1};
+  writeFile(dir + "/black.gltf", j.dump());
+  CliRun fast = run({"bake", dir + "/black.gltf", "--solver", "gauss-seidel", "--patch-size", "0.1", "--no-lightmaps", "--json", "--quiet"});
+  CliRun full = run({"bake", dir + "/black.gltf", "--solver", "gauss-seidel", "--patch-size", "0.1", "--no-lightmaps", "--json", "--quiet", "--simulate-all"});
+  ASSERT_EQ(fast.code, 0) << fast.err;
+  ASSERT_EQ(full.code, 0) << full.err;
+  const auto a = nlohmann::json::parse(fast.out), c = nlohmann::json::parse(full.out);
+  bool said = false;
+  for (const auto& k : a["plan"]["skipped"]) said |= k["name"] == "interreflection";
+  EXPECT_TRUE(said);
+  for (const auto& k : c["plan"]["skipped"]) EXPECT_NE(k["name"], "interreflection");
+  EXPECT_LT(a["solver"]["iterations"].get<int>(), a["scene"]["patches"].get<int>() / 10);  // emitter rows only
+  for (size_t n = 0; n < a["nodes"].size(); ++n) {
+    if (!a["nodes"][n].contains("irradiance")) continue;
+    SCOPED_TRACE(a["nodes"][n]["name"].get<std::string>());
+    for (int ch = 0; ch < 3; ++ch) {
+      const double x = a["nodes"][n]["irradiance"][ch].get<double>(), y = c["nodes"][n]["irradiance"][ch].get<double>();
+      EXPECT_NEAR(x, y, 0.03 * y + 1e-12);
+      // B = E (node averages of the same values summed by two routines: rounding only).
+      const double e = a["nodes"][n]["emission"][ch].get<double>();
+      EXPECT_NEAR(a["nodes"][n]["radiosity"][ch].get<double>(), e, 1e-12 * e);
+    }
+  }
+}
+
+TEST(Cli, ConvexRoomTracesNoShadowRays) {
+  // Issue 7: a convex room (a box seen from inside) with a point light: no surface can shadow
+  // another, so the bake traces no shadow ray and says so; --simulate-all traces them and gets
+  // the same node values exactly (every ray it traces is unblocked).
+  const std::string dir = tempDir();
+  GltfBuilder b;
+  b.addMesh(roomBox("room", {0, 0, 0}, {2, 1.5f, 1}, b.addMaterial({"grey", glm::dvec3(0.6)})));
+  b.addPointLight("bulb", {0.7, 0.4, 0.6}, 3.0);
+  b.write(dir + "/convex.gltf");
+  CliRun fast = run({"bake", dir + "/convex.gltf", "--patch-size", "0.25", "--texel-size", "0.05", "--json", "--quiet"});
+  CliRun full = run({"bake", dir + "/convex.gltf", "--patch-size", "0.25", "--texel-size", "0.05", "--json", "--quiet", "--simulate-all"});
+  ASSERT_EQ(fast.code, 0) << fast.err;
+  ASSERT_EQ(full.code, 0) << full.err;
+  const auto a = nlohmann::json::parse(fast.out), c = nlohmann::json::parse(full.out);
+  EXPECT_EQ(a["plan"]["shadows"]["method"], "none");
+  EXPECT_EQ(a["lightmaps"]["shadow_rays"].get<uint64_t>(), 0u);
+  EXPECT_GT(c["lightmaps"]["shadow_rays"].get<uint64_t>(), 1000u);
+  EXPECT_EQ(a["nodes"], c["nodes"]);
+}

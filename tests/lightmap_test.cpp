@@ -409,3 +409,41 @@ TEST(Lightmaps, NoLightLeaksThroughAWallWithEitherShadowMethod) {
     EXPECT_GT(litA, 0.05);  // about 5 W/m^2 x 0.06 m^2 of cube / (pi 0.8^2) below it
   }
 }
+
+TEST(Lightmaps, ConvexRoomNeedsNoShadowRaysAndGivesTheSameTexels) {
+  // Issue 7's rule: in a convex room (six inward walls, the ceiling emitting, a point light
+  // inside) no surface can shadow another, so no ray is traced. The texels must equal those of a
+  // bake that traces every ray with Embree, exactly: every ray is unblocked, and the sums are the
+  // same sums in the same order.
+  GltfBuilder b;
+  const int grey = b.addMaterial({"grey", glm::dvec3(0.6)});
+  const int lamp = b.addMaterial({"lamp", glm::dvec3(0.6), glm::dvec3(1.0), 2.0});
+  const float X = 2.0f, Y = 1.5f, Z = 1.0f;
+  // Rings listed counter-clockwise seen from outside, reversed so that every wall faces in.
+  auto inward = [&](const std::string& name, std::vector<glm::vec3> ring, int mat) {
+    std::reverse(ring.begin(), ring.end());
+    b.addMesh(fanMesh(name, ring, mat));
+  };
+  inward("floor", {{0, 0, 0}, {0, Y, 0}, {X, Y, 0}, {X, 0, 0}}, grey);
+  inward("ceiling", {{0, 0, Z}, {X, 0, Z}, {X, Y, Z}, {0, Y, Z}}, lamp);
+  inward("south", {{0, 0, 0}, {X, 0, 0}, {X, 0, Z}, {0, 0, Z}}, grey);
+  inward("north", {{0, Y, 0}, {0, Y, Z}, {X, Y, Z}, {X, Y, 0}}, grey);
+  inward("west", {{0, 0, 0}, {0, 0, Z}, {0, Y, Z}, {0, Y, 0}}, grey);
+  inward("east", {{X, 0, 0}, {X, Y, 0}, {X, Y, Z}, {X, 0, Z}}, grey);
+  b.addPointLight("bulb", {0.7, 0.4, 0.6}, 3.0);
+  TestScene scene = makeScene(b, 0.25);
+  ASSERT_TRUE(nothingCanShadow(scene.level, scene.surfaces, 1e-9));
+  LightmapSettings ls;
+  ls.texelSize = 0.05;
+  Baked r = bake(scene, ls);  // traced with Embree
+  const Lightmaps clear = bakeLightmaps(r.scene.level, r.scene.surfaces, r.scene.patches, r.solution, NoOccluder(), r.split, ls);
+  EXPECT_GT(r.maps.shadowRays, 100000u);
+  EXPECT_EQ(clear.shadowRays, 0u);
+  ASSERT_EQ(clear.H.size(), r.maps.H.size());
+  for (size_t t = 0; t < clear.H.size(); ++t) ASSERT_EQ(clear.H[t], r.maps.H[t]) << "texel " << t;
+  // A box on the floor breaks the rule (its top's plane has the floor behind it).
+  MeshSpec box = boxMesh("box", 0.2f, 0.0f, 0.3f, grey);
+  box.translation = {1.0, 0.75, 0.0};
+  b.addMesh(box);
+  EXPECT_FALSE(nothingCanShadow(makeScene(b, 0.25).level, makeScene(b, 0.25).surfaces, 1e-9));
+}

@@ -16,6 +16,7 @@
 #include "bspray/bsp.h"
 #include "common/atomic_file.h"
 #include "common/error.h"
+#include "common/numeric.h"
 #include "solver/punctual.h"
 
 namespace baker {
@@ -105,6 +106,20 @@ struct Prepared {
 
 // --shadows: the solid BSP when asked or, with auto, when the level is closed; Embree otherwise.
 std::unique_ptr<Occluder> makeOccluder(const BakeSettings& s, Scene& scene, nlohmann::json* plan) {
+  // Issue 7: where no surface can shadow another (a convex room, a floor under a lamp), no
+  // shadow ray can be blocked, so none is traced. Only under --shadows auto; --simulate-all
+  // traces them anyway, for checking.
+  if (s.shadows == "auto" && !s.simulateAll) {
+    const auto t0 = Clock::now();
+    const bool clear = nothingCanShadow(scene.level, scene.surfaces, eps::kCoplanarDistanceRelative * scene.level.size());
+    scene.timings.add("bsp", since(t0));
+    if (clear) {
+      *plan = {{"name", "shadows"}, {"method", "none"},
+               {"reason", "no surface can shadow another (every corner of the level lies in front of every surface's plane, "
+                          "every light too), so no shadow ray is traced (override with --simulate-all)"}};
+      return std::make_unique<NoOccluder>();
+    }
+  }
   const Closedness closed = checkClosed(scene.surfaces);
   if (s.shadows == "bsp" && !closed.closed)
     throw ComputeError(scene.level.path, fmt::format("--shadows bsp needs a closed level, and this one has {}; use "
@@ -209,12 +224,25 @@ nlohmann::json runBake(const BakeSettings& s, std::ostream& err) {
   // with E = 0 and no punctual light has the unique solution 0 for rho < 1): no form factors,
   // no solve. --simulate-all runs the full computation anyway, for checking.
   const bool dark = nothingEmits(scene, prep.directH) && !s.simulateAll;
+  bool black = !s.simulateAll;
+  for (const glm::dvec3& rho : scene.patches.reflectance) black = black && rho == glm::dvec3(0.0);
   if (dark) {
     r.method = s.solver.method;
     r.B.assign(scene.patches.size(), glm::dvec3(0.0));
     r.H = r.Hdirect = r.B;
     r.converged = true;
     r.history.push_back({0, 0.0, 0.0});
+  } else if (black) {
+    // Issue 7: with every reflectance zero nothing is reflected, so B = E and H is one bounce
+    // from the emitters: the rows of the emitting patches only (progressive refinement stops
+    // after shooting each once), never the full matrix, whichever solver was asked for.
+    SolverSettings once = solverSettings;
+    once.method = SolverMethod::Progressive;
+    std::unique_ptr<FormFactorEngine> engine = makeFormFactorEngine(scene.patches, s.formFactors, scene.level.size());
+    ProgressBar bar(err, "solve", !s.quiet);
+    r = solveProgressive(scene.patches, *engine, prep.directH, once, bar.callback());
+    bar.finish();
+    ffSeconds = r.rowSeconds;
   } else if (s.solver.method == SolverMethod::GaussSeidel) {
     checkMatrixMemory(s, scene);
     ProgressBar bar(err, "form factors", !s.quiet);
@@ -239,7 +267,20 @@ nlohmann::json runBake(const BakeSettings& s, std::ostream& err) {
   if (dark)
     plan["skipped"].push_back({{"name", "formfactors and solve"},
                                {"reason", "nothing emits light, so every B and H is zero (override with --simulate-all)"}});
+  // bake knows what it did: its entry replaces info's generic one.
+  nlohmann::json kept = nlohmann::json::array();
+  for (auto& k : plan["skipped"])
+    if (k["name"] != "interreflection") kept.push_back(k);
+  plan["skipped"] = kept;
+  if (black && !dark)
+    plan["skipped"].push_back(
+        {{"name", "interreflection"},
+         {"reason", fmt::format("every reflectance is zero, so only direct light: {} emitter rows of form factors instead of {} "
+                                "and no {} iteration (override with --simulate-all)",
+                                r.iterations, scene.patches.size(), toString(s.solver.method))}});
   plan["shadows"] = prep.shadowPlan;  // what was used (info's plan says what auto would use)
+  if (prep.shadowPlan.value("method", "") == "none")
+    plan["skipped"].push_back({{"name", "shadow rays"}, {"reason", prep.shadowPlan["reason"]}});
   nlohmann::json lightmapJson;
   Lightmaps maps;
   if (s.lightmaps) {

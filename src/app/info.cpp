@@ -7,6 +7,8 @@
 
 #include "app/scene.h"
 #include "bspray/bsp.h"
+#include "bspray/occluder.h"
+#include "common/numeric.h"
 
 namespace baker {
 namespace {
@@ -140,11 +142,28 @@ nlohmann::json planJson(const Scene& scene) {
       skipped.push_back({{"name", "interreflection"},
                          {"reason", "every reflectance is zero: direct light only"}});
   }
-  // What --shadows auto would choose for punctual lights (bake repeats this in plan.shadows).
-  const Closedness closed = checkClosed(scene.surfaces);
-  nlohmann::json shadows = {{"name", "shadows"}, {"method", closed.closed ? "bsp" : "embree"}};
-  shadows["reason"] = closed.closed ? std::string("the level is closed: a solid BSP answers shadow rays")
-                                    : "the level is not closed: " + closed.describe() + "; Embree answers shadow rays";
+  // Grey: every material and light the same in all three channels. Noted, not skipped: the
+  // channels share every form factor, and the per-channel arithmetic is a few per cent of a
+  // bake (docs/measurements.md), so solving one instead of three would save nothing measurable.
+  bool grey = true;
+  for (size_t p = 0; p < scene.patches.size() && grey; ++p) {
+    const glm::dvec3 &r = scene.patches.reflectance[p], &e = scene.patches.emission[p];
+    grey = r.x == r.y && r.y == r.z && e.x == e.y && e.y == e.z;
+  }
+  for (const PunctualLight& l : scene.level.lights) grey = grey && l.color.x == l.color.y && l.color.y == l.color.z;
+  if (grey && (emitterPatches || lights))
+    effects.push_back("grey (all channels equal; solved together, since channels share every form factor)");
+  // What --shadows auto would choose (bake repeats this in plan.shadows).
+  nlohmann::json shadows = {{"name", "shadows"}};
+  if (nothingCanShadow(scene.level, scene.surfaces, eps::kCoplanarDistanceRelative * scene.level.size())) {
+    shadows["method"] = "none";
+    shadows["reason"] = "no surface can shadow another (every corner lies in front of every surface's plane): no shadow rays";
+  } else {
+    const Closedness closed = checkClosed(scene.surfaces);
+    shadows["method"] = closed.closed ? "bsp" : "embree";
+    shadows["reason"] = closed.closed ? std::string("the level is closed: a solid BSP answers shadow rays")
+                                      : "the level is not closed: " + closed.describe() + "; Embree answers shadow rays";
+  }
   return {{"effects", effects}, {"skipped", skipped}, {"shadows", shadows}};
 }
 

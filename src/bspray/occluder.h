@@ -2,12 +2,15 @@
 // BSP (issue 5) will be one implementation; Embree is the other and the fallback.
 // Needs: patch geometry (Patches). Thread-safe for concurrent queries after construction.
 #pragma once
+#include <algorithm>
 #include <cstdint>
 #include <memory>
 
 #include <glm/glm.hpp>
 
+#include "level/level.h"
 #include "patch/patch.h"
+#include "surface/surface.h"
 
 namespace baker {
 
@@ -28,6 +31,25 @@ class Occluder {
   }
   virtual const char* name() const = 0;
 };
+
+// For levels where nothing can block anything (see nothingCanShadow): every segment is clear.
+class NoOccluder final : public Occluder {
+ public:
+  bool occluded(const glm::dvec3&, const glm::dvec3&) const override { return false; }
+  bool occludedRay(const glm::dvec3&, const glm::dvec3&, double) const override { return false; }
+  void occludedMany(const glm::dvec3&, const glm::dvec3*, size_t n, uint8_t* blocked) const override {
+    std::fill(blocked, blocked + n, uint8_t(0));
+  }
+  const char* name() const override { return "none"; }
+};
+
+// True when no surface can shadow another: every triangle corner of the level lies on or in
+// front of every surface's plane (within `tolerance`), and every point or spot light strictly
+// in front of each (a directional light comes from outside, so it never qualifies). Then all
+// the geometry bounds one convex region from inside (or lies on one side of each plane), and
+// a segment between two points of it meets no surface between its ends. Stops at the first
+// corner behind a plane, so a non-convex level costs little.
+bool nothingCanShadow(const Level& level, const Surfaces& surfaces, double tolerance);
 
 class EmbreeOccluder final : public Occluder {
  public:

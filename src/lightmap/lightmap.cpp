@@ -299,6 +299,7 @@ Lightmaps bakeLightmaps(const Level& level, const Surfaces& surfaces, const Patc
   for (PatchId p = 0; p < P.size(); ++p) indirect[p] = glm::max(r.H[p] - r.Hdirect[p], glm::dvec3(0.0));
 
   const double far = 2.0 * level.size() + 1.0;
+  const bool clear = dynamic_cast<const NoOccluder*>(&occluder) != nullptr;
   std::vector<uint64_t> raysPerSurface(surfaces.surfaces.size(), 0), samplesPerSurface(surfaces.surfaces.size(), 0);
   // Largest surfaces first, so the dynamic schedule ends with small ones.
   std::vector<SurfaceId> order(surfaces.surfaces.size());
@@ -394,6 +395,10 @@ Lightmaps bakeLightmaps(const Level& level, const Surfaces& surfaces, const Patc
             bool lit = false, shadowed = false;
             // Visible share of each patch from a set of its points (coarse or fine), traced together.
             auto visibility = [&](bool fine) {
+              if (clear) {  // nothing can block: every patch fully visible, no ray traced
+                for (size_t k = ea; k < eb; ++k) vis[k - ea] = ff[k - ea] > 0.0 ? 1.0 : 0.0;
+                return;
+              }
               ends.clear();
               for (size_t k = ea; k < eb; ++k) {
                 const TexelEmitter& te = emitters[mine[k]];
@@ -435,6 +440,10 @@ Lightmaps bakeLightmaps(const Level& level, const Surfaces& surfaces, const Patc
             double dist = 0.0;
             const glm::dvec3 e = punctualIrradiance(l, x, s.normal, &dir, &dist);
             if (e == glm::dvec3(0.0)) continue;
+            if (clear) {
+              h += e;
+              continue;
+            }
             ++rays;
             if (!occluder.occludedRay(x, dir, std::isfinite(dist) ? dist : far)) h += e;
           }
