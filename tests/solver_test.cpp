@@ -352,3 +352,35 @@ TEST(Solvers, OvershootingReachesTheSameAnswerInFewerShots) {
   EXPECT_LT(b.iterations, a.iterations);
   for (PatchId p = 0; p < s.patches.size(); ++p) EXPECT_NEAR(b.B[p].x, a.B[p].x, 1e-6 * std::max(a.B[p].x, 1e-3));
 }
+
+TEST(Solvers, OpenLevelToleranceCountsOnlyLightThatCanStillLand) {
+  // Issue 7: two parallel plates 0.5 apart, the lower one emitting, both reflecting 0.5: most
+  // light escapes sideways. Stopping when the unshot light that can still land on a plate is
+  // below T of the emitted flux takes no more shots than counting all unshot light, and its
+  // absorbed energy is within T x emitted of the converged answer (conservation: what is still
+  // unshot and can land is at most that much), for every channel.
+  GltfBuilder b;
+  const int emit = b.addMaterial({"emit", glm::dvec3(0.5), glm::dvec3(1.0)});
+  const int grey = b.addMaterial({"grey", glm::dvec3(0.5)});
+  b.addMesh(quadXY("low", {0, 0}, {1, 1}, 0, false, emit));
+  b.addMesh(quadXY("high", {0, 0}, {1, 1}, 0.5f, true, grey));
+  TestScene s = makeScene(b, 0.1);
+  FormFactorSettings fs;
+  const double T = 1e-3;
+  auto solve = [&](bool absorbable, double tol) {
+    auto engine = makeFormFactorEngine(s.patches, fs, s.level.size());
+    SolverSettings ss = tight(SolverMethod::Progressive, tol);
+    ss.absorbableTolerance = absorbable;
+    ss.ambient = false;
+    return solveProgressive(s.patches, *engine, {}, ss);
+  };
+  const Radiosity rule = solve(true, T), full = solve(false, T), exact = solve(false, kTight);
+  EXPECT_LE(rule.iterations, full.iterations);
+  EXPECT_LE(rule.absorbableUnshot, T);
+  EXPECT_GT(rule.finalValue, rule.absorbableUnshot);  // some unshot light would escape
+  EXPECT_GT(exact.energy.escaped.x, 0.3 * exact.energy.emitted.x);
+  for (int c = 0; c < 3; ++c) {
+    EXPECT_LE(exact.energy.absorbed[c] - rule.energy.absorbed[c], T * exact.energy.emitted[c] * (1 + 1e-9));
+    EXPECT_GE(exact.energy.absorbed[c] - rule.energy.absorbed[c], -1e-12 * exact.energy.emitted[c]);
+  }
+}

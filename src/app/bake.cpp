@@ -55,7 +55,10 @@ nlohmann::json solverJson(const Radiosity& r) {
                       {key, r.finalValue},
                       {"history", hist},
                       {"time_s", r.seconds}};
-  if (r.method == SolverMethod::Progressive) j["ambient"] = vec(r.ambient);
+  if (r.method == SolverMethod::Progressive) {
+    j["ambient"] = vec(r.ambient);
+    j["absorbable_unshot_fraction"] = r.absorbableUnshot;
+  }
   return j;
 }
 
@@ -217,6 +220,8 @@ nlohmann::json runBake(const BakeSettings& s, std::ostream& err) {
   SolverSettings solverSettings = s.solver;
   // Without lightmaps nothing is recomputed per texel; Hdirect then counts every emitter.
   solverSettings.directEmitters = split.texelEmitter;
+  // Issue 7, open levels: the tolerance counts only light that can still land somewhere.
+  solverSettings.absorbableTolerance = !s.simulateAll;
   Radiosity r;
   const auto t0 = Clock::now();
   double ffSeconds = 0.0;
@@ -267,6 +272,14 @@ nlohmann::json runBake(const BakeSettings& s, std::ostream& err) {
   if (dark)
     plan["skipped"].push_back({{"name", "formfactors and solve"},
                                {"reason", "nothing emits light, so every B and H is zero (override with --simulate-all)"}});
+  if (r.method == SolverMethod::Progressive && !dark && !black && r.energy.escaped != glm::dvec3(0.0)) {
+    const double share = (r.energy.escaped.x + r.energy.escaped.y + r.energy.escaped.z) /
+                         std::max(1e-300, r.energy.emitted.x + r.energy.emitted.y + r.energy.emitted.z);
+    plan["effects"].push_back(fmt::format(
+        "escape: {:.1f}% of the emitted light leaves the level (energy.escaped); {}", 100.0 * share,
+        s.simulateAll ? "the tolerance counts all unshot light (--simulate-all)"
+                      : "the tolerance counts only unshot light that can still land (solver.absorbable_unshot_fraction)"));
+  }
   // bake knows what it did: its entry replaces info's generic one.
   nlohmann::json kept = nlohmann::json::array();
   for (auto& k : plan["skipped"])

@@ -96,6 +96,9 @@ Radiosity solveProgressive(const Patches& P, FormFactorEngine& engine, const std
   const uint64_t maxIter = s.maxIterations ? s.maxIterations : 100 * uint64_t(std::max<size_t>(n, 1));
   std::vector<FormFactorRow> cache(n);
   std::vector<double> cachedBack(n, 0.0);
+  // Share of a patch's shot that lands on some surface (front or back): its row sum plus its
+  // back share once its row is known; 1 before (nothing known to escape).
+  std::vector<double> lands(n, 1.0);
   std::vector<uint8_t> cached(n, 0);
   glm::dvec3 backFlux(0.0);
   double cacheBytes = 0.0;
@@ -105,11 +108,18 @@ Radiosity solveProgressive(const Patches& P, FormFactorEngine& engine, const std
   std::vector<FormFactorRow> batchRows;
   std::vector<double> batchBack;
   double unshotFlux = emitted;
+  // The stopping measure: the unshot flux, or with absorbableTolerance the part that can land.
+  auto measure = [&](bool absorbable) {
+    double m = 0.0;
+    for (PatchId i = 0; i < n; ++i) m += abs3(unshot[i]) * P.area[i] * (absorbable ? lands[i] : 1.0);
+    return m;
+  };
+  double landing = emitted;
   auto record = [&](uint64_t it) { r.history.push_back({it, seconds(t0), emitted > 0 ? unshotFlux / emitted : 0.0}); };
   record(0);
   if (emitted > 0.0) {
     uint64_t it = 1;  // the number of the next shot
-    while (it <= maxIter && unshotFlux > s.tolerance * emitted) {
+    while (it <= maxIter && landing > s.tolerance * emitted) {
       // The shooters: the kBatch patches with the most unshot flux (ties by id). Their missing
       // rows are computed in parallel, then they shoot one after another in that order, each
       // with the unshot light it holds at its turn. kBatch is fixed, never the thread count, so
@@ -146,6 +156,9 @@ Radiosity solveProgressive(const Patches& P, FormFactorEngine& engine, const std
       for (size_t k = 0; k < missing.size(); ++k) {
         const PatchId i = missing[k];
         const double bytes = double(batchRows[k].size()) * sizeof(batchRows[k][0]);
+        double sum = batchBack[k];
+        for (const auto& [j, f] : batchRows[k]) sum += f;
+        lands[i] = std::min(1.0, sum);
         if (cacheBytes + bytes <= s.rowCacheBytes) {
           cache[i] = std::move(batchRows[k]);
           cachedBack[i] = batchBack[k];
@@ -194,14 +207,16 @@ Radiosity solveProgressive(const Patches& P, FormFactorEngine& engine, const std
       // Recomputed each batch, not only updated incrementally, so rounding never drifts.
       unshotFlux = 0.0;
       for (PatchId i = 0; i < n; ++i) unshotFlux += abs3(unshot[i]) * P.area[i];
-      if (progress && !progress(size_t(std::min(1.0, std::log(std::max(unshotFlux / emitted, 1e-300)) / std::log(s.tolerance)) * 1000), 1000))
+      landing = measure(s.absorbableTolerance);
+      if (progress && !progress(size_t(std::min(1.0, std::log(std::max(landing / emitted, 1e-300)) / std::log(s.tolerance)) * 1000), 1000))
         throw Cancelled();
     }
-    r.converged = unshotFlux <= s.tolerance * emitted;  // exact: every batch ends with a recount
+    r.converged = landing <= s.tolerance * emitted;  // exact: every batch ends with a recount
   } else {
     r.converged = true;
   }
   r.finalValue = emitted > 0 ? unshotFlux / emitted : 0.0;
+  r.absorbableUnshot = emitted > 0 ? measure(true) / emitted : 0.0;
   if (r.history.empty() || r.history.back().iteration != r.iterations) record(r.iterations);
   // Energy before the ambient term: the ambient estimate is light not yet delivered.
   r.energy = frontBalance(P, directH, r.H);

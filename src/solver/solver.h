@@ -29,6 +29,10 @@ struct SolverSettings {
   double overshoot = 1.0;      // progressive: shoot this times the unshot light (1 = plain)
   double rowCacheBytes = 2e9;  // progressive: keep computed rows up to this much memory
   double maxMatrixBytes = 0;   // Gauss-Seidel: refuse above this (0 = half the machine's RAM)
+  // Progressive, open levels: measure the unshot light by what can still land on a surface
+  // (each patch's unshot flux times its row's share that hits something, once that row is
+  // known), not by what will escape through the openings. A closed level is unaffected.
+  bool absorbableTolerance = true;
   // Per patch: 1 where its emission counts as "direct" in Radiosity::Hdirect (the emitters a
   // lightmap recomputes per texel); empty = every emitter.
   std::vector<uint8_t> directEmitters;
@@ -58,6 +62,7 @@ struct Radiosity {
   uint64_t iterations = 0;
   bool converged = false;
   double finalValue = 0.0;  // unshot fraction or residual at the end
+  double absorbableUnshot = 0.0;  // progressive: unshot flux that can still land, / emitted
   std::vector<HistoryPoint> history;
   double seconds = 0.0;
   double rowSeconds = 0.0;  // progressive: wall time spent computing form-factor rows
