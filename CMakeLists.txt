@@ -73,6 +73,7 @@ add_library(baker_core STATIC
   src/app/progress.cpp
   src/app/bake.cpp
   src/app/plot.cpp
+  src/app/sweep.cpp
   src/common/atomic_file.cpp
   src/lightmap/lightmap.cpp
   src/lightmap/outputs.cpp

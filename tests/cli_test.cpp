@@ -268,3 +268,44 @@ TEST(Cli, ConvexRoomTracesNoShadowRays) {
   EXPECT_GT(c["lightmaps"]["shadow_rays"].get<uint64_t>(), 1000u);
   EXPECT_EQ(a["nodes"], c["nodes"]);
 }
+
+TEST(Cli, SweepMeasuresErrorAgainstTheFinestSettingAndRefusesBadAxes) {
+  // Two hemicube resolutions on the Cornell box: the 64 run's node error must be exactly what two
+  // separate bakes give when compared by hand (max over nodes and channels of |B - B_ref| / B_ref),
+  // the reference's own error is 0, and the files are written.
+  const std::string dir = tempDir();
+  const std::vector<std::string> common = {"--patch-size", "0.1", "--texel-size", "0.02", "--quiet"};
+  std::vector<std::string> args = {"sweep", cornell(), "--vary", "hemicube-res=64,128", "-o", dir, "--json"};
+  args.insert(args.end(), common.begin(), common.end());
+  CliRun sw = run(args);
+  ASSERT_EQ(sw.code, 0) << sw.err;
+  const auto j = nlohmann::json::parse(sw.out);
+  const auto& runs = j["sweep"]["runs"];
+  ASSERT_EQ(runs.size(), 2u);
+  EXPECT_TRUE(runs[1]["reference"].get<bool>());
+  EXPECT_EQ(runs[1]["node_error_max"].get<double>(), 0.0);
+  EXPECT_EQ(runs[1]["texel_error_rms"].get<double>(), 0.0);
+  EXPECT_GT(runs[0]["node_error_max"].get<double>(), 0.0);
+  EXPECT_GT(runs[0]["texel_error_median"].get<double>(), 0.0);
+  for (const char* phase : {"formfactors", "solve", "lightmaps", "total"}) EXPECT_TRUE(runs[0]["timings_s"].contains(phase)) << phase;
+  EXPECT_TRUE(std::filesystem::exists(dir + "/sweep.json"));
+  EXPECT_TRUE(std::filesystem::exists(dir + "/sweep.svg"));
+  auto bake = [&](const char* res) {
+    std::vector<std::string> a = {"bake", cornell(), "--hemicube-res", res, "--json"};
+    a.insert(a.end(), common.begin(), common.end());
+    CliRun r = run(a);
+    EXPECT_EQ(r.code, 0) << r.err;
+    return nlohmann::json::parse(r.out);
+  };
+  const auto lo = bake("64"), hi = bake("128");
+  double worst = 0.0;
+  for (size_t n = 0; n < lo["nodes"].size(); ++n)
+    for (int c = 0; c < 3; ++c) {
+      const double a = lo["nodes"][n]["radiosity"][c].get<double>(), b = hi["nodes"][n]["radiosity"][c].get<double>();
+      worst = std::max(worst, std::abs(a - b) / b);
+    }
+  EXPECT_NEAR(runs[0]["node_error_max"].get<double>(), worst, 1e-12 * worst);
+  for (const char* bad : {"hemicube=64", "hemicube-res=63", "patch-size=0.1,x", "tolerance", "supersample=9"})
+    EXPECT_EQ(run({"sweep", cornell(), "--vary", bad, "--quiet"}).code, 2) << bad;
+  EXPECT_EQ(run({"sweep", cornell(), "--quiet"}).code, 2);  // --vary is required
+}

@@ -208,7 +208,7 @@ void prepareOutDir(const BakeSettings& s) {
   if (ec) throw ComputeError(s.outDir, "cannot create the output directory: " + ec.message());
 }
 
-nlohmann::json runBake(const BakeSettings& s, std::ostream& err) {
+nlohmann::json runBake(const BakeSettings& s, std::ostream& err, BakeArtifacts* keep) {
   const auto tStart = Clock::now();
   prepareOutDir(s);
   Prepared prep = prepare(s, err, s.lightmaps);
@@ -359,6 +359,10 @@ nlohmann::json runBake(const BakeSettings& s, std::ostream& err) {
   report["timings_s"] = scene.timings.json();
   report["timings_s"]["total"] = since(tStart);
   writeReport(s, report);
+  if (keep) {
+    keep->surfaces = std::move(scene.surfaces);
+    keep->maps = std::move(maps);
+  }
   return report;
 }
 

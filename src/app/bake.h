@@ -32,7 +32,27 @@ struct BakeSettings {
 // Runs load -> surfaces -> patches -> punctual lights -> solve -> lightmaps; returns
 // report.json's object and, when outDir is given, writes it with the lightmap files there
 // (each atomically).
-nlohmann::json runBake(const BakeSettings& settings, std::ostream& err);
+// What a sweep needs beyond the report: the surfaces and the texels.
+struct BakeArtifacts {
+  Surfaces surfaces;
+  Lightmaps maps;
+};
+nlohmann::json runBake(const BakeSettings& settings, std::ostream& err, BakeArtifacts* keep = nullptr);
+
+// `baker sweep`: one axis per --vary NAME=V1,V2,...; every combination is baked (no files),
+// and each is compared with the finest combination (largest hemicube-res, samples, supersample,
+// emitter-points; smallest patch-size, tolerance, texel-size): node radiosity B (max and mean
+// relative error over nodes and channels) and lightmap texels (H at fixed probe points on every
+// surface, bilinear, RMS and max relative error), with the time of each phase. Writes sweep.json
+// and sweep.svg (error against time) into outDir when one is given.
+struct SweepAxis {
+  std::string name;
+  std::vector<double> values;
+};
+// Parses NAME=V1,V2,...; throws UsageError naming what is wrong (unknown name, bad number).
+SweepAxis parseSweepAxis(const std::string& spec);
+nlohmann::json runSweep(const BakeSettings& base, const std::vector<SweepAxis>& axes, std::ostream& err);
+void printSweepSummary(const nlohmann::json& report, std::ostream& out);
 
 // Both solvers on the same patches and form factors (SPEC.md `compare`); writes the report and
 // convergence.svg into outDir when one is given.

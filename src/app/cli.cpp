@@ -48,6 +48,7 @@ struct Options {
   double exposure = 0.0;
   bool perSurface = false;
   bool noLightmaps = false;
+  std::vector<std::string> vary;
 };
 
 // CLI11's PositiveNumber lets NaN through (every comparison with NaN is false).
@@ -242,6 +243,18 @@ int runCompareCmd(const Options& o, std::ostream& out, std::ostream& err) {
   return 0;
 }
 
+int runSweepCmd(const Options& o, std::ostream& out, std::ostream& err) {
+  std::vector<SweepAxis> axes;
+  for (const std::string& v : o.vary) axes.push_back(parseSweepAxis(v));
+  const nlohmann::json report = runSweep(bakeSettings(o), axes, err);
+  if (o.json) out << report.dump(2) << "\n";
+  else {
+    printSweepSummary(report, out);
+    if (!o.outDir.empty()) out << "wrote " << o.outDir << "/sweep.json and " << o.outDir << "/sweep.svg\n";
+  }
+  return 0;
+}
+
 }  // namespace
 
 int runCli(int argc, char** argv, std::ostream& out, std::ostream& err) {
@@ -278,6 +291,19 @@ int runCli(int argc, char** argv, std::ostream& out, std::ostream& err) {
   compare->add_option("-o,--output", o.outDir, "Output directory for report.json and convergence.svg");
   compare->add_flag("--json", o.json, "Print the report as JSON");
 
+  CLI::App* sweep = app.add_subcommand("sweep", "What accuracy costs in time: bake for each setting, error against the finest");
+  addLevel(sweep, o);
+  addPatchOptions(sweep, o);
+  addFormFactorOptions(sweep, o, "--formfactors");
+  addSolverOptions(sweep, o, true);
+  addLightmapOptions(sweep, o);
+  sweep->add_option("--vary", o.vary,
+                    "NAME=V1,V2,... with NAME one of hemicube-res, patch-size, tolerance, texel-size, supersample, samples, "
+                    "emitter-points; several make a grid")
+      ->required();
+  sweep->add_option("-o,--output", o.outDir, "Output directory for sweep.json and sweep.svg");
+  sweep->add_flag("--json", o.json, "Print the sweep report as JSON");
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {
@@ -301,6 +327,7 @@ int runCli(int argc, char** argv, std::ostream& out, std::ostream& err) {
     if (ff->parsed()) return runFormFactors(o, out, err);
     if (bake->parsed()) return runBakeCmd(o, out, err);
     if (compare->parsed()) return runCompareCmd(o, out, err);
+    if (sweep->parsed()) return runSweepCmd(o, out, err);
   } catch (const BakerError& e) {
     err << e.formatted() << "\n";
     return int(e.code());

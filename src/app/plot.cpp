@@ -51,6 +51,15 @@ std::string svgLogPlot(const std::string& title, const std::string& xLabel, cons
     for (auto [x, y] : ser.points)
       if (y > 0 && std::isfinite(x)) pts += fmt::format("{:.1f},{:.1f} ", px(x), py(std::log10(y)));
     s += fmt::format("<polyline fill=\"none\" stroke=\"{}\" stroke-width=\"2\" points=\"{}\"/>\n", ser.colour, pts);
+    for (size_t k = 0; k < ser.labels.size() && k < ser.points.size(); ++k) {
+      const auto [x, y] = ser.points[k];
+      if (!(y > 0) || !std::isfinite(x)) continue;
+      const bool nearRight = px(x) > W - right - 60;  // keep the label inside the frame
+      s += fmt::format("<circle cx=\"{:.1f}\" cy=\"{:.1f}\" r=\"3.5\" fill=\"{}\"/><text x=\"{:.1f}\" y=\"{:.1f}\" "
+                       "font-size=\"11\" text-anchor=\"{}\">{}</text>\n",
+                       px(x), py(std::log10(y)), ser.colour, px(x) + (nearRight ? -6 : 6), py(std::log10(y)) - 6,
+                       nearRight ? "end" : "start", ser.labels[k]);
+    }
     s += fmt::format("<line x1=\"{}\" y1=\"{}\" x2=\"{}\" y2=\"{}\" stroke=\"{}\" stroke-width=\"3\"/>", W - right - 190,
                      top + 16 + 18 * row, W - right - 165, top + 16 + 18 * row, ser.colour);
     s += fmt::format("<text x=\"{}\" y=\"{}\">{}</text>\n", W - right - 160, top + 20 + 18 * row, ser.name);
@@ -64,7 +73,7 @@ std::string convergenceSvg(const nlohmann::json& r) {
   for (auto [key, label, colour, measure] :
        {std::tuple{"progressive", "progressive: unshot fraction", "#c0392b", "unshot_fraction"},
         std::tuple{"gauss_seidel", "Gauss-Seidel: residual", "#2471a3", "residual"}}) {
-    PlotSeries s{label, colour, {}};
+    PlotSeries s{label, colour, {}, {}};
     for (const auto& h : r["compare"][key]["history"]) s.points.push_back({h["time_s"].get<double>(), h[measure].get<double>()});
     series.push_back(std::move(s));
   }

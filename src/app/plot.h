@@ -12,6 +12,7 @@ namespace baker {
 struct PlotSeries {
   std::string name, colour;
   std::vector<std::pair<double, double>> points;  // (x, y), y > 0
+  std::vector<std::string> labels;                 // optional, one per point: drawn beside a dot
 };
 
 std::string svgLogPlot(const std::string& title, const std::string& xLabel, const std::string& yLabel,

@@ -1,0 +1,295 @@
+// `baker sweep`: what accuracy costs in time. Every combination of the --vary axes is baked in
+// memory; errors are measured against the finest combination, for node radiosities and for
+// lightmap texels at probe points fixed in each surface's frame (so lightmaps of different
+// texel sizes compare at the same places, by bilinear lookup as a renderer would sample them).
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <sstream>
+
+#include <fmt/format.h>
+
+#include "app/bake.h"
+#include "app/plot.h"
+#include "common/atomic_file.h"
+#include "common/error.h"
+
+namespace baker {
+namespace {
+
+struct AxisInfo {
+  const char* name;
+  bool finerIsLarger;
+};
+constexpr AxisInfo kAxes[] = {{"hemicube-res", true}, {"patch-size", false},  {"tolerance", false},
+                              {"texel-size", false},  {"supersample", true},  {"samples", true},
+                              {"emitter-points", true}};
+
+const AxisInfo* findAxis(const std::string& name) {
+  for (const AxisInfo& a : kAxes)
+    if (name == a.name) return &a;
+  return nullptr;
+}
+
+bool isInteger(double v) { return std::floor(v) == v; }
+
+// Applies one axis value, with the same ranges the CLI options enforce.
+void apply(BakeSettings& s, const std::string& name, double v) {
+  auto bad = [&](const char* why) { throw UsageError(fmt::format("--vary {}={:g}: {}", name, v, why)); };
+  if (!std::isfinite(v) || v <= 0.0) bad("must be a finite number above 0");
+  if (name == "hemicube-res") {
+    if (!isInteger(v) || int(v) % 2 || v > 8192) bad("must be an even integer up to 8192");
+    s.formFactors.resolution = int(v);
+  } else if (name == "patch-size") {
+    s.patch.patchSize = v;
+  } else if (name == "tolerance") {
+    if (v > 1.0) bad("must be at most 1");
+    s.solver.tolerance = v;
+  } else if (name == "texel-size") {
+    s.lightmap.texelSize = v;
+  } else if (name == "supersample") {
+    if (!isInteger(v) || v > 8) bad("must be an integer 1..8");
+    s.lightmap.supersample = int(v);
+  } else if (name == "samples") {
+    const int k = int(std::lround(std::sqrt(v)));
+    if (!isInteger(v) || k * k != int(v) || v > 256) bad("must be a square: 1, 4, 9, ... 256");
+    s.formFactors.samples = int(v);
+  } else if (name == "emitter-points") {
+    if (!isInteger(v) || v > 1024) bad("must be an integer 1..1024");
+    s.lightmap.emitterPoints = int(v);
+  }
+}
+
+// H at surface point q (surface frame) by bilinear lookup between texel centres, as a GPU samples
+// a lightmap with linear filtering (padding texels hold dilated values, so edges are covered).
+glm::dvec3 lookup(const Lightmaps& m, SurfaceId s, glm::dvec2 q) {
+  const SurfaceLightmap& l = m.surfaces[s];
+  const glm::dvec2 t = (q - l.origin) / l.texelSize - 0.5;
+  const int i0 = std::clamp(int(std::floor(t.x)), 0, l.width - 1), j0 = std::clamp(int(std::floor(t.y)), 0, l.height - 1);
+  const int i1 = std::min(i0 + 1, l.width - 1), j1 = std::min(j0 + 1, l.height - 1);
+  const double fx = std::clamp(t.x - i0, 0.0, 1.0), fy = std::clamp(t.y - j0, 0.0, 1.0);
+  auto at = [&](int i, int j) { return glm::dvec3(m.H[l.firstTexel + uint64_t(j) * l.width + i]); };
+  return (1 - fy) * ((1 - fx) * at(i0, j0) + fx * at(i1, j0)) + fy * ((1 - fx) * at(i0, j1) + fx * at(i1, j1));
+}
+
+struct Probe {
+  SurfaceId surface;
+  glm::dvec2 q;
+};
+
+// 5 x 5 points over each surface's bounds, kept where the reference texel under them is wholly
+// inside the surface (a probe at a surface's edge would measure the border, not the light).
+std::vector<Probe> makeProbes(const BakeArtifacts& ref) {
+  std::vector<Probe> probes;
+  for (SurfaceId s = 0; s < ref.surfaces.surfaces.size(); ++s) {
+    const Surface& f = ref.surfaces.surfaces[s];
+    const SurfaceLightmap& l = ref.maps.surfaces[s];
+    for (int a = 0; a < 5; ++a)
+      for (int b = 0; b < 5; ++b) {
+        const glm::dvec2 q = f.boundsMin + (f.boundsMax - f.boundsMin) * glm::dvec2((a + 0.5) / 5, (b + 0.5) / 5);
+        const glm::ivec2 t = glm::ivec2(glm::floor((q - l.origin) / l.texelSize));
+        if (t.x < 0 || t.y < 0 || t.x >= l.width || t.y >= l.height) continue;
+        if (ref.maps.coverage[l.firstTexel + uint64_t(t.y) * l.width + t.x] >= 1.0f) probes.push_back({s, q});
+      }
+  }
+  return probes;
+}
+
+}  // namespace
+
+SweepAxis parseSweepAxis(const std::string& spec) {
+  const size_t eq = spec.find('=');
+  if (eq == std::string::npos || eq == 0 || eq + 1 >= spec.size())
+    throw UsageError(fmt::format("--vary '{}' must look like NAME=V1,V2,... (for example hemicube-res=32,64,128)", spec));
+  SweepAxis axis{spec.substr(0, eq), {}};
+  if (!findAxis(axis.name)) {
+    std::string names;
+    for (const AxisInfo& a : kAxes) names += std::string(names.empty() ? "" : ", ") + a.name;
+    throw UsageError(fmt::format("--vary: '{}' cannot be varied (use one of {})", axis.name, names));
+  }
+  std::stringstream ss(spec.substr(eq + 1));
+  std::string item;
+  while (std::getline(ss, item, ',')) {
+    size_t used = 0;
+    double v = 0.0;
+    try {
+      v = std::stod(item, &used);
+    } catch (...) {
+      used = 0;
+    }
+    if (used == 0 || used != item.size() || !std::isfinite(v))
+      throw UsageError(fmt::format("--vary {}: '{}' is not a number", axis.name, item));
+    axis.values.push_back(v);
+  }
+  if (axis.values.empty()) throw UsageError(fmt::format("--vary {}: no values given", axis.name));
+  return axis;
+}
+
+nlohmann::json runSweep(const BakeSettings& base, const std::vector<SweepAxis>& axes, std::ostream& err) {
+  if (axes.empty()) throw UsageError("sweep needs at least one --vary NAME=V1,V2,...");
+  for (size_t a = 0; a < axes.size(); ++a)
+    for (size_t b = a + 1; b < axes.size(); ++b)
+      if (axes[a].name == axes[b].name) throw UsageError("--vary " + axes[a].name + " is given twice");
+  // Every combination, first axis slowest; values checked before any work.
+  std::vector<std::vector<double>> combos{{}};
+  for (const SweepAxis& ax : axes) {
+    std::vector<std::vector<double>> next;
+    for (const auto& c : combos)
+      for (double v : ax.values) {
+        BakeSettings probe = base;
+        apply(probe, ax.name, v);
+        next.push_back(c);
+        next.back().push_back(v);
+      }
+    combos.swap(next);
+  }
+  if (combos.size() > 256) throw UsageError(fmt::format("--vary makes {} combinations; at most 256 are run", combos.size()));
+  std::vector<double> finest;
+  for (const SweepAxis& ax : axes)
+    finest.push_back(findAxis(ax.name)->finerIsLarger ? *std::max_element(ax.values.begin(), ax.values.end())
+                                                      : *std::min_element(ax.values.begin(), ax.values.end()));
+
+  std::vector<nlohmann::json> reports(combos.size());
+  std::vector<BakeArtifacts> arts(combos.size());
+  size_t refIndex = 0;
+  for (size_t k = 0; k < combos.size(); ++k) {
+    BakeSettings s = base;
+    s.outDir.clear();
+    s.quiet = true;
+    for (size_t a = 0; a < axes.size(); ++a) apply(s, axes[a].name, combos[k][a]);
+    if (!base.quiet) {
+      std::string what;
+      for (size_t a = 0; a < axes.size(); ++a) what += fmt::format(" {}={:g}", axes[a].name, combos[k][a]);
+      err << fmt::format("sweep: run {}/{}:{}\n", k + 1, combos.size(), what);
+    }
+    reports[k] = runBake(s, err, &arts[k]);
+    if (combos[k] == finest) refIndex = k;
+  }
+
+  const nlohmann::json& ref = reports[refIndex];
+  const std::vector<Probe> probes = base.lightmaps ? makeProbes(arts[refIndex]) : std::vector<Probe>{};
+  std::vector<double> refProbe(probes.size());
+  double probeMean = 0.0;
+  for (size_t p = 0; p < probes.size(); ++p) {
+    const glm::dvec3 h = lookup(arts[refIndex].maps, probes[p].surface, probes[p].q);
+    refProbe[p] = h.x + h.y + h.z;
+    probeMean += refProbe[p] / double(probes.size());
+  }
+  double maxB = 0.0;
+  for (const auto& n : ref["nodes"])
+    if (n.contains("radiosity"))
+      for (int c = 0; c < 3; ++c) maxB = std::max(maxB, n["radiosity"][c].get<double>());
+
+  nlohmann::json runs = nlohmann::json::array();
+  for (size_t k = 0; k < combos.size(); ++k) {
+    const nlohmann::json& r = reports[k];
+    nlohmann::json settings;
+    for (size_t a = 0; a < axes.size(); ++a) settings[axes[a].name] = combos[k][a];
+    // Node B: relative to the reference with a floor of 1e-9 of the largest B (black nodes).
+    double nodeMax = 0.0, nodeSum = 0.0;
+    int nodeCount = 0;
+    for (size_t n = 0; n < r["nodes"].size(); ++n) {
+      if (!r["nodes"][n].contains("radiosity") || !ref["nodes"][n].contains("radiosity")) continue;
+      for (int c = 0; c < 3; ++c) {
+        const double b = r["nodes"][n]["radiosity"][c].get<double>(), b0 = ref["nodes"][n]["radiosity"][c].get<double>();
+        const double e = std::abs(b - b0) / std::max(std::abs(b0), 1e-9 * maxB + 1e-300);
+        nodeMax = std::max(nodeMax, e);
+        nodeSum += e;
+        ++nodeCount;
+      }
+    }
+    nlohmann::json run = {{"settings", settings},
+                          {"timings_s", r["timings_s"]},
+                          {"patches", r["scene"]["patches"]},
+                          {"node_error_max", nodeMax},
+                          {"node_error_mean", nodeCount ? nodeSum / nodeCount : 0.0},
+                          {"reference", k == refIndex}};
+    if (!probes.empty()) {
+      // Texels: channel sums at the probes, relative with a floor of 1e-3 of the mean (so a
+      // probe deep in a shadow does not dominate by dividing by almost nothing). Probes the
+      // reference leaves unlit (below that floor) are left out: they lie where nothing can see
+      // (the floor under a block), and the patch interpolation puts arbitrary light there.
+      double sq = 0.0, mx = 0.0;
+      size_t used = 0;
+      std::vector<double> errors;
+      for (size_t p = 0; p < probes.size(); ++p) {
+        const glm::dvec3 h = lookup(arts[k].maps, probes[p].surface, probes[p].q);
+        const double e = std::abs(h.x + h.y + h.z - refProbe[p]) / std::max(refProbe[p], 1e-3 * probeMean + 1e-300);
+        if (refProbe[p] < 1e-3 * probeMean) continue;  // unlit in the reference: hidden (under a block)
+        sq += e * e;
+        mx = std::max(mx, e);
+        errors.push_back(e);
+        ++used;
+      }
+      run["texel_error_rms"] = used ? std::sqrt(sq / double(used)) : 0.0;
+      run["texel_error_max"] = mx;
+      // The median is what most of a lightmap shows; RMS and max are led by the few probes near
+      // contact shadows, where patch-grid interpolation of the indirect light is coarsest.
+      std::nth_element(errors.begin(), errors.begin() + long(errors.size() / 2), errors.end());
+      run["texel_error_median"] = errors.empty() ? 0.0 : errors[errors.size() / 2];
+      run["texels"] = r["lightmaps"]["texels"];
+    }
+    runs.push_back(run);
+  }
+  nlohmann::json vary = nlohmann::json::object();
+  for (const SweepAxis& ax : axes) vary[ax.name] = ax.values;
+  nlohmann::json report = {{"scene", ref["scene"]},
+                           {"sweep",
+                            {{"vary", vary},
+                             {"reference", "the finest combination: " + runs[refIndex]["settings"].dump()},
+                             {"probes", probes.size()},
+                             {"runs", runs}}}};
+  if (!base.outDir.empty()) {
+    std::error_code ec;
+    std::filesystem::create_directories(base.outDir, ec);
+    if (ec) throw ComputeError(base.outDir, "cannot create the output directory: " + ec.message());
+    writeFileAtomic((std::filesystem::path(base.outDir) / "sweep.json").string(), report.dump(2) + "\n");
+    // Error against time: one series per value of the first axis (a 1-D sweep is one series),
+    // points along the last axis; the reference itself (error 0) cannot sit on a log scale.
+    std::vector<PlotSeries> series;
+    const char* colours[] = {"#c0392b", "#2471a3", "#27ae60", "#8e44ad", "#d35400", "#16a085", "#7f8c8d", "#2c3e50"};
+    const std::string measure = probes.empty() ? "node_error_max" : "texel_error_median";
+    for (size_t k = 0; k < runs.size(); ++k) {
+      const std::string label = axes.size() == 1 ? "by " + axes[0].name
+                                                 : fmt::format("{}={:g}", axes[0].name, combos[k][0]);
+      auto it = std::find_if(series.begin(), series.end(), [&](const PlotSeries& p) { return p.name == label; });
+      if (it == series.end()) {
+        series.push_back({label, colours[series.size() % 8], {}, {}});
+        it = series.end() - 1;
+      }
+      it->points.push_back({runs[k]["timings_s"]["total"].get<double>(), runs[k][measure].get<double>()});
+      it->labels.push_back(fmt::format("{:g}", combos[k].back()));
+    }
+    writeFileAtomic((std::filesystem::path(base.outDir) / "sweep.svg").string(),
+                    svgLogPlot(fmt::format("Accuracy against time: {}", ref["scene"]["file"].get<std::string>()),
+                               "bake time (s)", measure == "texel_error_median" ? "texel error (median, relative)" : "node B error (max, relative)",
+                               series));
+  }
+  return report;
+}
+
+void printSweepSummary(const nlohmann::json& r, std::ostream& out) {
+  const auto& sw = r["sweep"];
+  out << fmt::format("{}: sweep against {} ({} texel probes)\n", r["scene"]["file"].get<std::string>(),
+                     sw["reference"].get<std::string>(), sw["probes"].get<size_t>());
+  std::string head;
+  for (const auto& [k, v] : sw["runs"][0]["settings"].items()) head += fmt::format("{:>14} ", k);
+  out << head
+      << fmt::format("{:>8} {:>9} {:>9} {:>9} {:>9} {:>11} {:>11} {:>10} {:>10} {:>10}\n", "patches", "total_s", "ff_s",
+                     "solve_s", "lmaps_s", "node_B_max", "node_B_mean", "texel_med", "texel_rms", "texel_max");
+  for (const auto& run : sw["runs"]) {
+    std::string line;
+    for (const auto& [k, v] : run["settings"].items()) line += fmt::format("{:>14g} ", v.get<double>());
+    const auto& t = run["timings_s"];
+    auto phase = [&](const char* p) { return t.contains(p) ? t[p].get<double>() : 0.0; };
+    line += fmt::format("{:>8} {:>9.3f} {:>9.3f} {:>9.3f} {:>9.3f} {:>11.3g} {:>11.3g}", run["patches"].get<size_t>(),
+                        phase("total"), phase("formfactors"), phase("solve"), phase("lightmaps"),
+                        run["node_error_max"].get<double>(), run["node_error_mean"].get<double>());
+    if (run.contains("texel_error_rms"))
+      line += fmt::format(" {:>10.3g} {:>10.3g} {:>10.3g}", run["texel_error_median"].get<double>(),
+                          run["texel_error_rms"].get<double>(), run["texel_error_max"].get<double>());
+    out << line << (run["reference"].get<bool>() ? "   (reference)" : "") << "\n";
+  }
+}
+
+}  // namespace baker
