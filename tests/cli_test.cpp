@@ -309,3 +309,20 @@ TEST(Cli, SweepMeasuresErrorAgainstTheFinestSettingAndRefusesBadAxes) {
     EXPECT_EQ(run({"sweep", cornell(), "--vary", bad, "--quiet"}).code, 2) << bad;
   EXPECT_EQ(run({"sweep", cornell(), "--quiet"}).code, 2);  // --vary is required
 }
+
+TEST(Cli, QualityPresetsSetDefaultsAndExplicitOptionsWin) {
+  auto patches = [&](const char* q) {
+    CliRun r = run({"info", cornell(), "--quality", q, "--json", "--quiet"});
+    EXPECT_EQ(r.code, 0) << r.err;
+    return nlohmann::json::parse(r.out)["scene"]["patches"].get<int>();
+  };
+  EXPECT_LT(patches("preview"), patches("production"));
+  EXPECT_LT(patches("production"), patches("reference"));
+  CliRun b = run({"bake", cornell(), "--quality", "preview", "--hemicube-res", "96", "--json", "--quiet"});
+  ASSERT_EQ(b.code, 0) << b.err;
+  const auto j = nlohmann::json::parse(b.out);
+  EXPECT_EQ(j["settings"]["quality"], "preview");
+  EXPECT_EQ(j["settings"]["hemicube_res"], 96);             // explicit wins
+  EXPECT_EQ(j["settings"]["tolerance"].get<double>(), 1e-2);  // the preset's
+  EXPECT_EQ(run({"bake", cornell(), "--quality", "best", "--quiet"}).code, 2);
+}

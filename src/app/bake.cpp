@@ -42,7 +42,13 @@ nlohmann::json settingsJson(const BakeSettings& s, const Scene& scene) {
           {"overshoot", s.solver.overshoot},
           {"max_matrix_memory", s.solver.maxMatrixBytes > 0 ? s.solver.maxMatrixBytes : defaultMatrixMemoryLimit()},
           {"shadows", s.shadows},
-          {"simulate_all", s.simulateAll}};
+          {"simulate_all", s.simulateAll},
+          {"quality", s.quality},
+          {"texel_size", s.lightmap.texelSize > 0 ? nlohmann::json(s.lightmap.texelSize) : nlohmann::json("default")},
+          {"supersample", s.lightmap.supersample},
+          {"padding", s.lightmap.padding},
+          {"emitter_points", s.lightmap.emitterPoints},
+          {"lightmaps", s.lightmaps}};
 }
 
 nlohmann::json solverJson(const Radiosity& r) {
@@ -351,7 +357,10 @@ nlohmann::json runBake(const BakeSettings& s, std::ostream& err, BakeArtifacts* 
     lightmapJson["preview_view"] = files.previewView;
     lightmapJson["write_s"] = {{"images", files.imageSeconds}, {"glb", files.glbSeconds}, {"preview", files.previewSeconds}};
   }
-  if (s.lightmaps) report["lightmaps"] = lightmapJson;
+  if (s.lightmaps) {
+    report["lightmaps"] = lightmapJson;
+    report["settings"]["texel_size"] = maps.texelSize;  // the effective value, default or not
+  }
   report["timings_s"] = scene.timings.json();
   writeReport(s, report);
   scene.timings.add("write", since(tWrite));

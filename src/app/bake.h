@@ -27,6 +27,7 @@ struct BakeSettings {
   LightmapSettings lightmap;
   double exposure = 0.0;         // tone mapping of PNGs and the .glb; 0 = automatic
   bool perSurface = false;       // also one EXR + PNG per surface
+  std::string quality = "production";  // the preset the defaults came from (reported)
 };
 
 // Runs load -> surfaces -> patches -> punctual lights -> solve -> lightmaps; returns

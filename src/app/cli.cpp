@@ -49,7 +49,42 @@ struct Options {
   bool perSurface = false;
   bool noLightmaps = false;
   std::vector<std::string> vary;
+  std::string quality = "production";
+  double patchesPerLevel = 1000, texelsPerLevel = 131072;
 };
+
+// --quality presets (docs/measurements.md, "Presets", shows the sweeps they come from). A
+// preset sets the defaults; an option given on the command line still wins.
+struct Preset {
+  const char* name;
+  double patchesPerLevel;
+  int hemicubeRes;
+  double tolerance, texelsPerLevel;
+  int supersample, emitterPoints;
+};
+constexpr Preset kPresets[] = {{"preview", 250, 64, 1e-2, 32768, 1, 4},
+                               {"production", 1000, 128, 1e-3, 131072, 1, 4},
+                               {"reference", 8000, 256, 1e-5, 524288, 2, 16}};
+
+void applyQuality(Options& o, const CLI::App* cmd) {
+  const Preset* p = nullptr;
+  for (const Preset& q : kPresets)
+    if (o.quality == q.name) p = &q;
+  if (!p) throw UsageError("unknown --quality '" + o.quality + "' (use preview, production or reference)");
+  auto unset = [&](const char* opt) {
+    try {
+      return cmd->count(opt) == 0;
+    } catch (const CLI::OptionNotFound&) {
+      return false;  // the command has no such option
+    }
+  };
+  o.patchesPerLevel = p->patchesPerLevel;
+  o.texelsPerLevel = p->texelsPerLevel;
+  if (unset("--hemicube-res")) o.hemicubeRes = p->hemicubeRes;
+  if (unset("--tolerance")) o.tolerance = p->tolerance;
+  if (unset("--supersample")) o.supersample = p->supersample;
+  if (unset("--emitter-points")) o.emitterPoints = p->emitterPoints;
+}
 
 // CLI11's PositiveNumber lets NaN through (every comparison with NaN is false).
 const CLI::Validator kFinitePositive(
@@ -69,13 +104,17 @@ void addLevel(CLI::App* cmd, Options& o) {
 }
 void addPatchOptions(CLI::App* cmd, Options& o) {
   cmd->add_option("--patch-size", o.patchSize,
-                  "Largest patch edge in level units (default: sqrt(area / 1000), reported)")
+                  "Largest patch edge in level units (default: sqrt(area / 1000), / 250 for --quality preview, / 8000 for reference; reported)")
       ->check(kFinitePositive);
   cmd->add_option("--max-reflectance", o.maxReflectance,
                   "Reflectance above this is clamped, with a warning")
       ->check(CLI::Range(0.0, 0.999999))
       ->capture_default_str();
   cmd->add_flag("--quiet", o.quiet, "No progress output and no warnings on stderr");
+  cmd->add_option("--quality", o.quality,
+                  "Preset defaults: preview (fast), production, or reference (slow, for checking); explicit options win")
+      ->check(CLI::IsMember({"preview", "production", "reference"}))
+      ->capture_default_str();
 }
 
 void addFormFactorOptions(CLI::App* cmd, Options& o, const char* methodFlag) {
@@ -134,7 +173,7 @@ void addSolverOptions(CLI::App* cmd, Options& o, bool chooseSolver) {
 }
 
 void addLightmapOptions(CLI::App* cmd, Options& o) {
-  cmd->add_option("--texel-size", o.texelSize, "Lightmap texel edge in level units (default: sqrt(area / 2^17), reported)")
+  cmd->add_option("--texel-size", o.texelSize, "Lightmap texel edge in level units (default: sqrt(area / 2^17); 2^15 preview, 2^19 reference; reported)")
       ->check(kFinitePositive);
   cmd->add_option("--supersample", o.supersample, "N x N sample points per texel (antialiased shadow edges)")
       ->check(CLI::Range(1, 8))
@@ -160,6 +199,7 @@ void addLightmapOptions(CLI::App* cmd, Options& o) {
 PatchSettings patchSettings(const Options& o) {
   PatchSettings ps;
   ps.patchSize = o.patchSize;
+  ps.patchesPerLevel = o.patchesPerLevel;
   ps.maxReflectance = o.maxReflectance;
   return ps;
 }
@@ -183,6 +223,7 @@ BakeSettings bakeSettings(const Options& o) {
   b.quiet = o.quiet;
   b.lightmaps = !o.noLightmaps;
   b.lightmap.texelSize = o.texelSize;
+  b.lightmap.texelsPerLevel = o.texelsPerLevel;
   b.lightmap.supersample = o.supersample;
   b.lightmap.padding = o.padding;
   b.lightmap.maxSize = o.maxLightmapSize;
@@ -190,6 +231,7 @@ BakeSettings bakeSettings(const Options& o) {
   b.lightmap.emitterPoints = o.emitterPoints;
   b.exposure = o.exposure;
   b.perSurface = o.perSurface;
+  b.quality = o.quality;
   return b;
 }
 
@@ -323,6 +365,8 @@ int runCli(int argc, char** argv, std::ostream& out, std::ostream& err) {
   }
 
   try {
+    for (CLI::App* cmd : {info, ff, bake, compare, sweep})
+      if (cmd->parsed()) applyQuality(o, cmd);
     if (info->parsed()) return runInfo(o, out, err);
     if (ff->parsed()) return runFormFactors(o, out, err);
     if (bake->parsed()) return runBakeCmd(o, out, err);

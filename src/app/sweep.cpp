@@ -175,9 +175,11 @@ nlohmann::json runSweep(const BakeSettings& base, const std::vector<SweepAxis>& 
     refProbe[p] = h.x + h.y + h.z;
     probeMean += refProbe[p] / double(probes.size());
   }
+  // Floor of the node error's denominator: 1e-3 of the brightest non-emitting node's B, so a
+  // node that is all but black (pandora has some at 1e-7) does not turn rounding into 1e4 %.
   double maxB = 0.0;
   for (const auto& n : ref["nodes"])
-    if (n.contains("radiosity"))
+    if (n.contains("radiosity") && n["emission"][0].get<double>() + n["emission"][1].get<double>() + n["emission"][2].get<double>() == 0.0)
       for (int c = 0; c < 3; ++c) maxB = std::max(maxB, n["radiosity"][c].get<double>());
 
   nlohmann::json runs = nlohmann::json::array();
@@ -185,14 +187,14 @@ nlohmann::json runSweep(const BakeSettings& base, const std::vector<SweepAxis>& 
     const nlohmann::json& r = reports[k];
     nlohmann::json settings;
     for (size_t a = 0; a < axes.size(); ++a) settings[axes[a].name] = combos[k][a];
-    // Node B: relative to the reference with a floor of 1e-9 of the largest B (black nodes).
+    // Node B: relative to the reference, with the floor above.
     double nodeMax = 0.0, nodeSum = 0.0;
     int nodeCount = 0;
     for (size_t n = 0; n < r["nodes"].size(); ++n) {
       if (!r["nodes"][n].contains("radiosity") || !ref["nodes"][n].contains("radiosity")) continue;
       for (int c = 0; c < 3; ++c) {
         const double b = r["nodes"][n]["radiosity"][c].get<double>(), b0 = ref["nodes"][n]["radiosity"][c].get<double>();
-        const double e = std::abs(b - b0) / std::max(std::abs(b0), 1e-9 * maxB + 1e-300);
+        const double e = std::abs(b - b0) / std::max(std::abs(b0), 1e-3 * maxB + 1e-300);
         nodeMax = std::max(nodeMax, e);
         nodeSum += e;
         ++nodeCount;

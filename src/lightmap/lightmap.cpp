@@ -165,10 +165,10 @@ int emitterGrid(const Patches& P, SurfaceId s, int emitterPoints) {
 
 }  // namespace
 
-double defaultTexelSize(const Surfaces& surfaces) {
+double defaultTexelSize(const Surfaces& surfaces, double texelsPerLevel) {
   double total = 0.0;
   for (const Surface& s : surfaces.surfaces) total += s.area;
-  return roundTwoDigits(std::sqrt(total / 131072.0));
+  return roundTwoDigits(std::sqrt(total / texelsPerLevel));
 }
 
 LightmapSplit chooseLightmapSplit(const Level& level, const Surfaces& surfaces, const Patches& P,
@@ -234,7 +234,7 @@ Lightmaps bakeLightmaps(const Level& level, const Surfaces& surfaces, const Patc
   BAKER_CHECK_EQ(r.Hdirect.size(), P.size());
   BAKER_CHECK_EQ(P.gridSize.size(), surfaces.surfaces.size());
   Lightmaps out;
-  out.texelSize = settings.texelSize > 0.0 ? settings.texelSize : defaultTexelSize(surfaces);
+  out.texelSize = settings.texelSize > 0.0 ? settings.texelSize : defaultTexelSize(surfaces, settings.texelsPerLevel);
   const int pad = std::max(0, settings.padding), N = settings.supersample;
 
   // Layout, refusing absurd sizes before allocating (exit 4, like the patch grid).

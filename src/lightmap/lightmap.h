@@ -30,6 +30,7 @@ namespace baker {
 
 struct LightmapSettings {
   double texelSize = 0.0;   // texel edge, level units; 0 = defaultTexelSize()
+  double texelsPerLevel = 131072;  // the default's target: texelSize = sqrt(area / this)
   int supersample = 1;      // N x N sample points per texel (against jagged shadow edges)
   int padding = 1;          // texels of border around each surface's lightmap, filled by dilation
   int maxSize = 1024;       // longest side of one surface's lightmap, padding excluded
@@ -83,7 +84,7 @@ struct Lightmaps {
 
 // sqrt(total area / 2^17), two significant digits: about 130 thousand covered texels on any level
 // (the Cornell box: 3.8 mm texels, 145 across a wall), baked in well under a second there.
-double defaultTexelSize(const Surfaces& surfaces);
+double defaultTexelSize(const Surfaces& surfaces, double texelsPerLevel = 131072);
 
 Lightmaps bakeLightmaps(const Level& level, const Surfaces& surfaces, const Patches& patches,
                         const Radiosity& solution, const Occluder& occluder, const LightmapSplit& split,

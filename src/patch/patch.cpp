@@ -145,10 +145,10 @@ void mergeConvexPieces(std::vector<Poly2>& polys, double tol) {
 
 }  // namespace
 
-double defaultPatchSize(const Surfaces& surfaces) {
+double defaultPatchSize(const Surfaces& surfaces, double patchesPerLevel) {
   double total = 0.0;
   for (const Surface& s : surfaces.surfaces) total += s.area;
-  double size = std::sqrt(total / 1000.0);
+  double size = std::sqrt(total / patchesPerLevel);
   if (!(size > 0.0)) return 1.0;
   const double mag = std::pow(10.0, std::floor(std::log10(size)) - 1.0);
   return std::round(size / mag) * mag;
@@ -156,7 +156,7 @@ double defaultPatchSize(const Surfaces& surfaces) {
 
 Patches buildPatches(const Level& level, const Surfaces& surfaces, const PatchSettings& settings) {
   Patches out;
-  out.patchSize = settings.patchSize > 0.0 ? settings.patchSize : defaultPatchSize(surfaces);
+  out.patchSize = settings.patchSize > 0.0 ? settings.patchSize : defaultPatchSize(surfaces, settings.patchesPerLevel);
   const double ps = out.patchSize;
 
   // Clamp reflectance once per material, warning by name (SPEC.md).

@@ -20,6 +20,7 @@ inline constexpr PatchId kInvalidPatch = ~0u;
 
 struct PatchSettings {
   double patchSize = 0.0;       // largest cell edge, level units; 0 = defaultPatchSize()
+  double patchesPerLevel = 1000;  // the default's target: patchSize = sqrt(area / this)
   double maxReflectance = 0.99;  // SPEC.md: reflectance above this is clamped, with a warning
 };
 
@@ -56,11 +57,11 @@ struct Patches {
   size_t size() const { return area.size(); }
 };
 
-// sqrt(total area / 1000), rounded to two significant digits: about a thousand patches on any
+// sqrt(total area / 1000) (or another count), two significant digits: about a thousand patches on any
 // level, whatever its units, before every surface's minimum of one. Patches carry the indirect
 // light only (lightmaps recompute direct light per texel), which is smooth, so a coarse solve
 // is enough by default; sweeps over --patch-size show what finer costs (docs/measurements.md).
-double defaultPatchSize(const Surfaces& surfaces);
+double defaultPatchSize(const Surfaces& surfaces, double patchesPerLevel = 1000);
 
 Patches buildPatches(const Level& level, const Surfaces& surfaces, const PatchSettings& settings);
 
