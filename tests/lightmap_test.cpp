@@ -447,3 +447,40 @@ TEST(Lightmaps, ConvexRoomNeedsNoShadowRaysAndGivesTheSameTexels) {
   b.addMesh(box);
   EXPECT_FALSE(nothingCanShadow(makeScene(b, 0.25).level, makeScene(b, 0.25).surfaces, 1e-9));
 }
+
+TEST(Lightmaps, EmittersLeftToThePatchSolutionGiveTheSameLightOnAverage) {
+  // Issue 7's split: a bright small lamp and a dim 2 x 2 panel over a black floor. With a budget
+  // that holds only the lamp, the panel's light comes from the patch solution (hemicube rows,
+  // interpolated); with an unlimited one (--simulate-all) from exact per-texel integrals. The
+  // floor's mean H must agree within 2% (the hemicube's error on the panel's one-bounce light at
+  // res 128 with 0.25 patches is below 1%), and texel by texel within 20%: inside the floor the
+  // bilinear interpolation is within a few per cent, but within half a patch of the floor's
+  // edge the patch grid's boundary vertices average their cells, which flattens a falloff there
+  // (measured worst: 17%, in the outermost texels).
+  GltfBuilder b;
+  const int black = b.addMaterial({"black", glm::dvec3(0.0)});
+  const int bright = b.addMaterial({"bright", glm::dvec3(0.0), glm::dvec3(1.0), 20.0});
+  const int dim = b.addMaterial({"dim", glm::dvec3(0.0), glm::dvec3(1.0), 0.5});
+  b.addMesh(quadXY("floor", {-2, -2}, {2, 2}, 0, false, black));
+  b.addMesh(quadXY("lamp", {-0.1f, -0.1f}, {0.1f, 0.1f}, 1.0f, true, bright));
+  b.addMesh(quadXY("panel", {-1, -1}, {1, 1}, 1.5f, true, dim));
+  LightmapSettings split, all;
+  split.texelSize = all.texelSize = 0.1;
+  split.texelEmitterBudget = 12;  // the lamp (1 patch: 4 points + 4 edges) fits, the panel does not
+  all.texelEmitterBudget = INFINITY;
+  Baked a = bake(makeScene(b, 0.25), split), c = bake(makeScene(b, 0.25), all);
+  EXPECT_EQ(a.split.texelEmitterSurfaces, 1u);
+  EXPECT_EQ(a.split.patchEmitterSurfaces, 1u);
+  EXPECT_EQ(c.split.texelEmitterSurfaces, 2u);
+  const SurfaceId floor = surfaceOfNode(a, "floor");
+  double sa = 0.0, sc = 0.0, worst = 0.0;
+  forEachTexel(a, floor, [&](int, int, uint64_t t) {
+    if (a.maps.coverage[t] < 1.0f) return;
+    sa += a.maps.H[t].x;
+    sc += c.maps.H[t].x;
+    EXPECT_NEAR(a.maps.H[t].x, c.maps.H[t].x, 0.20 * c.maps.H[t].x) << "texel " << t;
+    worst = std::max(worst, std::abs(a.maps.H[t].x / c.maps.H[t].x - 1.0));
+  });
+  EXPECT_NEAR(sa, sc, 0.02 * sc);
+  RecordProperty("worst_texel_percent", std::to_string(100.0 * worst));  // 16.7 when written
+}

@@ -222,6 +222,7 @@ nlohmann::json runBake(const BakeSettings& s, std::ostream& err, BakeArtifacts* 
   LightmapSettings lms = s.lightmap;
   lms.maxReflectance = s.patch.maxReflectance;
   lms.threads = s.formFactors.threads;
+  if (s.simulateAll) lms.texelEmitterBudget = INFINITY;  // every emitter per texel, for checking
   const LightmapSplit split = s.lightmaps ? chooseLightmapSplit(scene.level, scene.surfaces, scene.patches, lms) : LightmapSplit{};
   SolverSettings solverSettings = s.solver;
   // Without lightmaps nothing is recomputed per texel; Hdirect then counts every emitter.

@@ -32,10 +32,6 @@
 namespace baker {
 namespace {
 
-// Per-texel cost of the texel emitters, in shadow rays plus polygon edges: 512 makes a quarter
-// of a million texels cost about 1.3e8 operations, a few seconds on two cores. Beyond it the
-// remaining (dimmer) emitters stay in the patch solution.
-constexpr double kTexelEmitterBudget = 512.0;
 // Atlas pages are at most this many texels on a side (a common GPU texture limit).
 constexpr int kMaxAtlasSize = 4096;
 constexpr int kMinAtlasSize = 64;
@@ -203,7 +199,7 @@ LightmapSplit chooseLightmapSplit(const Level& level, const Surfaces& surfaces, 
   double cost = 0.0, fluxIn = 0.0, fluxAll = 0.0;
   for (const Emitter& e : emitters) {
     fluxAll += e.flux;
-    if (cost + e.cost > kTexelEmitterBudget) {
+    if (cost + e.cost > settings.texelEmitterBudget) {
       ++split.patchEmitterSurfaces;
       continue;
     }
@@ -217,12 +213,12 @@ LightmapSplit chooseLightmapSplit(const Level& level, const Surfaces& surfaces, 
     split.reason = "no emitting surfaces";
   else if (split.patchEmitterSurfaces == 0)
     split.reason = fmt::format("all {} emitting surfaces are lit per texel (cost {:.0f} of {:.0f} rays and edges per texel on average)",
-                               split.texelEmitterSurfaces, cost, kTexelEmitterBudget);
+                               split.texelEmitterSurfaces, cost, settings.texelEmitterBudget);
   else
     split.reason = fmt::format(
         "the {} brightest emitting surfaces ({:.1f}% of the emitted flux) are lit per texel; the other {} stay in the "
         "patch solution (budget {:.0f} rays and edges per texel on average)",
-        split.texelEmitterSurfaces, 100.0 * fluxIn / fluxAll, split.patchEmitterSurfaces, kTexelEmitterBudget);
+        split.texelEmitterSurfaces, 100.0 * fluxIn / fluxAll, split.patchEmitterSurfaces, settings.texelEmitterBudget);
   return split;
 }
 

@@ -35,6 +35,10 @@ struct LightmapSettings {
   int padding = 1;          // texels of border around each surface's lightmap, filled by dilation
   int maxSize = 1024;       // longest side of one surface's lightmap, padding excluded
   int atlasSize = 0;        // atlas page side in texels; 0 = the smallest power of two that fits
+  // Average per-texel cost (rays + polygon edges) allowed for the texel emitters; emitters
+  // beyond it stay in the patch solution. 512: a quarter of a million texels cost about 1.3e8
+  // operations, seconds on two cores. Infinite (--simulate-all) lights every emitter per texel.
+  double texelEmitterBudget = 512.0;
   int emitterPoints = 4;    // visibility points spread over each texel emitter surface (4x as
                             // many where they disagree: the penumbra)
   double maxReflectance = 0.99;
