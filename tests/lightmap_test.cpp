@@ -453,10 +453,10 @@ TEST(Lightmaps, EmittersLeftToThePatchSolutionGiveTheSameLightOnAverage) {
   // that holds only the lamp, the panel's light comes from the patch solution (hemicube rows,
   // interpolated); with an unlimited one (--simulate-all) from exact per-texel integrals. The
   // floor's mean H must agree within 2% (the hemicube's error on the panel's one-bounce light at
-  // res 128 with 0.25 patches is below 1%), and texel by texel within 20%: inside the floor the
-  // bilinear interpolation is within a few per cent, but within half a patch of the floor's
-  // edge the patch grid's boundary vertices average their cells, which flattens a falloff there
-  // (measured worst: 17%, in the outermost texels).
+  // res 128 with 0.25 patches is below 1%), and texel by texel within 5%: the interpolation
+  // of a light that varies over a patch (measured worst 3.4%, at the floor's edge, where the
+  // boundary vertices are extrapolated by a fitted plane; averaging their cells instead, as
+  // interior vertices do, gave 16.7% there).
   GltfBuilder b;
   const int black = b.addMaterial({"black", glm::dvec3(0.0)});
   const int bright = b.addMaterial({"bright", glm::dvec3(0.0), glm::dvec3(1.0), 20.0});
@@ -478,9 +478,9 @@ TEST(Lightmaps, EmittersLeftToThePatchSolutionGiveTheSameLightOnAverage) {
     if (a.maps.coverage[t] < 1.0f) return;
     sa += a.maps.H[t].x;
     sc += c.maps.H[t].x;
-    EXPECT_NEAR(a.maps.H[t].x, c.maps.H[t].x, 0.20 * c.maps.H[t].x) << "texel " << t;
+    EXPECT_NEAR(a.maps.H[t].x, c.maps.H[t].x, 0.05 * c.maps.H[t].x) << "texel " << t;
     worst = std::max(worst, std::abs(a.maps.H[t].x / c.maps.H[t].x - 1.0));
   });
   EXPECT_NEAR(sa, sc, 0.02 * sc);
-  RecordProperty("worst_texel_percent", std::to_string(100.0 * worst));  // 16.7 when written
+  RecordProperty("worst_texel_percent", std::to_string(100.0 * worst));  // 3.4 when written
 }

@@ -337,10 +337,36 @@ Lightmaps bakeLightmaps(const Level& level, const Surfaces& surfaces, const Patc
             sum += indirect[p];
             ++n;
           }
-        if (n) {
-          vtx[size_t(b) * (g.x + 1) + a] = sum / double(n);
-          vtxValid[size_t(b) * (g.x + 1) + a] = 1;
+        if (!n) continue;
+        glm::dvec3 value = sum / double(n);
+        if (n < 4) {
+          // At the surface's edge the mean of the cells around a vertex is their centre value,
+          // not the vertex's: a falloff towards the edge (a room's corner) would be flattened by
+          // half a cell. Instead a plane is fitted by least squares to the cells within two
+          // cells of the vertex and evaluated there (linear extrapolation), kept within
+          // [0, 2 x the largest of those cells] so a noisy fit cannot invent light.
+          glm::dmat3 M(0.0);
+          glm::dmat3 rhs(0.0);  // columns: channel; rows: (1, x, y) moments
+          glm::dvec3 hi(0.0);
+          int fitted = 0;
+          for (int cb = b - 2; cb <= b + 1; ++cb)
+            for (int ca = a - 2; ca <= a + 1; ++ca) {
+              if (ca < 0 || cb < 0 || ca >= g.x || cb >= g.y) continue;
+              const PatchId p = cellPatch[size_t(cb) * g.x + ca];
+              if (p == kInvalidPatch) continue;
+              const glm::dvec3 basis(1.0, ca + 0.5 - a, cb + 0.5 - b);
+              M += glm::outerProduct(basis, basis);
+              for (int ch = 0; ch < 3; ++ch) rhs[ch] += indirect[p][ch] * basis;
+              hi = glm::max(hi, indirect[p]);
+              ++fitted;
+            }
+          if (fitted >= 3 && std::abs(glm::determinant(M)) > 1e-9) {
+            const glm::dmat3 inv = glm::inverse(M);
+            for (int ch = 0; ch < 3; ++ch) value[ch] = std::clamp((inv * rhs[ch]).x, 0.0, 2.0 * hi[ch]);
+          }
         }
+        vtx[size_t(b) * (g.x + 1) + a] = value;
+        vtxValid[size_t(b) * (g.x + 1) + a] = 1;
       }
     auto indirectAt = [&](glm::dvec2 q) {
       const double gx = std::clamp((q.x - s.boundsMin.x) / cell.x, 0.0, double(g.x));
