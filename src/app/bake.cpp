@@ -474,6 +474,11 @@ void printBakeSummary(const nlohmann::json& r, std::ostream& out) {
                        l["shadow_rays"].get<uint64_t>());
     out << "direct light: " << r["plan"]["lightmap_split"]["reason"].get<std::string>() << "\n";
   }
+  if (r["plan"].contains("shadows") && r["plan"]["shadows"].contains("method") && r["plan"]["shadows"]["method"] != "none")
+    out << "shadows: " << r["plan"]["shadows"]["method"].get<std::string>() << ": "
+        << r["plan"]["shadows"]["reason"].get<std::string>() << "\n";
+  for (const auto& k : r["plan"]["skipped"])
+    out << "skipped " << k["name"].get<std::string>() << ": " << k["reason"].get<std::string>() << "\n";
   std::string times;
   for (const auto& [k, v] : r["timings_s"].items()) times += fmt::format(" {} {:.3f}", k, v.get<double>());
   out << "time (s):" << times << "\n";

@@ -211,6 +211,10 @@ LightmapSplit chooseLightmapSplit(const Level& level, const Surfaces& surfaces, 
   }
   if (emitters.empty())
     split.reason = "no emitting surfaces";
+  else if (split.texelEmitterSurfaces == 0)
+    split.reason = fmt::format("no emitting surface fits the budget of {:.0f} rays and edges per texel on average, so all {} "
+                               "stay in the patch solution (large emitters give smooth light; --simulate-all lights them per texel)",
+                               settings.texelEmitterBudget, split.patchEmitterSurfaces);
   else if (split.patchEmitterSurfaces == 0)
     split.reason = fmt::format("all {} emitting surfaces are lit per texel (cost {:.0f} of {:.0f} rays and edges per texel on average)",
                                split.texelEmitterSurfaces, cost, settings.texelEmitterBudget);
