@@ -162,7 +162,7 @@ void addSolverOptions(CLI::App* cmd, Options& o, bool chooseSolver) {
   cmd->add_option("--overshoot", o.overshoot, "Progressive: shoot this times the unshot light (over-relaxation)")
       ->check(CLI::Range(1.0, 1.9))
       ->capture_default_str();
-  cmd->add_option("--shadows", o.shadows, "Shadow rays of punctual lights: bsp, embree, or auto (bsp if the level is closed)")
+  cmd->add_option("--shadows", o.shadows, "Shadow rays of texels and punctual lights: bsp, embree, or auto (none where nothing can shadow, bsp if the level is closed, else embree)")
       ->check(CLI::IsMember({"bsp", "embree", "auto"}))
       ->capture_default_str();
   cmd->add_flag("--simulate-all", o.simulateAll, "Run every stage even where the plan would skip it (for checking)");
