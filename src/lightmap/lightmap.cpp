@@ -293,6 +293,29 @@ Lightmaps bakeLightmaps(const Level& level, const Surfaces& surfaces, const Patc
       emitters.push_back(e);
     }
   }
+  // Outline points per texel-emitter surface: its corners, pulled 1e-3 of the way to its
+  // centre so they lie on it. They only *detect* a penumbra (the first occluded point as a
+  // blocker's shadow reaches an emitter is on its outline, which patch centroids miss by half a
+  // patch, leaving a jagged edge where the coarse set switched to the fine one too late).
+  std::vector<uint32_t> outlineOffset(surfaces.surfaces.size() + 1, 0);
+  std::vector<glm::dvec3> outline;
+  for (SurfaceId s = 0; s < surfaces.surfaces.size(); ++s) {
+    bool texelEmitter = false;
+    for (PatchId p = P.surfacePatchOffsets[s]; p < P.surfacePatchOffsets[s + 1] && !texelEmitter; ++p)
+      texelEmitter = !split.texelEmitter.empty() && split.texelEmitter[p];
+    if (texelEmitter) {
+      const Surface& f = surfaces.surfaces[s];
+      std::vector<glm::dvec3> corners;
+      for (uint32_t t = f.firstTriangle; t < f.firstTriangle + f.triangleCount; ++t)
+        for (int k = 0; k < 3; ++k) {
+          const glm::dvec3 c = surfaces.corner(level, t, k);
+          if (std::find(corners.begin(), corners.end(), c) == corners.end()) corners.push_back(c);
+        }
+      const size_t keep = std::min<size_t>(corners.size(), 8), stride = corners.size() / std::max<size_t>(keep, 1);
+      for (size_t k = 0; k < keep; ++k) outline.push_back(corners[k * stride] + 1e-3 * (f.origin - corners[k * stride]));
+    }
+    outlineOffset[s + 1] = uint32_t(outline.size());
+  }
 
   // Indirect part per patch: never negative (rounding, or a direct estimate above the total).
   std::vector<glm::dvec3> indirect(P.size());
@@ -323,6 +346,13 @@ Lightmaps bakeLightmaps(const Level& level, const Surfaces& surfaces, const Patc
       if (canLight(level, surfaces, P, sid, emitters[e].patch)) mine.push_back(e);
 
     // Indirect light on the patch-grid vertices: the mean of the non-empty cells around each.
+    // A patch that received nothing at all (H exactly 0) on a surface that is lit elsewhere is
+    // hidden (the floor under a block, which no hemicube sees): it is left out, so its zero does
+    // not darken the visible texels beside it; texels over it get the neighbours' light, unseen.
+    bool surfaceLit = false;
+    for (PatchId p = P.surfacePatchOffsets[sid]; p < P.surfacePatchOffsets[sid + 1] && !surfaceLit; ++p)
+      surfaceLit = r.H[p] != glm::dvec3(0.0);
+    auto usable = [&](PatchId p) { return p != kInvalidPatch && (!surfaceLit || r.H[p] != glm::dvec3(0.0)); };
     const glm::ivec2 g = P.gridSize[sid];
     const glm::dvec2 ext = s.boundsMax - s.boundsMin;
     const glm::dvec2 cell(ext.x / g.x, ext.y / g.y);
@@ -337,7 +367,7 @@ Lightmaps bakeLightmaps(const Level& level, const Surfaces& surfaces, const Patc
           for (int ca = a - 1; ca <= a; ++ca) {
             if (ca < 0 || cb < 0 || ca >= g.x || cb >= g.y) continue;
             const PatchId p = cellPatch[size_t(cb) * g.x + ca];
-            if (p == kInvalidPatch) continue;
+            if (!usable(p)) continue;
             sum += indirect[p];
             ++n;
           }
@@ -357,7 +387,7 @@ Lightmaps bakeLightmaps(const Level& level, const Surfaces& surfaces, const Patc
             for (int ca = a - 2; ca <= a + 1; ++ca) {
               if (ca < 0 || cb < 0 || ca >= g.x || cb >= g.y) continue;
               const PatchId p = cellPatch[size_t(cb) * g.x + ca];
-              if (p == kInvalidPatch) continue;
+              if (!usable(p)) continue;
               const glm::dvec3 basis(1.0, ca + 0.5 - a, cb + 0.5 - b);
               M += glm::outerProduct(basis, basis);
               for (int ch = 0; ch < 3; ++ch) rhs[ch] += indirect[p][ch] * basis;
@@ -456,6 +486,17 @@ Lightmaps bakeLightmaps(const Level& level, const Surfaces& surfaces, const Patc
               ff[k - ea] = f;
             }
             visibility(false);
+            if (!clear && !(lit && shadowed) && outlineOffset[es + 1] > outlineOffset[es]) {
+              // All coarse points agree: the outline may still show the start of a penumbra.
+              const uint32_t o0 = outlineOffset[es], on = outlineOffset[es + 1] - o0;
+              blocked.resize(on);
+              occluder.occludedMany(x, &outline[o0], on, blocked.data());
+              rays += on;
+              for (uint32_t k = 0; k < on; ++k) {
+                lit = lit || !blocked[k];
+                shadowed = shadowed || blocked[k];
+              }
+            }
             if (lit && shadowed) visibility(true);
             for (size_t k = ea; k < eb; ++k)
               if (ff[k - ea] > 0.0) h += P.emission[emitters[mine[k]].patch] * (ff[k - ea] * vis[k - ea]);
