@@ -299,6 +299,7 @@ Lightmaps bakeLightmaps(const Level& level, const Surfaces& surfaces, const Patc
   // patch, leaving a jagged edge where the coarse set switched to the fine one too late).
   std::vector<uint32_t> outlineOffset(surfaces.surfaces.size() + 1, 0);
   std::vector<glm::dvec3> outline;
+  std::vector<double> outlineRadius(surfaces.surfaces.size(), 0.0);  // largest corner distance from the origin
   for (SurfaceId s = 0; s < surfaces.surfaces.size(); ++s) {
     bool texelEmitter = false;
     for (PatchId p = P.surfacePatchOffsets[s]; p < P.surfacePatchOffsets[s + 1] && !texelEmitter; ++p)
@@ -313,6 +314,7 @@ Lightmaps bakeLightmaps(const Level& level, const Surfaces& surfaces, const Patc
         }
       const size_t keep = std::min<size_t>(corners.size(), 8), stride = corners.size() / std::max<size_t>(keep, 1);
       for (size_t k = 0; k < keep; ++k) outline.push_back(corners[k * stride] + 1e-3 * (f.origin - corners[k * stride]));
+      for (const glm::dvec3& c : corners) outlineRadius[s] = std::max(outlineRadius[s], glm::length(c - f.origin));
     }
     outlineOffset[s + 1] = uint32_t(outline.size());
   }
@@ -486,8 +488,12 @@ Lightmaps bakeLightmaps(const Level& level, const Surfaces& surfaces, const Patc
               ff[k - ea] = f;
             }
             visibility(false);
-            if (!clear && !(lit && shadowed) && outlineOffset[es + 1] > outlineOffset[es]) {
-              // All coarse points agree: the outline may still show the start of a penumbra.
+            // All coarse points agree: the outline may still show the start of a penumbra. Only
+            // for an emitter seen wider than kOutlineAngle: a smaller one's penumbra is narrower
+            // than 1/20 of the blocker's distance, and its coarse points already bracket it.
+            constexpr double kOutlineAngle = 0.05;
+            const double seen = outlineRadius[es] / std::max(glm::length(surfaces.surfaces[es].origin - x), 1e-300);
+            if (!clear && !(lit && shadowed) && outlineOffset[es + 1] > outlineOffset[es] && seen > kOutlineAngle) {
               const uint32_t o0 = outlineOffset[es], on = outlineOffset[es + 1] - o0;
               blocked.resize(on);
               occluder.occludedMany(x, &outline[o0], on, blocked.data());
