@@ -300,6 +300,12 @@ Lightmaps bakeLightmaps(const Level& level, const Surfaces& surfaces, const Patc
   std::vector<uint32_t> outlineOffset(surfaces.surfaces.size() + 1, 0);
   std::vector<glm::dvec3> outline;
   std::vector<double> outlineRadius(surfaces.surfaces.size(), 0.0);  // largest corner distance from the origin
+  // Uniform texel emitters (one emission over the whole surface) and their triangles: where every
+  // coarse point agrees, the sum of the patches' form factors is the surface's, computed from its
+  // few triangles instead of all its patches (7 x 7 patches on a lamp: 2 integrals, not 49).
+  std::vector<uint8_t> uniformEmitter(surfaces.surfaces.size(), 0);
+  std::vector<uint32_t> emitterTriOffset(surfaces.surfaces.size() + 1, 0);
+  std::vector<glm::dvec3> emitterTri;
   for (SurfaceId s = 0; s < surfaces.surfaces.size(); ++s) {
     bool texelEmitter = false;
     for (PatchId p = P.surfacePatchOffsets[s]; p < P.surfacePatchOffsets[s + 1] && !texelEmitter; ++p)
@@ -315,8 +321,16 @@ Lightmaps bakeLightmaps(const Level& level, const Surfaces& surfaces, const Patc
       const size_t keep = std::min<size_t>(corners.size(), 8), stride = corners.size() / std::max<size_t>(keep, 1);
       for (size_t k = 0; k < keep; ++k) outline.push_back(corners[k * stride] + 1e-3 * (f.origin - corners[k * stride]));
       for (const glm::dvec3& c : corners) outlineRadius[s] = std::max(outlineRadius[s], glm::length(c - f.origin));
+      bool uniform = level.materials[f.material].emissionTexture.texture == kInvalidId;
+      for (PatchId p = P.surfacePatchOffsets[s]; p < P.surfacePatchOffsets[s + 1] && uniform; ++p)
+        uniform = P.emission[p] == P.emission[P.surfacePatchOffsets[s]] && split.texelEmitter[p];
+      uniformEmitter[s] = uniform;
+      if (uniform)
+        for (uint32_t t = f.firstTriangle; t < f.firstTriangle + f.triangleCount; ++t)
+          for (int k = 0; k < 3; ++k) emitterTri.push_back(surfaces.corner(level, t, k));
     }
     outlineOffset[s + 1] = uint32_t(outline.size());
+    emitterTriOffset[s + 1] = uint32_t(emitterTri.size());
   }
 
   // Indirect part per patch: never negative (rounding, or a direct estimate above the total).
@@ -479,13 +493,38 @@ Lightmaps bakeLightmaps(const Level& level, const Surfaces& surfaces, const Patc
                 shadowed = shadowed || vis[k - ea] < 1.0 - 1e-12;
               }
             };
-            for (size_t k = ea; k < eb; ++k) {
-              const TexelEmitter& te = emitters[mine[k]];
-              double f = 0.0;
-              for (uint32_t piece = P.pieceOffsets[te.patch]; piece < P.pieceOffsets[te.patch + 1]; ++piece)
-                f += pointToPolygonFormFactor(x, s.normal, &P.vertices[P.vertexOffsets[piece]],
-                                              P.vertexOffsets[piece + 1] - P.vertexOffsets[piece]);
-              ff[k - ea] = f;
+            auto exactFormFactors = [&] {
+              for (size_t k = ea; k < eb; ++k) {
+                const TexelEmitter& te = emitters[mine[k]];
+                double f = 0.0;
+                for (uint32_t piece = P.pieceOffsets[te.patch]; piece < P.pieceOffsets[te.patch + 1]; ++piece)
+                  f += pointToPolygonFormFactor(x, s.normal, &P.vertices[P.vertexOffsets[piece]],
+                                                P.vertexOffsets[piece + 1] - P.vertexOffsets[piece]);
+                ff[k - ea] = f;
+              }
+            };
+            bool uniform = uniformEmitter[es] && eb - ea == P.surfacePatchOffsets[es + 1] - P.surfacePatchOffsets[es];
+            double surfaceF = 0.0;
+            if (uniform) {
+              for (uint32_t t = emitterTriOffset[es]; t < emitterTriOffset[es + 1]; t += 3)
+                surfaceF += pointToPolygonFormFactor(x, s.normal, &emitterTri[t], 3);
+              if (!(surfaceF > 0.0)) {
+                ea = eb;
+                continue;  // wholly behind this point's horizon
+              }
+              // Coarse points of the patches whose centre is above the horizon (a patch cut by
+              // the horizon contributes at grazing cosine only).
+              bool any = false;
+              for (size_t k = ea; k < eb; ++k) {
+                ff[k - ea] = glm::dot(s.normal, P.centroid[emitters[mine[k]].patch] - x) > 0.0 ? 1.0 : 0.0;
+                any = any || ff[k - ea] > 0.0;
+              }
+              if (!any) {  // above the horizon only in part of a patch: the exact path below
+                uniform = false;
+                exactFormFactors();
+              }
+            } else {
+              exactFormFactors();
             }
             visibility(false);
             // All coarse points agree: the outline may still show the start of a penumbra. Only
@@ -503,6 +542,13 @@ Lightmaps bakeLightmaps(const Level& level, const Surfaces& surfaces, const Patc
                 shadowed = shadowed || blocked[k];
               }
             }
+            if (uniform && !(lit && shadowed)) {
+              // Every point agrees: the whole emitter is visible (or none of it is).
+              if (lit || clear) h += P.emission[emitters[mine[ea]].patch] * surfaceF;
+              ea = eb;
+              continue;
+            }
+            if (uniform) exactFormFactors();  // a penumbra: per patch, as below
             if (lit && shadowed) visibility(true);
             for (size_t k = ea; k < eb; ++k)
               if (ff[k - ea] > 0.0) h += P.emission[emitters[mine[k]].patch] * (ff[k - ea] * vis[k - ea]);
