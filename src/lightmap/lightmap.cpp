@@ -323,7 +323,10 @@ Lightmaps bakeLightmaps(const Level& level, const Surfaces& surfaces, const Patc
       for (const glm::dvec3& c : corners) outlineRadius[s] = std::max(outlineRadius[s], glm::length(c - f.origin));
       bool uniform = level.materials[f.material].emissionTexture.texture == kInvalidId;
       for (PatchId p = P.surfacePatchOffsets[s]; p < P.surfacePatchOffsets[s + 1] && uniform; ++p)
-        uniform = P.emission[p] == P.emission[P.surfacePatchOffsets[s]] && split.texelEmitter[p];
+        // Equal up to the rounding of each patch's area average (E a / a need not give E back).
+        uniform = glm::all(glm::lessThanEqual(glm::abs(P.emission[p] - P.emission[P.surfacePatchOffsets[s]]),
+                                              1e-12 * glm::abs(P.emission[P.surfacePatchOffsets[s]]))) &&
+                  split.texelEmitter[p];
       uniformEmitter[s] = uniform;
       if (uniform)
         for (uint32_t t = f.firstTriangle; t < f.firstTriangle + f.triangleCount; ++t)
