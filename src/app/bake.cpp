@@ -196,23 +196,18 @@ void checkMatrixMemory(const BakeSettings& s, const Scene& scene) {
                                    scene.patches.size(), need / 1e9, limit / 1e9));
 }
 
+// The directory was made by prepareOutDir before any work.
 void writeReport(const BakeSettings& s, const nlohmann::json& report) {
   if (s.outDir.empty()) return;
-  std::error_code ec;
-  std::filesystem::create_directories(s.outDir, ec);
-  if (ec) throw ComputeError(s.outDir, "cannot create the output directory: " + ec.message());
   writeFileAtomic((std::filesystem::path(s.outDir) / "report.json").string(), report.dump(2) + "\n");
 }
 
-}  // namespace
-
 // The output directory is made (or found unwritable) before any work, not after a long bake.
 void prepareOutDir(const BakeSettings& s) {
-  if (s.outDir.empty()) return;
-  std::error_code ec;
-  std::filesystem::create_directories(s.outDir, ec);
-  if (ec) throw ComputeError(s.outDir, "cannot create the output directory: " + ec.message());
+  if (!s.outDir.empty()) makeDirectories(s.outDir);
 }
+
+}  // namespace
 
 nlohmann::json runBake(const BakeSettings& s, std::ostream& err, BakeArtifacts* keep) {
   const auto tStart = Clock::now();

@@ -242,9 +242,7 @@ nlohmann::json runSweep(const BakeSettings& base, const std::vector<SweepAxis>& 
                              {"probes", probes.size()},
                              {"runs", runs}}}};
   if (!base.outDir.empty()) {
-    std::error_code ec;
-    std::filesystem::create_directories(base.outDir, ec);
-    if (ec) throw ComputeError(base.outDir, "cannot create the output directory: " + ec.message());
+    makeDirectories(base.outDir);
     writeFileAtomic((std::filesystem::path(base.outDir) / "sweep.json").string(), report.dump(2) + "\n");
     // Error against time: one series per value of the first axis (a 1-D sweep is one series),
     // points along the last axis; the reference itself (error 0) cannot sit on a log scale.

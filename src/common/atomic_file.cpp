@@ -31,6 +31,12 @@ void writeFileAtomic(const std::string& path, const std::string& bytes) {
   }
 }
 
+void makeDirectories(const std::string& dir) {
+  std::error_code ec;
+  std::filesystem::create_directories(dir, ec);
+  if (ec) throw ComputeError(dir, "cannot create the output directory: " + ec.message());
+}
+
 void writeFileAtomicVia(const std::string& path, const std::function<void(const std::string& tmp)>& write) {
   const std::filesystem::path target(path);
   // Built by append: GCC 12 reports a false -Wrestrict on the chain of operator+ here.

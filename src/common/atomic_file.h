@@ -9,6 +9,9 @@ namespace baker {
 // Throws ComputeError naming `path` if the directory is not writable or the disk is full.
 void writeFileAtomic(const std::string& path, const std::string& bytes);
 
+// Creates `dir` and its parents if missing; throws ComputeError naming it when that fails.
+void makeDirectories(const std::string& dir);
+
 // For writers that want a file name (image libraries): `write` is called with a temporary path
 // in the same directory that keeps `path`'s extension (so format detection still works), and
 // the result is renamed over `path`. If `write` throws, the temporary file is removed.

@@ -260,9 +260,7 @@ WrittenFiles writeLightmapOutputs(const Level& level, const Surfaces& surfaces, 
   auto t0 = tStart;
   w.exposure = s.exposure > 0.0 ? s.exposure : autoExposure(maps, patches, surfaces);
   const fs::path dir(s.outDir);
-  std::error_code ec;
-  fs::create_directories(dir, ec);
-  if (ec) throw ComputeError(s.outDir, "cannot create the output directory: " + ec.message());
+  makeDirectories(s.outDir);
   const int size = maps.atlasSize;
   std::vector<std::string> pngBytes(maps.pages), exrNames;
   std::vector<std::vector<uint8_t>> bakedPages;
@@ -296,8 +294,7 @@ WrittenFiles writeLightmapOutputs(const Level& level, const Surfaces& surfaces, 
   }, {}, 1);
   w.files.push_back("preview.png");
   if (s.perSurface) {
-    fs::create_directories(dir / "surfaces", ec);
-    if (ec) throw ComputeError((dir / "surfaces").string(), "cannot create the directory: " + ec.message());
+    makeDirectories((dir / "surfaces").string());
     for (SurfaceId sid = 0; sid < surfaces.surfaces.size(); ++sid) {
       const SurfaceLightmap& m = maps.surfaces[sid];
       std::vector<float> H(size_t(m.width) * m.height * 3);
