@@ -127,16 +127,9 @@ void computeCoverage(const Level& level, const Surfaces& surfaces, const Surface
 glm::dvec3 materialAt(const Level& level, const Surfaces& surfaces, const Surface& s, uint32_t t, glm::dvec2 q,
                       const glm::dvec3& factor, const TextureRef& ref) {
   if (ref.texture == kInvalidId) return factor;
-  glm::dvec2 p[3], uv[3];
-  for (int k = 0; k < 3; ++k) {
-    p[k] = s.toPlane(surfaces.corner(level, t, k));
-    uv[k] = surfaces.cornerUV(level, t, k, ref.texCoord);
-  }
-  const double det = (p[1].x - p[0].x) * (p[2].y - p[0].y) - (p[2].x - p[0].x) * (p[1].y - p[0].y);
-  if (det == 0.0) return factor;
-  const double b1 = ((q.x - p[0].x) * (p[2].y - p[0].y) - (p[2].x - p[0].x) * (q.y - p[0].y)) / det;
-  const double b2 = ((p[1].x - p[0].x) * (q.y - p[0].y) - (q.x - p[0].x) * (p[1].y - p[0].y)) / det;
-  return factor * sampleTexture(level.textures[ref.texture], uv[0] + b1 * (uv[1] - uv[0]) + b2 * (uv[2] - uv[0]));
+  const TriangleUVMap map = surfaces.uvMap(level, s, t, ref.texCoord);
+  if (map.det == 0.0) return factor;
+  return factor * sampleTexture(level.textures[ref.texture], map.at(q));
 }
 
 // Can emitting patch j light any point of surface s? Some vertex of j in front of s's plane,

@@ -52,18 +52,7 @@ struct Cell {
 glm::dvec3 textureAverage(const Level& level, const Surfaces& surfaces, const Surface& s,
                           const Piece& piece, const TextureRef& ref) {
   const Texture& tex = level.textures[ref.texture];
-  glm::dvec2 p[3];
-  glm::dvec2 uv[3];
-  for (int k = 0; k < 3; ++k) {
-    p[k] = s.toPlane(surfaces.corner(level, piece.tri, k));
-    uv[k] = surfaces.cornerUV(level, piece.tri, k, ref.texCoord);
-  }
-  const double det = (p[1].x - p[0].x) * (p[2].y - p[0].y) - (p[2].x - p[0].x) * (p[1].y - p[0].y);
-  auto uvAt = [&](glm::dvec2 q) {
-    const double b1 = ((q.x - p[0].x) * (p[2].y - p[0].y) - (p[2].x - p[0].x) * (q.y - p[0].y)) / det;
-    const double b2 = ((p[1].x - p[0].x) * (q.y - p[0].y) - (q.x - p[0].x) * (p[1].y - p[0].y)) / det;
-    return uv[0] + b1 * (uv[1] - uv[0]) + b2 * (uv[2] - uv[0]);
-  };
+  const TriangleUVMap map = surfaces.uvMap(level, s, piece.tri, ref.texCoord);
   glm::dvec3 sum(0.0);
   double wsum = 0.0;
   const Poly2& poly = piece.poly;
@@ -71,7 +60,7 @@ glm::dvec3 textureAverage(const Level& level, const Surfaces& surfaces, const Su
     const glm::dvec2 a = poly[0], b = poly[i], c = poly[i + 1];
     const double area = 0.5 * std::abs((b.x - a.x) * (c.y - a.y) - (c.x - a.x) * (b.y - a.y));
     if (area <= 0.0) continue;
-    const glm::dvec2 ua = uvAt(a), ub = uvAt(b), uc = uvAt(c);
+    const glm::dvec2 ua = map.at(a), ub = map.at(b), uc = map.at(c);
     const double texels = 0.5 * std::abs((ub.x - ua.x) * (uc.y - ua.y) - (uc.x - ua.x) * (ub.y - ua.y)) *
                           tex.width * tex.height;
     const int k = std::clamp(int(std::ceil(2.0 * std::sqrt(std::max(texels, 0.0)))), 16, 32);

@@ -51,6 +51,19 @@ struct SurfaceStats {
   std::vector<glm::dvec3> openEdgeSamples;  // midpoints of the first 8 open edges (leaks)
 };
 
+// The affine map from a surface triangle's plane coordinates (u, v) to one of its glTF UV sets,
+// by barycentric coordinates; det is twice the triangle's signed area in the plane (0 when flat).
+struct TriangleUVMap {
+  glm::dvec2 p0{0.0}, uv0{0.0}, du1{0.0}, du2{0.0};
+  glm::dvec2 e1{0.0}, e2{0.0};  // triangle edges from p0
+  double det = 0.0;
+  glm::dvec2 at(glm::dvec2 q) const {
+    const glm::dvec2 d = q - p0;
+    const double b1 = (d.x * e2.y - e2.x * d.y) / det, b2 = (e1.x * d.y - d.x * e1.y) / det;
+    return uv0 + b1 * du1 + b2 * du2;
+  }
+};
+
 struct Surfaces {
   std::vector<Surface> surfaces;
   std::vector<SurfaceTriangle> triangles;  // grouped by surface
@@ -66,6 +79,22 @@ struct Surfaces {
     const SurfaceTriangle& t = triangles[i];
     const int kk = t.back ? (k == 0 ? 0 : 3 - k) : k;
     return level.cornerUV[set][3 * t.levelTriangle + kk];
+  }
+  TriangleUVMap uvMap(const Level& level, const Surface& s, uint32_t i, uint32_t set) const {
+    TriangleUVMap m;
+    glm::dvec2 p[3], uv[3];
+    for (int k = 0; k < 3; ++k) {
+      p[k] = s.toPlane(corner(level, i, k));
+      uv[k] = cornerUV(level, i, k, set);
+    }
+    m.p0 = p[0];
+    m.e1 = p[1] - p[0];
+    m.e2 = p[2] - p[0];
+    m.det = m.e1.x * m.e2.y - m.e2.x * m.e1.y;
+    m.uv0 = uv[0];
+    m.du1 = uv[1] - uv[0];
+    m.du2 = uv[2] - uv[0];
+    return m;
   }
 };
 
