@@ -196,6 +196,15 @@ void addLightmapOptions(CLI::App* cmd, Options& o) {
   cmd->add_flag("--no-lightmaps", o.noLightmaps, "Solve the patches only: no texels and no image or .glb files");
 }
 
+// Everything a bake is computed with: `bake` and `sweep` take the same options.
+void addBakeOptions(CLI::App* cmd, Options& o) {
+  addLevel(cmd, o);
+  addPatchOptions(cmd, o);
+  addFormFactorOptions(cmd, o, "--formfactors");
+  addSolverOptions(cmd, o, true);
+  addLightmapOptions(cmd, o);
+}
+
 PatchSettings patchSettings(const Options& o) {
   PatchSettings ps;
   ps.patchSize = o.patchSize;
@@ -317,11 +326,7 @@ int runCli(int argc, char** argv, std::ostream& out, std::ostream& err) {
   ff->add_flag("--json", o.json, "Print one JSON object instead of a table");
 
   CLI::App* bake = app.add_subcommand("bake", "The whole job: solve, bake lightmaps, write images, baked.glb, preview.png, report.json");
-  addLevel(bake, o);
-  addPatchOptions(bake, o);
-  addFormFactorOptions(bake, o, "--formfactors");
-  addSolverOptions(bake, o, true);
-  addLightmapOptions(bake, o);
+  addBakeOptions(bake, o);
   bake->add_option("-o,--output", o.outDir, "Output directory (created if missing)");
   bake->add_flag("--json", o.json, "Print report.json to stdout too");
 
@@ -334,11 +339,7 @@ int runCli(int argc, char** argv, std::ostream& out, std::ostream& err) {
   compare->add_flag("--json", o.json, "Print the report as JSON");
 
   CLI::App* sweep = app.add_subcommand("sweep", "What accuracy costs in time: bake for each setting, error against the finest");
-  addLevel(sweep, o);
-  addPatchOptions(sweep, o);
-  addFormFactorOptions(sweep, o, "--formfactors");
-  addSolverOptions(sweep, o, true);
-  addLightmapOptions(sweep, o);
+  addBakeOptions(sweep, o);
   sweep->add_option("--vary", o.vary,
                     "NAME=V1,V2,... with NAME one of hemicube-res, patch-size, tolerance, texel-size, supersample, samples, "
                     "emitter-points; several make a grid")
