@@ -66,6 +66,7 @@ add_library(baker_core STATIC
   src/hemicube/raycast.cpp
   src/solver/solver.cpp
   src/solver/punctual.cpp
+  src/bspray/occluder.cpp
   src/bspray/embree_occluder.cpp
   src/bspray/bsp.cpp
   src/app/info.cpp

@@ -63,18 +63,6 @@ EmbreeOccluder::EmbreeOccluder(const Patches& patches, double L)
 
 EmbreeOccluder::~EmbreeOccluder() = default;
 
-bool nothingCanShadow(const Level& level, const Surfaces& surfaces, double tolerance) {
-  for (const PunctualLight& l : level.lights)
-    if (l.type == LightType::Directional) return false;
-  for (const Surface& s : surfaces.surfaces) {
-    for (const glm::dvec3& v : level.cornerPosition)
-      if (glm::dot(s.normal, v) - s.offset < -tolerance) return false;
-    for (const PunctualLight& l : level.lights)
-      if (!(glm::dot(s.normal, l.position) - s.offset > tolerance)) return false;
-  }
-  return true;
-}
-
 bool EmbreeOccluder::occludedRay(const glm::dvec3& a, const glm::dvec3& dir, double maxDistance) const {
   if (maxDistance <= offset_) return false;
   RTCIntersectContext ctx;
