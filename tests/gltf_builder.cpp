@@ -3,7 +3,10 @@
 
 #include <unistd.h>
 
-#include <atomic>
+#include <cerrno>
+#include <cstdlib>
+#include <mutex>
+#include <stdexcept>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
@@ -194,12 +197,26 @@ MeshSpec roomBox(const std::string& name, glm::vec3 lo, glm::vec3 hi, int materi
   return m;
 }
 
+// mkdtemp makes a directory that did not exist before, so no test ever sees another run's
+// files (naming by PID did: CI's containers reuse PIDs across the Release and sanitizer runs,
+// and a bake test found a stale scene.gltf in "its" directory). Removed when the test program
+// exits unless BAKER_KEEP_TEST_FILES is set, for looking at what a test wrote.
 std::string tempDir() {
-  static std::atomic<int> counter{0};
-  auto dir = std::filesystem::temp_directory_path() /
-             ("baker_test_" + std::to_string(getpid()) + "_" + std::to_string(counter++));
-  std::filesystem::create_directories(dir);
-  return dir.string();
+  struct Created {
+    std::mutex mutex;
+    std::vector<std::filesystem::path> dirs;
+    ~Created() {
+      if (std::getenv("BAKER_KEEP_TEST_FILES")) return;
+      std::error_code ec;
+      for (auto& d : dirs) std::filesystem::remove_all(d, ec);
+    }
+  };
+  static Created created;
+  std::string pattern = (std::filesystem::temp_directory_path() / "baker_test_XXXXXX").string();
+  if (!mkdtemp(pattern.data())) throw std::runtime_error("mkdtemp " + pattern + ": " + std::strerror(errno));
+  std::lock_guard<std::mutex> lock(created.mutex);
+  created.dirs.emplace_back(pattern);
+  return pattern;
 }
 
 std::vector<uint8_t> readFile(const std::string& path) {
