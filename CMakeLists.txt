@@ -69,6 +69,7 @@ add_library(baker_core STATIC
   src/bspray/occluder.cpp
   src/bspray/embree_occluder.cpp
   src/bspray/bsp.cpp
+  src/bspray/portals.cpp
   src/app/info.cpp
   src/app/formfactors_cmd.cpp
   src/app/progress.cpp

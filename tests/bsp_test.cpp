@@ -2,12 +2,14 @@
 // closedness, clipping.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cstdio>
 #include <filesystem>
 #include <random>
 
 #include "bspray/bsp.h"
 #include "bspray/occluder.h"
+#include "bspray/portals.h"
 #include "common/error.h"
 #include "ff_util.h"
 
@@ -206,4 +208,101 @@ TEST(SolidBsp, DegenerateSegmentsOnPlanesEdgesAndVertices) {
   // box's middle: blocked.
   EXPECT_FALSE(bsp.occluded({0.2, 0.5, 1.1}, {1.8, 0.5, 1.1}));
   EXPECT_TRUE(bsp.occluded({0.2, 0.85, 0.7}, {1.8, 0.85, 0.7}));
+}
+
+namespace {
+
+// Two 3 x 3 x 2 rooms of unit cells along x, with a one-cell corridor between them when
+// `doorway` (cells x = 3), or a cell of solid between them otherwise.
+std::vector<glm::ivec3> twoRoomCells(bool doorway) {
+  std::vector<glm::ivec3> cells;
+  for (int x = 0; x < 7; ++x)
+    for (int y = 0; y < 3; ++y)
+      for (int z = 0; z < 2; ++z)
+        if (x != 3) cells.push_back({x, y, z});
+  if (doorway) cells.push_back({3, 1, 0});
+  return cells;
+}
+
+// Area of the patches west (or east) of the gap's middle, x = 3.5, whose reachability is `value`.
+double patchAreaOf(const TestScene& s, const std::vector<uint8_t>& reachable, bool west, bool value) {
+  double a = 0.0;
+  for (PatchId p = 0; p < s.patches.size(); ++p)
+    if ((s.patches.centroid[p].x < 3.5) == west && bool(reachable[p]) == value) a += s.patches.area[p];
+  return a;
+}
+
+}  // namespace
+
+TEST(Portals, OneRoomWithSolidsInsideIsOneRegion) {
+  // The room and its three floating boxes: the boxes are solid, the space around them one
+  // region. A light anywhere in it reaches every patch.
+  GltfBuilder b = sealedRoom();
+  b.addPointLight("lamp", {2.0, 2.0, 2.0}, 10.0);
+  const TestScene s = makeScene(b, 0.5);
+  const Reachability r = findReachable(s.level, s.patches, buildSolidBsp(s.level, s.surfaces));
+  ASSERT_TRUE(r.decided) << r.reason;
+  EXPECT_EQ(r.regions, 1u) << r.reason;
+  EXPECT_EQ(r.litRegions, 1u);
+  EXPECT_EQ(r.unreachablePatches, 0u);
+  EXPECT_GT(r.portals, 0u);  // the room is many cells
+}
+
+TEST(Portals, SealedRoomsAreSeparateRegionsAndADoorwayJoinsThem) {
+  // A point light in the west room. Without the doorway the east room is a region of its own:
+  // every patch east of the gap is unreachable, every patch west reachable (the area sums are
+  // exact: each patch is wholly on one side). With the doorway, one region, all reachable.
+  for (bool doorway : {false, true}) {
+    SCOPED_TRACE(doorway ? "doorway" : "sealed");
+    GltfBuilder b;
+    b.addMesh(voxelRooms("rooms", twoRoomCells(doorway), 1.0f, -1));
+    b.addPointLight("lamp", {1.5, 1.5, 1.5}, 10.0);
+    const TestScene s = makeScene(b, 0.5);
+    ASSERT_TRUE(checkClosed(s.surfaces).closed);
+    const Reachability r = findReachable(s.level, s.patches, buildSolidBsp(s.level, s.surfaces));
+    ASSERT_TRUE(r.decided) << r.reason;
+    EXPECT_EQ(r.regions, doorway ? 1u : 2u) << r.reason;
+    EXPECT_EQ(r.litRegions, 1u);
+    const double roomArea = 2 * (3 * 3 + 3 * 2 + 3 * 2);  // one 3 x 3 x 2 room's walls
+    EXPECT_NEAR(patchAreaOf(s, r.reachable, true, true), roomArea + (doorway ? 1.0 : 0.0), 1e-9);
+    EXPECT_NEAR(patchAreaOf(s, r.reachable, false, false), doorway ? 0.0 : roomArea, 1e-9);
+    EXPECT_NEAR(r.unreachableArea, doorway ? 0.0 : roomArea, 1e-9);
+  }
+}
+
+TEST(Portals, EveryLightSourceSeedsItsRegionAndDirectionalLightsDecideNothing) {
+  // A light in each sealed room: both regions lit. An emitting panel on the east room's ceiling
+  // instead of the second light does the same. A directional light: not decided.
+  GltfBuilder two;
+  two.addMesh(voxelRooms("rooms", twoRoomCells(false), 1.0f, -1));
+  two.addPointLight("west", {1.5, 1.5, 1.5}, 10.0);
+  two.addPointLight("east", {5.5, 1.5, 1.5}, 10.0);
+  TestScene s = makeScene(two, 0.5);
+  Reachability r = findReachable(s.level, s.patches, buildSolidBsp(s.level, s.surfaces));
+  EXPECT_EQ(r.litRegions, 2u);
+  EXPECT_EQ(r.unreachablePatches, 0u);
+
+  GltfBuilder panel;
+  const int lamp = panel.addMaterial({"lamp", glm::dvec3(0.5), glm::dvec3(1.0), 3.0});
+  panel.addMesh(voxelRooms("rooms", twoRoomCells(false), 1.0f, -1));
+  MeshSpec cube = voxelRooms("lamp", {{0, 0, 0}}, 0.2f, lamp);
+  for (size_t t = 0; t < cube.indices.size(); t += 3) std::swap(cube.indices[t + 1], cube.indices[t + 2]);  // outward
+  cube.translation = {5.4, 1.4, 1.0};
+  panel.addMesh(cube);
+  s = makeScene(panel, 0.5);
+  r = findReachable(s.level, s.patches, buildSolidBsp(s.level, s.surfaces));
+  ASSERT_TRUE(r.decided) << r.reason;
+  EXPECT_EQ(r.regions, 2u);
+  EXPECT_EQ(r.litRegions, 1u);
+  EXPECT_NEAR(patchAreaOf(s, r.reachable, true, false), 2 * (3 * 3 + 3 * 2 + 3 * 2), 1e-9);  // west dark
+
+  GltfBuilder sun;
+  sun.addMesh(voxelRooms("rooms", twoRoomCells(false), 1.0f, -1));
+  sun.addPointLight("west", {1.5, 1.5, 1.5}, 10.0);
+  s = makeScene(sun, 0.5);
+  s.level.lights.push_back({"sun", LightType::Directional});
+  r = findReachable(s.level, s.patches, buildSolidBsp(s.level, s.surfaces));
+  EXPECT_FALSE(r.decided);
+  EXPECT_NE(r.reason.find("directional"), std::string::npos) << r.reason;
+  EXPECT_EQ(std::count(r.reachable.begin(), r.reachable.end(), 1), long(s.patches.size()));
 }

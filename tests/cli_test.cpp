@@ -179,10 +179,14 @@ TEST(Cli, ShadowsFromTheBspMatchEmbreeAndOpenLevelsFallBack) {
   EXPECT_EQ(plan["method"], "embree");
   EXPECT_NE(plan["reason"].get<std::string>().find("not closed"), std::string::npos);
   EXPECT_EQ(run({"bake", cornell().replace(cornell().find("cornell_box.gltf"), 16, "cornell_box_closed.gltf"), "--shadows", "bsp",
+                 "--load-bsp", dir + "/t.bsp", "--no-lightmaps", "--simulate-all", "--quiet"}).code,
+            0);  // no lights, no lightmaps, no reachability check: no BSP is needed, so the file is not read
+  // Without --simulate-all the reachability check needs the tree even without lights or
+  // lightmaps, and with lightmaps the texels need shadows: either way the saved tree is read,
+  // and refused: it was built for another level.
+  EXPECT_EQ(run({"bake", cornell().replace(cornell().find("cornell_box.gltf"), 16, "cornell_box_closed.gltf"), "--shadows", "bsp",
                  "--load-bsp", dir + "/t.bsp", "--no-lightmaps", "--quiet"}).code,
-            0);  // no lights and no lightmaps: no BSP is needed, so the file is not read
-  // With lightmaps the texels need shadows, so the saved tree is read, and refused: it was
-  // built for another level.
+            3);
   EXPECT_EQ(run({"bake", cornell().replace(cornell().find("cornell_box.gltf"), 16, "cornell_box_closed.gltf"), "--shadows", "bsp",
                  "--load-bsp", dir + "/t.bsp", "--quiet"}).code,
             3);
@@ -267,6 +271,79 @@ TEST(Cli, ConvexRoomTracesNoShadowRays) {
   EXPECT_EQ(a["lightmaps"]["shadow_rays"].get<uint64_t>(), 0u);
   EXPECT_GT(c["lightmaps"]["shadow_rays"].get<uint64_t>(), 1000u);
   EXPECT_EQ(a["nodes"], c["nodes"]);
+}
+
+TEST(Cli, SealedDarkRoomsAreLeftOutAndGiveTheSameAnswer) {
+  // Issue 7: two sealed rooms (3 x 3 x 2 m, 1 m of solid between them), an emitting cube and a
+  // point light in the west one. The east room faces a region of empty space with no light
+  // source (solid BSP portals), so its patches get no form factors, no solve and no shadow rays.
+  // Against the full computation (--simulate-all), both solvers: the east room is exactly 0 in
+  // both (no hemicube or ray from the west can see it), and the west room agrees to 1e-9
+  // relative: its hemicube rows are the same pixels (the east room is never in front), solved in
+  // the same order; what differs is the bookkeeping over the dropped all-zero rows (rounding).
+  const std::string dir = tempDir();
+  GltfBuilder b;
+  const int grey = b.addMaterial({"grey", glm::dvec3(0.6)}), lamp = b.addMaterial({"lamp", glm::dvec3(0.5), glm::dvec3(1.0), 4.0});
+  std::vector<glm::ivec3> west, east;
+  for (int x = 0; x < 3; ++x)
+    for (int y = 0; y < 3; ++y)
+      for (int z = 0; z < 2; ++z) {
+        west.push_back({x, y, z});
+        east.push_back({x + 4, y, z});
+      }
+  b.addMesh(voxelRooms("west", west, 1.0f, grey));
+  b.addMesh(voxelRooms("east", east, 1.0f, grey));
+  MeshSpec cube = voxelRooms("lamp", {{0, 0, 0}}, 0.2f, lamp);
+  for (size_t t = 0; t < cube.indices.size(); t += 3) std::swap(cube.indices[t + 1], cube.indices[t + 2]);  // outward
+  cube.translation = {1.4, 1.4, 1.5};
+  b.addMesh(cube);
+  b.addPointLight("bulb", {2.2, 0.7, 1.2}, 2.0);
+  b.write(dir + "/rooms.gltf");
+  for (const char* solver : {"progressive", "gauss-seidel"}) {
+    SCOPED_TRACE(solver);
+    const std::vector<std::string> common = {"bake", dir + "/rooms.gltf", "--solver", solver, "--patch-size", "0.25",
+                                             "--texel-size", "0.05", "--tolerance", "1e-6", "--json", "--quiet"};
+    std::vector<std::string> full = common;
+    full.push_back("--simulate-all");
+    CliRun a = run(common), c = run(full);
+    ASSERT_EQ(a.code, 0) << a.err;
+    ASSERT_EQ(c.code, 0) << c.err;
+    const auto ja = nlohmann::json::parse(a.out), jc = nlohmann::json::parse(c.out);
+    EXPECT_EQ(ja["plan"]["reachability"]["method"], "portals");
+    EXPECT_EQ(ja["plan"]["reachability"]["regions"], 2);
+    EXPECT_EQ(ja["plan"]["reachability"]["lit_regions"], 1);
+    EXPECT_NEAR(ja["plan"]["reachability"]["unreachable_area"].get<double>(), 42.0, 1e-9);  // the east room's walls
+    bool said = false;
+    for (const auto& k : ja["plan"]["skipped"]) said |= k["name"] == "unreachable surfaces";
+    EXPECT_TRUE(said);
+    for (const auto& k : jc["plan"]["skipped"]) EXPECT_NE(k["name"], "unreachable surfaces");
+    ASSERT_EQ(ja["nodes"].size(), jc["nodes"].size());
+    for (size_t n = 0; n < ja["nodes"].size(); ++n) {
+      const auto &x = ja["nodes"][n], &y = jc["nodes"][n];
+      if (!x.contains("irradiance")) continue;
+      SCOPED_TRACE(x["name"].get<std::string>());
+      for (const char* key : {"irradiance", "radiosity"})
+        for (int ch = 0; ch < 3; ++ch) {
+          const double u = x[key][ch].get<double>(), v = y[key][ch].get<double>();
+          if (x["name"] == "east") {
+            EXPECT_EQ(u, 0.0);
+            EXPECT_EQ(v, 0.0);
+          } else {
+            EXPECT_GT(v, 0.0);
+            EXPECT_NEAR(u, v, 1e-9 * v);
+          }
+        }
+    }
+    // info states the same decision before any work.
+    CliRun info = run({"info", dir + "/rooms.gltf", "--patch-size", "0.25", "--json"});
+    ASSERT_EQ(info.code, 0) << info.err;
+    EXPECT_EQ(nlohmann::json::parse(info.out)["plan"]["reachability"]["unreachable_patches"],
+              ja["plan"]["reachability"]["unreachable_patches"]);
+    // The saving: the east room's texels trace no shadow ray. They are half the texels but fewer
+    // than half the rays (every coarse ray there is blocked, so no penumbra refinement):
+    // measured 1.27 M against 1.53 M, bound 0.9.
+    EXPECT_LT(ja["lightmaps"]["shadow_rays"].get<double>(), 0.9 * jc["lightmaps"]["shadow_rays"].get<double>());
+  }
 }
 
 TEST(Cli, SweepMeasuresErrorAgainstTheFinestSettingAndRefusesBadAxes) {

@@ -3,13 +3,14 @@
 
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <cstdlib>
-#include <mutex>
-#include <stdexcept>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <mutex>
+#include <stdexcept>
 
 namespace baker::test {
 namespace {
@@ -194,6 +195,39 @@ MeshSpec roomBox(const std::string& name, glm::vec3 lo, glm::vec3 hi, int materi
     m.indices.insert(m.indices.end(), {f[0], f[2], f[1], f[0], f[3], f[2]});
   }
   m.material = material;
+  return m;
+}
+
+MeshSpec voxelRooms(const std::string& name, const std::vector<glm::ivec3>& cells, float cell, int material) {
+  MeshSpec m;
+  m.name = name;
+  m.material = material;
+  auto listed = [&](glm::ivec3 c) { return std::find(cells.begin(), cells.end(), c) != cells.end(); };
+  for (const glm::ivec3& c : cells)
+    for (int axis = 0; axis < 3; ++axis)
+      for (int side : {-1, 1}) {
+        glm::ivec3 n = c;
+        n[axis] += side;
+        if (listed(n)) continue;
+        // The face's plane and its two in-plane axes; the quad faces -side along `axis` (into c).
+        const int a = (axis + 1) % 3, b = (axis + 2) % 3;
+        glm::vec3 corner[4];
+        for (int k = 0; k < 4; ++k) {
+          glm::vec3 x(c);
+          x[axis] += side > 0 ? 1.0f : 0.0f;
+          x[a] += (k == 1 || k == 2) ? 1.0f : 0.0f;
+          x[b] += (k >= 2) ? 1.0f : 0.0f;
+          corner[k] = x * cell;
+        }
+        // (a, b) is right-handed about +axis: counter-clockwise seen from +axis. Facing -axis
+        // (side > 0) keeps CCW from inside by reversing.
+        const uint32_t base = uint32_t(m.positions.size());
+        m.positions.insert(m.positions.end(), corner, corner + 4);
+        if (side > 0)
+          m.indices.insert(m.indices.end(), {base, base + 2, base + 1, base, base + 3, base + 2});
+        else
+          m.indices.insert(m.indices.end(), {base, base + 1, base + 2, base, base + 2, base + 3});
+      }
   return m;
 }
 

@@ -63,6 +63,11 @@ class GltfBuilder {
 MeshSpec quadXY(const std::string& name, glm::vec2 lo, glm::vec2 hi, float z, bool flip, int material);
 // A closed axis-aligned box with faces pointing inward (a room), 12 triangles.
 MeshSpec roomBox(const std::string& name, glm::vec3 lo, glm::vec3 hi, int material);
+// Rooms made of unit cells: every face between a listed cell and an unlisted one becomes an
+// inward quad (facing into the listed cell), scaled by `cell`. Cells that touch face to face are
+// one room (a doorway where a single cell joins two rooms), so the mesh is closed and manifold
+// as long as no two cells touch only along an edge.
+MeshSpec voxelRooms(const std::string& name, const std::vector<glm::ivec3>& cells, float cell, int material);
 // A temporary directory unique to the test, removed at exit.
 std::string tempDir();
 std::vector<uint8_t> readFile(const std::string& path);

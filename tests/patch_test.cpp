@@ -223,3 +223,44 @@ TEST(Patches, RegressSliverFromAFarVertexStaysSmall) {
     EXPECT_NEAR(sum, S.surfaces[s].area, 1e-9 * S.surfaces[s].area) << "surface " << s;
   }
 }
+
+TEST(Patches, SubsetKeepsEveryKeptPatchWhole) {
+  // Every other patch of a room with a box: the subset holds exactly the kept patches, in
+  // order, with their own areas, normals and vertices (bit-identical copies), each surface's range
+  // counting its kept patches, and every grid cell pointing at the same patch as before or at
+  // none when that patch was dropped.
+  const TestScene s = makeScene([] {
+    GltfBuilder b;
+    b.addMesh(roomBox("room", {0, 0, 0}, {2, 1.5f, 1}, -1));
+    b.addMesh(roomBox("box", {0.5f, 0.5f, 0}, {1, 1, 0.4f}, -1));
+    return b;
+  }(), 0.3);
+  const Patches& P = s.patches;
+  std::vector<uint8_t> keep(P.size());
+  for (PatchId p = 0; p < P.size(); ++p) keep[p] = p % 2;
+  std::vector<PatchId> oldOf;
+  const Patches Q = subsetPatches(P, keep, &oldOf);
+  ASSERT_EQ(Q.size(), P.size() / 2);
+  ASSERT_EQ(oldOf.size(), Q.size());
+  for (PatchId q = 0; q < Q.size(); ++q) {
+    const PatchId p = oldOf[q];
+    EXPECT_TRUE(keep[p]);
+    EXPECT_EQ(Q.area[q], P.area[p]);
+    EXPECT_EQ(Q.normal[q], P.normal[p]);
+    EXPECT_EQ(Q.surface[q], P.surface[p]);
+    ASSERT_EQ(Q.pieceOffsets[q + 1] - Q.pieceOffsets[q], P.pieceOffsets[p + 1] - P.pieceOffsets[p]);
+    const std::vector<glm::dvec3> a(Q.vertices.begin() + Q.vertexOffsets[Q.pieceOffsets[q]],
+                                    Q.vertices.begin() + Q.vertexOffsets[Q.pieceOffsets[q + 1]]);
+    const std::vector<glm::dvec3> b(P.vertices.begin() + P.vertexOffsets[P.pieceOffsets[p]],
+                                    P.vertices.begin() + P.vertexOffsets[P.pieceOffsets[p + 1]]);
+    EXPECT_EQ(a, b);
+  }
+  for (size_t f = 0; f + 1 < P.surfacePatchOffsets.size(); ++f)
+    for (PatchId q = Q.surfacePatchOffsets[f]; q < Q.surfacePatchOffsets[f + 1]; ++q) EXPECT_EQ(Q.surface[q], f);
+  ASSERT_EQ(Q.cellPatch.size(), P.cellPatch.size());
+  for (size_t c = 0; c < P.cellPatch.size(); ++c) {
+    const PatchId p = P.cellPatch[c], q = Q.cellPatch[c];
+    if (p == kInvalidPatch || !keep[p]) EXPECT_EQ(q, kInvalidPatch);
+    else EXPECT_EQ(oldOf[q], p);
+  }
+}

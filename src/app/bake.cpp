@@ -14,6 +14,7 @@
 #include "app/progress.h"
 #include "app/scene.h"
 #include "bspray/bsp.h"
+#include "bspray/portals.h"
 #include "common/atomic_file.h"
 #include "common/error.h"
 #include "common/numeric.h"
@@ -185,15 +186,16 @@ bool nothingEmits(const Scene& scene, const std::vector<glm::dvec3>& directH) {
   return true;
 }
 
-void checkMatrixMemory(const BakeSettings& s, const Scene& scene) {
+// `patches`: how many the matrix spans (the reachable ones in a bake, issue 7).
+void checkMatrixMemory(const BakeSettings& s, const Scene& scene, size_t patches) {
   const double limit = s.solver.maxMatrixBytes > 0 ? s.solver.maxMatrixBytes : defaultMatrixMemoryLimit();
-  const double need = matrixBytesUpperBound(scene.patches.size());
+  const double need = matrixBytesUpperBound(patches);
   if (need > limit)
     throw ComputeError(scene.level.path,
                        fmt::format("the full form-factor matrix for {} patches may need up to {:.2f} GB, over "
                                    "--max-matrix-memory {:.2f} GB; use a larger --patch-size, raise the limit, "
                                    "or use --solver progressive",
-                                   scene.patches.size(), need / 1e9, limit / 1e9));
+                                   patches, need / 1e9, limit / 1e9));
 }
 
 // The directory was made by prepareOutDir before any work.
@@ -207,6 +209,23 @@ void prepareOutDir(const BakeSettings& s) {
   if (!s.outDir.empty()) makeDirectories(s.outDir);
 }
 
+template <class T>
+std::vector<T> gather(const std::vector<T>& v, const std::vector<PatchId>& oldOf) {
+  if (v.empty()) return v;
+  std::vector<T> out(oldOf.size());
+  for (size_t q = 0; q < oldOf.size(); ++q) out[q] = v[oldOf[q]];
+  return out;
+}
+
+// A solution over the reachable patches, spread over all of them (the rest exactly 0).
+void scatter(Radiosity* r, const std::vector<PatchId>& oldOf, size_t all) {
+  for (std::vector<glm::dvec3>* v : {&r->B, &r->H, &r->Hdirect}) {
+    std::vector<glm::dvec3> full(all, glm::dvec3(0.0));
+    for (size_t q = 0; q < oldOf.size() && q < v->size(); ++q) full[oldOf[q]] = (*v)[q];
+    *v = std::move(full);
+  }
+}
+
 }  // namespace
 
 nlohmann::json runBake(const BakeSettings& s, std::ostream& err, BakeArtifacts* keep) {
@@ -218,10 +237,35 @@ nlohmann::json runBake(const BakeSettings& s, std::ostream& err, BakeArtifacts* 
   lms.maxReflectance = s.patch.maxReflectance;
   lms.threads = s.formFactors.threads;
   if (s.simulateAll) lms.texelEmitterBudget = INFINITY;  // every emitter per texel, for checking
-  const LightmapSplit split = s.lightmaps ? chooseLightmapSplit(scene.level, scene.surfaces, scene.patches, lms) : LightmapSplit{};
+  LightmapSplit split = s.lightmaps ? chooseLightmapSplit(scene.level, scene.surfaces, scene.patches, lms) : LightmapSplit{};
   SolverSettings solverSettings = s.solver;
   // Without lightmaps nothing is recomputed per texel; Hdirect then counts every emitter.
   solverSettings.directEmitters = split.texelEmitter;
+  // Issue 7: only the patches light can reach are solved (SP); the others stay exactly 0.
+  const bool dark = nothingEmits(scene, prep.directH) && !s.simulateAll;
+  Reachability reach;
+  nlohmann::json reachJson = {{"name", "reachability"}, {"method", "none"}, {"reason", "--simulate-all: every patch is solved"}};
+  if (!s.simulateAll) {
+    // No lights and no lightmaps: the solid BSP is built for this check alone (honouring
+    // --load-bsp and --save-bsp), where the level is closed.
+    if (!prep.occluder && s.shadows != "embree" && checkClosed(scene.surfaces).closed && !dark) {
+      nlohmann::json unused;
+      prep.occluder = makeOccluder(s, scene, &unused);
+    }
+    reachJson = planReachability(scene, s.shadows, prep.occluder.get(), &reach);
+    if (reach.decided) scene.timings.add("portals", reach.seconds);
+  }
+  const bool cut = reach.decided && reach.unreachablePatches > 0;
+  std::vector<PatchId> oldOf;
+  Patches reachable;
+  std::vector<glm::dvec3> directH = prep.directH;
+  if (cut) {
+    reachable = subsetPatches(scene.patches, reach.reachable, &oldOf);
+    directH = gather(prep.directH, oldOf);
+    solverSettings.directEmitters = gather(split.texelEmitter, oldOf);
+    split.darkSurface = darkSurfaces(scene.patches, reach);
+  }
+  const Patches& SP = cut ? reachable : scene.patches;
   // Issue 7, open levels: the tolerance counts only light that can still land somewhere.
   solverSettings.absorbableTolerance = !s.simulateAll;
   Radiosity r;
@@ -230,12 +274,11 @@ nlohmann::json runBake(const BakeSettings& s, std::ostream& err, BakeArtifacts* 
   // Issue 7's first rule: with nothing emitting, the solution is zero everywhere (B = E + rho H
   // with E = 0 and no punctual light has the unique solution 0 for rho < 1): no form factors,
   // no solve. --simulate-all runs the full computation anyway, for checking.
-  const bool dark = nothingEmits(scene, prep.directH) && !s.simulateAll;
   bool black = !s.simulateAll;
   for (const glm::dvec3& rho : scene.patches.reflectance) black = black && rho == glm::dvec3(0.0);
   if (dark) {
     r.method = s.solver.method;
-    r.B.assign(scene.patches.size(), glm::dvec3(0.0));
+    r.B.assign(SP.size(), glm::dvec3(0.0));
     r.H = r.Hdirect = r.B;
     r.converged = true;
     r.history.push_back({0, 0.0, 0.0});
@@ -245,32 +288,33 @@ nlohmann::json runBake(const BakeSettings& s, std::ostream& err, BakeArtifacts* 
     // after shooting each once), never the full matrix, whichever solver was asked for.
     SolverSettings once = solverSettings;
     once.method = SolverMethod::Progressive;
-    std::unique_ptr<FormFactorEngine> engine = makeFormFactorEngine(scene.patches, s.formFactors, scene.level.size());
+    std::unique_ptr<FormFactorEngine> engine = makeFormFactorEngine(SP, s.formFactors, scene.level.size());
     ProgressBar bar(err, "solve", !s.quiet);
-    r = solveProgressive(scene.patches, *engine, prep.directH, once, bar.callback());
+    r = solveProgressive(SP, *engine, directH, once, bar.callback());
     bar.finish();
     ffSeconds = r.rowSeconds;
   } else if (s.solver.method == SolverMethod::GaussSeidel) {
-    checkMatrixMemory(s, scene);
+    checkMatrixMemory(s, scene, SP.size());
     ProgressBar bar(err, "form factors", !s.quiet);
-    FormFactorMatrix F = computeFormFactorMatrix(scene.patches, s.formFactors, scene.level.size(), bar.callback());
+    FormFactorMatrix F = computeFormFactorMatrix(SP, s.formFactors, scene.level.size(), bar.callback());
     bar.finish();
-    balanceReciprocity(scene.patches, &F);
+    balanceReciprocity(SP, &F);
     ffSeconds = F.seconds + F.balanceSeconds;
     ProgressBar sbar(err, "solve", !s.quiet);
-    r = solveGaussSeidel(scene.patches, F, prep.directH, solverSettings, sbar.callback());
+    r = solveGaussSeidel(SP, F, directH, solverSettings, sbar.callback());
     sbar.finish();
   } else {
-    std::unique_ptr<FormFactorEngine> engine = makeFormFactorEngine(scene.patches, s.formFactors, scene.level.size());
+    std::unique_ptr<FormFactorEngine> engine = makeFormFactorEngine(SP, s.formFactors, scene.level.size());
     ProgressBar bar(err, "solve", !s.quiet);
-    r = solveProgressive(scene.patches, *engine, prep.directH, solverSettings, bar.callback());
+    r = solveProgressive(SP, *engine, directH, solverSettings, bar.callback());
     bar.finish();
     ffSeconds = r.rowSeconds;
   }
+  if (cut) scatter(&r, oldOf, scene.patches.size());
   checkFinite(r, scene.level.path);
   scene.timings.add("formfactors", ffSeconds);
   scene.timings.add("solve", since(t0) - ffSeconds);
-  nlohmann::json plan = planJson(scene);
+  nlohmann::json plan = planJson(scene, false);
   if (dark)
     plan["skipped"].push_back({{"name", "formfactors and solve"},
                                {"reason", "nothing emits light, so every B and H is zero (override with --simulate-all)"}});
@@ -293,6 +337,8 @@ nlohmann::json runBake(const BakeSettings& s, std::ostream& err, BakeArtifacts* 
          {"reason", fmt::format("every reflectance is zero, so only direct light: {} emitter rows of form factors instead of {} "
                                 "and no {} iteration (override with --simulate-all)",
                                 r.iterations, scene.patches.size(), toString(s.solver.method))}});
+  plan["reachability"] = reachJson;
+  if (cut) plan["skipped"].push_back(unreachableSkip(scene, reach));
   plan["shadows"] = prep.shadowPlan;  // what was used (info's plan says what auto would use)
   if (prep.shadowPlan.value("method", "") == "none")
     plan["skipped"].push_back({{"name", "shadow rays"}, {"reason", prep.shadowPlan["reason"]}});
@@ -376,7 +422,7 @@ nlohmann::json runCompare(const BakeSettings& s, std::ostream& err) {
   prepareOutDir(s);
   Prepared prep = prepare(s, err, false);
   Scene& scene = prep.scene;
-  checkMatrixMemory(s, scene);
+  checkMatrixMemory(s, scene, scene.patches.size());
   ProgressBar bar(err, "form factors", !s.quiet);
   FormFactorMatrix F = computeFormFactorMatrix(scene.patches, s.formFactors, scene.level.size(), bar.callback());
   bar.finish();
@@ -413,7 +459,7 @@ nlohmann::json runCompare(const BakeSettings& s, std::ostream& err) {
   prJ["energy"] = energyJson(pr.energy);
   nlohmann::json report = {{"scene", sceneJson(scene)},
                            {"settings", settingsJson(s, scene)},
-                           {"plan", planJson(scene)},
+                           {"plan", planJson(scene, false)},
                            {"compare",
                             {{"progressive", prJ},
                              {"gauss_seidel", gsJ},

@@ -119,7 +119,66 @@ nlohmann::json nodesJson(const Scene& scene) {
   return list;
 }
 
-nlohmann::json planJson(const Scene& scene) {
+nlohmann::json planReachability(const Scene& scene, const std::string& shadows, const Occluder* occluder, Reachability* out) {
+  nlohmann::json j = {{"name", "reachability"}, {"method", "none"}};
+  bool lit = !scene.level.lights.empty();
+  for (const glm::dvec3& e : scene.patches.emission) lit = lit || emits(e);
+  const bool convex = occluder ? dynamic_cast<const NoOccluder*>(occluder) != nullptr
+                               : shadows == "auto" && nothingCanShadow(scene.level, scene.surfaces,
+                                                                       eps::kCoplanarDistanceRelative * scene.level.size());
+  const auto* bspOccluder = dynamic_cast<const BspOccluder*>(occluder);
+  const Closedness closed = checkClosed(scene.surfaces);
+  SolidBsp built;
+  const SolidBsp* tree = bspOccluder ? &bspOccluder->tree() : nullptr;
+  if (!lit) {
+    j["reason"] = "nothing emits light";
+    return j;
+  }
+  if (convex) {
+    j["reason"] = "no surface can shadow another, so empty space is one region and the light fills it";
+    return j;
+  }
+  if (!tree) {
+    if (shadows == "embree") {
+      j["reason"] = "--shadows embree: no solid BSP to find sealed regions in";
+      return j;
+    }
+    if (!closed.closed) {
+      j["reason"] = "the level is not closed (" + closed.describe() + "), so its empty space is not divided into sealed regions";
+      return j;
+    }
+    if (occluder) {  // a closed level shadowed by something else than its BSP
+      j["reason"] = "no solid BSP was built for this bake";
+      return j;
+    }
+    built = buildSolidBsp(scene.level, scene.surfaces);
+    tree = &built;
+  }
+  *out = findReachable(scene.level, scene.patches, *tree);
+  j["method"] = "portals";
+  j["reason"] = out->decided ? out->reason : "not decided, every patch is solved: " + out->reason;
+  j["regions"] = out->regions;
+  j["lit_regions"] = out->litRegions;
+  j["portals"] = out->portals;
+  j["unreachable_patches"] = out->unreachablePatches;
+  j["unreachable_area"] = out->unreachableArea;
+  j["time_s"] = out->seconds;
+  return j;
+}
+
+nlohmann::json unreachableSkip(const Scene& scene, const Reachability& r) {
+  double area = 0.0;
+  for (const Surface& f : scene.surfaces.surfaces) area += f.area;
+  const std::vector<uint8_t> dark = darkSurfaces(scene.patches, r);
+  return {{"name", "unreachable surfaces"},
+          {"reason", fmt::format("{} of {} patches ({:.1f}% of the area; {} whole surfaces) face only the {} of {} regions of "
+                                 "empty space that no emitter or light opens onto (solid BSP portals): B = H = 0 there, with "
+                                 "no form factors, solve or shadow rays (override with --simulate-all)",
+                                 r.unreachablePatches, scene.patches.size(), 100.0 * r.unreachableArea / std::max(area, 1e-300),
+                                 std::count(dark.begin(), dark.end(), 1), r.regions - r.litRegions, r.regions)}};
+}
+
+nlohmann::json planJson(const Scene& scene, bool reachability) {
   nlohmann::json effects = nlohmann::json::array(), skipped = nlohmann::json::array();
   size_t emitterPatches = 0;
   bool anyReflectance = false;
@@ -164,7 +223,13 @@ nlohmann::json planJson(const Scene& scene) {
     shadows["reason"] = closed.closed ? std::string("the level is closed: a solid BSP answers shadow rays")
                                       : "the level is not closed: " + closed.describe() + "; Embree answers shadow rays";
   }
-  return {{"effects", effects}, {"skipped", skipped}, {"shadows", shadows}};
+  nlohmann::json plan = {{"effects", effects}, {"skipped", skipped}, {"shadows", shadows}};
+  if (reachability) {
+    Reachability r;
+    plan["reachability"] = planReachability(scene, "auto", nullptr, &r);
+    if (r.decided && r.unreachablePatches > 0) plan["skipped"].push_back(unreachableSkip(scene, r));
+  }
+  return plan;
 }
 
 nlohmann::json patchAreaJson(const Patches& patches) {
@@ -229,6 +294,8 @@ void printInfo(const Scene& scene, bool asJson, std::ostream& out) {
   for (const auto& s : plan["skipped"])
     out << "  skip      " << s["name"].get<std::string>() << ": " << s["reason"].get<std::string>() << "\n";
   out << "  shadows   " << plan["shadows"]["method"].get<std::string>() << ": " << plan["shadows"]["reason"].get<std::string>() << "\n";
+  out << "  reach     " << plan["reachability"]["method"].get<std::string>() << ": "
+      << plan["reachability"]["reason"].get<std::string>() << "\n";
 }
 
 }  // namespace baker

@@ -6,6 +6,8 @@
 
 #include <nlohmann/json.hpp>
 
+#include "bspray/occluder.h"
+#include "bspray/portals.h"
 #include "level/level.h"
 #include "patch/patch.h"
 #include "surface/surface.h"
@@ -32,8 +34,18 @@ Scene prepareScene(const std::string& path, const PatchSettings& settings);
 nlohmann::json sceneJson(const Scene& scene);
 // Per node: name, triangles, surfaces, patches, area, and area-weighted emission/reflectance.
 nlohmann::json nodesJson(const Scene& scene);
-// The effects the scene calls for and the ones skipped, each with a reason.
-nlohmann::json planJson(const Scene& scene);
+// The effects the scene calls for and the ones skipped, each with a reason. With
+// `reachability`, also whether some surfaces no light can reach (planReachability, building the
+// solid BSP of a closed level); bake passes false and adds what it did itself.
+nlohmann::json planJson(const Scene& scene, bool reachability = true);
+
+// Issue 7's rule "surfaces no light can reach are not lit": plan.reachability, and *out filled
+// where it ran. `occluder`: the bake's shadow structure (its solid BSP is used), or null to build
+// the BSP here when the level is closed and `shadows` allows one.
+nlohmann::json planReachability(const Scene& scene, const std::string& shadows, const Occluder* occluder,
+                                Reachability* out);
+// The plan.skipped entry for patches left out by a reachability check.
+nlohmann::json unreachableSkip(const Scene& scene, const Reachability& r);
 // Smallest, median and largest patch area.
 nlohmann::json patchAreaJson(const Patches& patches);
 

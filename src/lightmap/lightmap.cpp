@@ -353,8 +353,9 @@ Lightmaps bakeLightmaps(const Level& level, const Surfaces& surfaces, const Patc
 
     // Emitters that can light this surface: some vertex in front of its plane, and some corner of
     // the surface in front of the emitter.
+    const bool dark = !split.darkSurface.empty() && split.darkSurface[sid];
     std::vector<uint32_t> mine;
-    for (uint32_t e = 0; e < emitters.size(); ++e)
+    for (uint32_t e = 0; e < emitters.size() && !dark; ++e)
       if (canLight(level, surfaces, P, sid, emitters[e].patch)) mine.push_back(e);
 
     // Indirect light on the patch-grid vertices: the mean of the non-empty cells around each.
@@ -551,6 +552,7 @@ Lightmaps bakeLightmaps(const Level& level, const Surfaces& surfaces, const Patc
             ea = eb;
           }
           for (const PunctualLight& l : level.lights) {
+            if (dark) break;
             glm::dvec3 dir(0.0);
             double dist = 0.0;
             const glm::dvec3 e = punctualIrradiance(l, x, s.normal, &dir, &dist);

@@ -50,6 +50,9 @@ struct LightmapSplit {
   std::vector<uint8_t> texelEmitter;  // per patch: 1 = its emission is recomputed per texel
   uint32_t texelEmitterSurfaces = 0, patchEmitterSurfaces = 0;
   std::string reason;
+  // Per surface (empty = none): no light can reach it (bspray/portals.h), so its texels are 0
+  // without a ray traced.
+  std::vector<uint8_t> darkSurface;
 };
 
 // Chooses the texel emitters: every emitting surface, brightest flux first, while the average

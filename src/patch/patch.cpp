@@ -327,4 +327,45 @@ Patches buildPatches(const Level& level, const Surfaces& surfaces, const PatchSe
   return out;
 }
 
+Patches subsetPatches(const Patches& from, const std::vector<uint8_t>& keep, std::vector<PatchId>* oldOf) {
+  BAKER_CHECK_EQ(keep.size(), from.size());
+  Patches to;
+  std::vector<PatchId> newOf(from.size(), kInvalidPatch);
+  oldOf->clear();
+  for (PatchId p = 0; p < from.size(); ++p) {
+    if (!keep[p]) continue;
+    newOf[p] = PatchId(oldOf->size());
+    oldOf->push_back(p);
+    to.surface.push_back(from.surface[p]);
+    to.node.push_back(from.node[p]);
+    to.area.push_back(from.area[p]);
+    to.centroid.push_back(from.centroid[p]);
+    to.normal.push_back(from.normal[p]);
+    to.reflectance.push_back(from.reflectance[p]);
+    to.emission.push_back(from.emission[p]);
+    for (uint32_t q = from.pieceOffsets[p]; q < from.pieceOffsets[p + 1]; ++q) {
+      to.vertices.insert(to.vertices.end(), from.vertices.begin() + from.vertexOffsets[q],
+                         from.vertices.begin() + from.vertexOffsets[q + 1]);
+      to.vertexOffsets.push_back(uint32_t(to.vertices.size()));
+    }
+    to.pieceOffsets.push_back(uint32_t(to.vertexOffsets.size() - 1));
+  }
+  // Patches are stored surface by surface, so each surface's kept patches stay one range.
+  const size_t surfaces = from.surfacePatchOffsets.size() - 1;
+  for (size_t s = 0; s < surfaces; ++s) {
+    uint32_t end = to.surfacePatchOffsets.back();
+    for (PatchId p = from.surfacePatchOffsets[s]; p < from.surfacePatchOffsets[s + 1]; ++p) end += keep[p] ? 1 : 0;
+    to.surfacePatchOffsets.push_back(end);
+  }
+  to.gridSize = from.gridSize;
+  to.cellOffsets = from.cellOffsets;
+  to.cellPatch.reserve(from.cellPatch.size());
+  for (PatchId c : from.cellPatch) to.cellPatch.push_back(c == kInvalidPatch ? kInvalidPatch : newOf[c]);
+  to.patchSize = from.patchSize;
+  to.mergedSlivers = from.mergedSlivers;
+  to.mergedPieces = from.mergedPieces;
+  to.warnings = from.warnings;
+  return to;
+}
+
 }  // namespace baker

@@ -65,4 +65,9 @@ double defaultPatchSize(const Surfaces& surfaces, double patchesPerLevel = 1000)
 
 Patches buildPatches(const Level& level, const Surfaces& surfaces, const PatchSettings& settings);
 
+// The patches with keep[p] set, in their order, with their pieces; surfaces keep their ids (a
+// surface may keep no patch) and grid cells of dropped patches become kInvalidPatch. oldOf[q] is
+// new patch q's index in `from`. For solving only the patches light can reach (issue 7).
+Patches subsetPatches(const Patches& from, const std::vector<uint8_t>& keep, std::vector<PatchId>* oldOf);
+
 }  // namespace baker
