@@ -8,6 +8,7 @@
 #include <random>
 
 #include "bspray/bsp.h"
+#include "bspray/portals.h"
 #include "scenes.h"
 
 using namespace baker;
@@ -36,6 +37,24 @@ void run(const char* name, const TestScene& s, int N) {
   std::printf("\n%s: %zu triangles; BSP %lu nodes, depth %u, %lu polygons after splits, built in %.3f s\n", name,
               s.level.triangleCount(), (unsigned long)bsp.stats.nodes, bsp.stats.depth,
               (unsigned long)bsp.stats.polygonsAfterSplits, bsp.stats.seconds);
+  // Portals and the flood fill (issue 7's reachability), from a light at the first empty point
+  // of the level's diagonal (the closed Cornell box has its own lamp).
+  {
+    Level lit = s.level;
+    for (double t = 0.05; t < 1.0; t += 0.05) {
+      const glm::dvec3 p = lit.boundsMin + t * (lit.boundsMax - lit.boundsMin);
+      if (bsp.solidAt(p)) continue;
+      PunctualLight l;
+      l.name = "probe";
+      l.position = p;
+      lit.lights.push_back(l);
+      break;
+    }
+    const Reachability r = findReachable(lit, s.patches, bsp);
+    std::printf("portals: %lu empty leaves, %lu portals, %lu regions (%lu lit), %lu unreachable patches, %.4f s (%zu patches)\n",
+                (unsigned long)r.emptyLeaves, (unsigned long)r.portals, (unsigned long)r.regions, (unsigned long)r.litRegions,
+                (unsigned long)r.unreachablePatches, r.seconds, s.patches.size());
+  }
   std::mt19937_64 rng(1);
   std::uniform_real_distribution<double> u(0.001, 0.999);
   std::vector<glm::dvec3> a, b;
@@ -71,8 +90,8 @@ void run(const char* name, const TestScene& s, int N) {
   t0 = now();
   int hitsP = 0;
   for (int k = 0; k + 8 <= N; k += 8) {
-    RTCRay8 r;
-    int valid[8];
+    alignas(32) RTCRay8 r;  // rtcOccluded8 needs 32-byte aligned rays and masks
+    alignas(32) int valid[8];
     for (int l = 0; l < 8; ++l) {
       const glm::dvec3 d = b[k + l] - a[k + l];
       const double len = glm::length(d);
