@@ -11,6 +11,7 @@
 
 #include "bspray/bsp.h"
 #include "bspray/occluder.h"
+#include "bspray/portals.h"
 #include "ff_util.h"
 #include "lightmap/lightmap.h"
 #include "solver/punctual.h"
@@ -408,6 +409,43 @@ TEST(Lightmaps, NoLightLeaksThroughAWallWithEitherShadowMethod) {
     }
     EXPECT_GT(litA, 0.05);  // about 5 W/m^2 x 0.06 m^2 of cube / (pi 0.8^2) below it
   }
+}
+
+TEST(Lightmaps, SourcesInOtherSealedRegionsAreNotTracedAndChangeNoTexel) {
+  // Two sealed rooms 1 cm apart, an emitting cube in room A and a point light in room B: both
+  // regions are lit, nothing is dark, but no texel of A can see B's light or B's texels A's
+  // cube. With the region bound (bspray/portals.h) those rays are not traced; each of them
+  // would have been blocked and added an exact 0, so every texel is bit-identical, with fewer rays.
+  GltfBuilder b;
+  const int grey = b.addMaterial({"grey", glm::dvec3(0.5)});
+  const int lamp = b.addMaterial({"lamp", glm::dvec3(0.0), glm::dvec3(1.0), 5.0});
+  b.addMesh(roomBox("roomA", {0, 0, 0}, {1, 1, 1}, grey));
+  b.addMesh(roomBox("roomB", {1.01f, 0, 0}, {2, 1, 1}, grey));
+  MeshSpec cube = boxMesh("lamp", 0.05f, 0.8f, 0.9f, lamp);
+  cube.translation = {0.5, 0.5, 0.0};
+  b.addMesh(cube);
+  b.addPointLight("bulbB", {1.5, 0.5, 0.7}, 1.0);
+  TestScene scene = makeScene(b, 0.1);
+  LightmapSettings ls;
+  ls.texelSize = 0.02;
+  Baked r = bake(scene, ls);
+  BspOccluder occ(buildSolidBsp(r.scene.level, r.scene.surfaces));
+  const Reachability reach = findReachable(r.scene.level, r.scene.patches, occ.tree());
+  ASSERT_TRUE(reach.decided) << reach.reason;
+  EXPECT_EQ(reach.regions, 2u);
+  EXPECT_EQ(reach.litRegions, 2u);
+  EXPECT_EQ(reach.unreachablePatches, 0u);
+  const Lightmaps all = bakeLightmaps(r.scene.level, r.scene.surfaces, r.scene.patches, r.solution, occ, r.split, ls);
+  LightmapSplit bounded = r.split;
+  bounded.surfaceRegions = surfaceRegions(r.scene.patches, reach);
+  bounded.patchRegions = reach.patchRegions;
+  bounded.lightRegions = reach.lightRegions;
+  const Lightmaps fewer = bakeLightmaps(r.scene.level, r.scene.surfaces, r.scene.patches, r.solution, occ, bounded, ls);
+  ASSERT_EQ(all.H.size(), fewer.H.size());
+  for (size_t t = 0; t < all.H.size(); ++t) ASSERT_EQ(all.H[t], fewer.H[t]) << "texel " << t;
+  EXPECT_LT(fewer.shadowRays, all.shadowRays);
+  std::printf("shadow rays: %lu with the region bound, %lu without\n", (unsigned long)fewer.shadowRays,
+              (unsigned long)all.shadowRays);
 }
 
 TEST(Lightmaps, ConvexRoomNeedsNoShadowRaysAndGivesTheSameTexels) {

@@ -265,6 +265,11 @@ nlohmann::json runBake(const BakeSettings& s, std::ostream& err, BakeArtifacts* 
     solverSettings.directEmitters = gather(split.texelEmitter, oldOf);
     split.darkSurface = darkSurfaces(scene.patches, reach);
   }
+  if (reach.decided) {  // sources only light the regions they are in, also where nothing is dark
+    split.surfaceRegions = surfaceRegions(scene.patches, reach);
+    split.patchRegions = reach.patchRegions;
+    split.lightRegions = reach.lightRegions;
+  }
   const Patches& SP = cut ? reachable : scene.patches;
   // Issue 7, open levels: the tolerance counts only light that can still land somewhere.
   solverSettings.absorbableTolerance = !s.simulateAll;

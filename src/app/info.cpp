@@ -156,7 +156,9 @@ nlohmann::json planReachability(const Scene& scene, const std::string& shadows, 
   }
   *out = findReachable(scene.level, scene.patches, *tree);
   j["method"] = "portals";
-  j["reason"] = out->decided ? out->reason : "not decided, every patch is solved: " + out->reason;
+  j["reason"] = out->decided ? out->reason + "; lightmap texels trace no ray to an emitter or light in a region their surface "
+                                             "does not face"
+                              : "not decided, every patch is solved: " + out->reason;
   j["regions"] = out->regions;
   j["lit_regions"] = out->litRegions;
   j["portals"] = out->portals;

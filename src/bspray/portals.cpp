@@ -13,6 +13,7 @@
 // (a patch's front, a portal's front or back); one with vertices on both sides is split.
 #include "bspray/portals.h"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <numeric>
@@ -215,11 +216,21 @@ Reachability findReachable(const Level& level, const Patches& P, const SolidBsp&
     for (uint32_t leaf : faces[p]) lit[regions.find(leaf)] = 1;
   }
   std::vector<uint32_t> near;
+  auto regionsOf = [&](const std::vector<uint32_t>& leaves) {
+    std::vector<uint32_t> ids;
+    for (uint32_t leaf : leaves) ids.push_back(regions.find(leaf));
+    std::sort(ids.begin(), ids.end());
+    ids.erase(std::unique(ids.begin(), ids.end()), ids.end());
+    return ids;
+  };
   for (const PunctualLight& l : level.lights) {
     near.clear();
     pointLeaves(t, l.position, std::max(t.epsilon, t.offset), &near);
     for (uint32_t leaf : near) lit[regions.find(leaf)] = 1;
+    r.lightRegions.push_back(regionsOf(near));
   }
+  r.patchRegions.resize(P.size());
+  for (PatchId p = 0; p < P.size(); ++p) r.patchRegions[p] = regionsOf(faces[p]);
   for (uint32_t leaf = 0; leaf < 2 * nodes; ++leaf)
     if (isEmpty[leaf] && regions.find(leaf) == leaf) {
       ++r.regions;
@@ -242,6 +253,15 @@ Reachability findReachable(const Level& level, const Patches& P, const SolidBsp&
   return done();
 }
 
+bool mayShareRegion(const std::vector<uint32_t>& a, const std::vector<uint32_t>& b) {
+  if (a.empty() || b.empty()) return true;
+  for (size_t i = 0, j = 0; i < a.size() && j < b.size();) {
+    if (a[i] == b[j]) return true;
+    (a[i] < b[j]) ? ++i : ++j;
+  }
+  return false;
+}
+
 std::vector<uint8_t> darkSurfaces(const Patches& P, const Reachability& r) {
   std::vector<uint8_t> dark(P.surfacePatchOffsets.size() - 1, 0);
   for (size_t f = 0; f + 1 < P.surfacePatchOffsets.size(); ++f) {
@@ -250,6 +270,24 @@ std::vector<uint8_t> darkSurfaces(const Patches& P, const Reachability& r) {
     dark[f] = none;
   }
   return dark;
+}
+
+std::vector<std::vector<uint32_t>> surfaceRegions(const Patches& P, const Reachability& r) {
+  std::vector<std::vector<uint32_t>> out(P.surfacePatchOffsets.size() - 1);
+  if (r.patchRegions.size() != P.size()) return out;
+  for (size_t f = 0; f < out.size(); ++f) {
+    std::vector<uint32_t>& ids = out[f];
+    for (PatchId p = P.surfacePatchOffsets[f]; p < P.surfacePatchOffsets[f + 1]; ++p) {
+      if (r.patchRegions[p].empty()) {  // unknown: the surface bounds nothing
+        ids.clear();
+        break;
+      }
+      ids.insert(ids.end(), r.patchRegions[p].begin(), r.patchRegions[p].end());
+    }
+    std::sort(ids.begin(), ids.end());
+    ids.erase(std::unique(ids.begin(), ids.end()), ids.end());
+  }
+  return out;
 }
 
 }  // namespace baker

@@ -31,8 +31,15 @@ struct Reachability {
   uint64_t unreachablePatches = 0;
   double unreachableArea = 0.0;
   std::vector<uint8_t> reachable;  // per patch: 1 = some region it faces holds a light source
+  // Per patch and per punctual light: the regions it faces or lies in (sorted ids; empty when not
+  // decided, or for a patch facing no empty leaf: unknown, so it bounds nothing).
+  std::vector<std::vector<uint32_t>> patchRegions, lightRegions;
   double seconds = 0.0;
 };
+
+// True when two region lists share a region, or either is empty (unknown): whether a light
+// source there could see a point here at all.
+bool mayShareRegion(const std::vector<uint32_t>& a, const std::vector<uint32_t>& b);
 
 // Flood fill over the portals of `bsp` from the empty cells in front of every emitting patch and
 // around every point or spot light. Not decided (everything reachable) when a directional light
@@ -42,5 +49,7 @@ Reachability findReachable(const Level& level, const Patches& patches, const Sol
 
 // Per surface: 1 when none of its patches is reachable (its texels need no light at all).
 std::vector<uint8_t> darkSurfaces(const Patches& patches, const Reachability& r);
+// Per surface: the union of its patches' regions, empty (unknown) if any patch's is unknown.
+std::vector<std::vector<uint32_t>> surfaceRegions(const Patches& patches, const Reachability& r);
 
 }  // namespace baker

@@ -20,6 +20,7 @@
 #include <glm/glm.hpp>
 
 #include "bspray/occluder.h"
+#include "bspray/portals.h"
 #include "common/parallel.h"
 #include "level/level.h"
 #include "patch/patch.h"
@@ -53,6 +54,10 @@ struct LightmapSplit {
   // Per surface (empty = none): no light can reach it (bspray/portals.h), so its texels are 0
   // without a ray traced.
   std::vector<uint8_t> darkSurface;
+  // Regions of empty space (bspray/portals.h; all empty = no bound): per surface, per patch (the
+  // emitters'), per punctual light. A source that shares no region with a surface cannot see
+  // it: every ray between them would be blocked, so none is traced.
+  std::vector<std::vector<uint32_t>> surfaceRegions, patchRegions, lightRegions;
 };
 
 // Chooses the texel emitters: every emitting surface, brightest flux first, while the average
