@@ -90,6 +90,20 @@ MeshSpec boxMesh(const std::string& name, float a, float lo, float hi, int mater
   return m;
 }
 
+// Two sealed grey rooms side by side, 1 cm apart (a wall 1 cm thick; coincident walls would
+// make non-manifold edges, so no closed level), a small emitting cube hanging in room A.
+GltfBuilder twoSealedRooms() {
+  GltfBuilder b;
+  const int grey = b.addMaterial({"grey", glm::dvec3(0.5)});
+  const int lamp = b.addMaterial({"lamp", glm::dvec3(0.0), glm::dvec3(1.0), 5.0});
+  b.addMesh(roomBox("roomA", {0, 0, 0}, {1, 1, 1}, grey));
+  b.addMesh(roomBox("roomB", {1.01f, 0, 0}, {2, 1, 1}, grey));
+  MeshSpec cube = boxMesh("lamp", 0.05f, 0.8f, 0.9f, lamp);
+  cube.translation = {0.5, 0.5, 0.0};
+  b.addMesh(cube);
+  return b;
+}
+
 }  // namespace
 
 TEST(Lightmaps, FloorUnderAPointLightFollowsTheInverseSquareLaw) {
@@ -369,19 +383,10 @@ TEST(Lightmaps, CornellBoxTexelsAgreeWithThePatchSolutionAndFilesAreWhole) {
 }
 
 TEST(Lightmaps, NoLightLeaksThroughAWallWithEitherShadowMethod) {
-  // Two sealed rooms side by side, 1 cm apart (a wall 1 cm thick; coincident walls would make
-  // non-manifold edges, so no closed level), a small emitting cube hanging in room A: every object is a closed solid, so
+  // Two sealed rooms with a lamp in A (twoSealedRooms): every object is a closed solid, so
   // the solid BSP applies. Room B can receive nothing: its texels must be exactly 0, with the BSP
   // and with Embree alike; room A is lit.
-  GltfBuilder b;
-  const int grey = b.addMaterial({"grey", glm::dvec3(0.5)});
-  const int lamp = b.addMaterial({"lamp", glm::dvec3(0.0), glm::dvec3(1.0), 5.0});
-  b.addMesh(roomBox("roomA", {0, 0, 0}, {1, 1, 1}, grey));
-  b.addMesh(roomBox("roomB", {1.01f, 0, 0}, {2, 1, 1}, grey));
-  MeshSpec cube = boxMesh("lamp", 0.05f, 0.8f, 0.9f, lamp);
-  cube.translation = {0.5, 0.5, 0.0};
-  b.addMesh(cube);
-  TestScene scene = makeScene(b, 0.1);
+  TestScene scene = makeScene(twoSealedRooms(), 0.1);
   ASSERT_TRUE(checkClosed(scene.surfaces).closed);
   LightmapSettings ls;
   ls.texelSize = 0.02;
@@ -416,14 +421,7 @@ TEST(Lightmaps, SourcesInOtherSealedRegionsAreNotTracedAndChangeNoTexel) {
   // regions are lit, nothing is dark, but no texel of A can see B's light or B's texels A's
   // cube. With the region bound (bspray/portals.h) those rays are not traced; each of them
   // would have been blocked and added an exact 0, so every texel is bit-identical, with fewer rays.
-  GltfBuilder b;
-  const int grey = b.addMaterial({"grey", glm::dvec3(0.5)});
-  const int lamp = b.addMaterial({"lamp", glm::dvec3(0.0), glm::dvec3(1.0), 5.0});
-  b.addMesh(roomBox("roomA", {0, 0, 0}, {1, 1, 1}, grey));
-  b.addMesh(roomBox("roomB", {1.01f, 0, 0}, {2, 1, 1}, grey));
-  MeshSpec cube = boxMesh("lamp", 0.05f, 0.8f, 0.9f, lamp);
-  cube.translation = {0.5, 0.5, 0.0};
-  b.addMesh(cube);
+  GltfBuilder b = twoSealedRooms();
   b.addPointLight("bulbB", {1.5, 0.5, 0.7}, 1.0);
   TestScene scene = makeScene(b, 0.1);
   LightmapSettings ls;
