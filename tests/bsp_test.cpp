@@ -12,6 +12,8 @@
 #include "bspray/portals.h"
 #include "common/error.h"
 #include "ff_util.h"
+#include "solver/punctual.h"
+#include "solver/solver.h"
 
 using namespace baker;
 using namespace baker::test;
@@ -305,4 +307,56 @@ TEST(Portals, EveryLightSourceSeedsItsRegionAndDirectionalLightsDecideNothing) {
   EXPECT_FALSE(r.decided);
   EXPECT_NE(r.reason.find("directional"), std::string::npos) << r.reason;
   EXPECT_EQ(std::count(r.reachable.begin(), r.reachable.end(), 1), long(s.patches.size()));
+}
+
+TEST(Portals, UnreachablePatchesReceiveNothingInTheFullSolution) {
+  // The rule's claim against an independent method: random closed levels of unit cells, a
+  // 4 x 2 grid of room slots (2 x 2 x 2 cells each, walls one cell thick), each slot a room
+  // with probability 0.8, neighbours along x joined by a one-cell doorway with probability 0.5:
+  // rooms joined and sealed in every pattern. A point light in a random room. Every patch the
+  // portals call unreachable must receive exactly nothing in a full progressive solve on
+  // hemicube rows (to 1e-9 unshot): no row of a lit patch may put anything on it, so no bounce
+  // either. And the rule must find something on some levels, or the test proves nothing.
+  std::mt19937_64 rng(2026);
+  std::bernoulli_distribution room(0.8), door(0.5);
+  int closedLevels = 0, withDark = 0;
+  for (int trial = 0; trial < 12; ++trial) {
+    std::vector<glm::ivec3> cells;
+    bool slot[4][2];
+    for (int i = 0; i < 4; ++i)
+      for (int j = 0; j < 2; ++j) {
+        slot[i][j] = room(rng);
+        for (int dx = 0; dx < 2 && slot[i][j]; ++dx)
+          for (int dz = 0; dz < 2; ++dz)
+            for (int y = 0; y < 2; ++y) cells.push_back({3 * i + dx, y, 3 * j + dz});
+      }
+    for (int i = 0; i + 1 < 4; ++i)
+      for (int j = 0; j < 2; ++j)
+        if (slot[i][j] && slot[i + 1][j] && door(rng)) cells.push_back({3 * i + 2, 0, 3 * j});
+    if (cells.size() < 2) continue;
+    GltfBuilder b;
+    b.addMesh(voxelRooms("cells", cells, 1.0f, b.addMaterial({"grey", glm::dvec3(0.7)})));
+    const glm::ivec3 c = cells[std::uniform_int_distribution<size_t>(0, cells.size() - 1)(rng)];
+    b.addPointLight("bulb", glm::dvec3(c) + glm::dvec3(0.37, 0.61, 0.53), 5.0);
+    const TestScene s = makeScene(b, 0.5);
+    if (!checkClosed(s.surfaces).closed) continue;
+    ++closedLevels;
+    EmbreeOccluder occ(s.patches, s.level.size());
+    const Reachability r = findReachable(s.level, s.patches, buildSolidBsp(s.level, s.surfaces));
+    ASSERT_TRUE(r.decided) << r.reason;
+    withDark += r.unreachablePatches > 0;
+    const auto H0 = directPunctualIrradiance(s.level, s.patches, occ, 1, 0);
+    auto engine = makeFormFactorEngine(s.patches, FormFactorSettings{}, s.level.size());
+    SolverSettings ss;
+    ss.tolerance = 1e-9;
+    const Radiosity full = solveProgressive(s.patches, *engine, H0, ss);
+    for (PatchId p = 0; p < s.patches.size(); ++p) {
+      if (r.reachable[p]) continue;
+      ASSERT_EQ(full.H[p], glm::dvec3(0.0)) << "trial " << trial << ": patch " << p << " at " << s.patches.centroid[p].x << " "
+                                            << s.patches.centroid[p].y << " " << s.patches.centroid[p].z;
+    }
+  }
+  std::printf("%d closed levels of 12, %d with unreachable patches\n", closedLevels, withDark);
+  EXPECT_EQ(closedLevels, 12);  // the slots never touch along an edge only
+  EXPECT_GE(withDark, 3);
 }
