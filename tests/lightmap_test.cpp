@@ -241,17 +241,23 @@ TEST(Lightmaps, CornellBoxTexelsAgreeWithThePatchSolutionAndFilesAreWhole) {
     });
   }
 
-  // A second method: the area-weighted texel H of each node against the patch solution's. The
-  // patches' direct part comes from hemicubes (0.5-2% pixel and proximity error at res 128),
-  // the texels' from exact contour integrals, so they agree to a few percent, not to rounding.
+  // A second method: the flux each node's texels receive against the patch solution's (per unit
+  // of the node's area). Texels enclosed in a solid (the floor under the blocks) count nothing:
+  // no light lands there, though they carry their neighbours' value for filtering. The patches'
+  // direct part comes from hemicubes (0.5-2% pixel and proximity error at res 128), the texels'
+  // from exact contour integrals, so they agree to a few percent, not to rounding (measured
+  // texel/patch 0.986-1.001 over the nodes; bound 4%).
+  const EmbreeOccluder occ(P, r.scene.level.size());
   std::vector<glm::dvec3> texelH(r.scene.level.nodes.size(), glm::dvec3(0.0)), patchH = texelH;
   std::vector<double> texelA(texelH.size(), 0.0), patchA(texelH.size(), 0.0);
   for (SurfaceId s = 0; s < m.surfaces.size(); ++s) {
     const NodeId node = r.scene.surfaces.surfaces[s].node;
     const double ta = m.surfaces[s].texelSize * m.surfaces[s].texelSize;
-    forEachTexel(r, s, [&](int, int, uint64_t t) {
-      texelH[node] += double(m.coverage[t]) * ta * glm::dvec3(m.H[t]);
+    const glm::dvec3 normal = r.scene.surfaces.surfaces[s].normal;
+    forEachTexel(r, s, [&](int i, int j, uint64_t t) {
       texelA[node] += double(m.coverage[t]) * ta;
+      if (m.coverage[t] > 0.0f && !occ.enclosed(texelCentre(r, s, i, j), normal))
+        texelH[node] += double(m.coverage[t]) * ta * glm::dvec3(m.H[t]);
     });
   }
   for (PatchId p = 0; p < P.size(); ++p) {
@@ -265,6 +271,7 @@ TEST(Lightmaps, CornellBoxTexelsAgreeWithThePatchSolutionAndFilesAreWhole) {
     for (int c = 0; c < 3; ++c) {
       const double a = texelH[n][c] / texelA[n], b = patchH[n][c] / patchA[n];
       EXPECT_NEAR(a, b, 0.04 * b) << "channel " << c;
+      if (c == 0) std::printf("%-12s texel flux / patch flux %.4f\n", r.scene.level.nodes[n].name.c_str(), a / b);
     }
   }
 
@@ -444,6 +451,58 @@ TEST(Lightmaps, SourcesInOtherSealedRegionsAreNotTracedAndChangeNoTexel) {
   EXPECT_LT(fewer.shadowRays, all.shadowRays);
   std::printf("shadow rays: %lu with the region bound, %lu without\n", (unsigned long)fewer.shadowRays,
               (unsigned long)all.shadowRays);
+}
+
+TEST(Lightmaps, IndirectLightAtABlockBaseIsTheExposedPartsLight) {
+  // A closed-form case for contact: a 2 x 2 x 1 room whose every surface emits E = 1 and
+  // reflects nothing, with a 0.6 x 0.6 x 0.4 block (five faces, open below, like the Cornell
+  // blocks) standing on the floor. Every visible point sees emitting surfaces over its whole
+  // hemisphere, so H = E exactly, right up to the block's base. All emitters are left to the
+  // patch solution (budget 0), so texel H is the interpolated patch H alone. The block's edges
+  // (x, y = 0.7 and 1.3) cut the 0.2 floor patches exactly in half (the 4 x 4 exposure grid
+  // measures that exactly): such a patch received E on its exposed half only, so its H is E / 2.
+  // Without dividing by the exposed share the texels beside the block showed 0.72 E; with it,
+  // 0.9964 E (bound 0.98). Every floor texel outside the footprint (one texel of margin) and at
+  // least one patch from the walls must be E within 3%: measured 2.04%, the hemicube's aliasing
+  // and its proximity error next to the walls (at the room's own corners texels read 0.94 E;
+  // that is not contact, and is left out here).
+  GltfBuilder b;
+  const int glow = b.addMaterial({"glow", glm::dvec3(0.0), glm::dvec3(1.0), 1.0});
+  b.addMesh(roomBox("room", {0, 0, 0}, {2, 2, 1}, glow));
+  MeshSpec block = boxMesh("block", 0.3f, 0.0f, 0.4f, glow);
+  // Without its bottom (boxMesh's second face: z = lo, facing down).
+  block.indices.erase(block.indices.begin() + 6, block.indices.begin() + 12);
+  block.translation = {1.0, 1.0, 0.0};
+  b.addMesh(block);
+  LightmapSettings ls;
+  ls.texelSize = 0.02;
+  ls.texelEmitterBudget = 0.0;
+  Baked r = bake(makeScene(b, 0.2), ls);
+  const SurfaceId floor = [&] {
+    for (SurfaceId f = 0; f < r.scene.surfaces.surfaces.size(); ++f)
+      if (r.scene.surfaces.surfaces[f].normal.z > 0.9 && r.scene.surfaces.surfaces[f].area > 3.0) return f;
+    ADD_FAILURE() << "no floor";
+    return SurfaceId(0);
+  }();
+  double worst = 0.0, nearBlockMin = 1e300;
+  int checked = 0;
+  const double margin = 0.02;
+  forEachTexel(r, floor, [&](int i, int j, uint64_t t) {
+    if (!(r.maps.coverage[t] >= 1.0f)) return;
+    const glm::dvec3 c = texelCentre(r, floor, i, j);
+    const double dx = std::abs(c.x - 1.0), dy = std::abs(c.y - 1.0);
+    if (dx < 0.3 + margin + 0.01 && dy < 0.3 + margin + 0.01) return;  // under the block or its edge texels
+    if (std::max(dx, dy) > 0.8) return;  // the room's own edges: the hemicube's proximity error, not contact
+    ++checked;
+    const double h = r.maps.H[t].x;
+    worst = std::max(worst, std::abs(h - 1.0));
+    if (std::max(dx, dy) < 0.45) nearBlockMin = std::min(nearBlockMin, h);
+  });
+  std::printf("floor texels checked %d: max |H - E| = %.4f, smallest H within 0.15 of the block %.4f\n", checked, worst,
+              nearBlockMin);
+  EXPECT_GT(checked, 5000);
+  EXPECT_LT(worst, 0.03);
+  EXPECT_GT(nearBlockMin, 0.98);
 }
 
 TEST(Lightmaps, ConvexRoomNeedsNoShadowRaysAndGivesTheSameTexels) {

@@ -5,6 +5,8 @@
 #include <embree3/rtcore.h>
 
 #include <algorithm>
+#include <limits>
+#include <vector>
 
 #include "bspray/occluder.h"
 #include "common/error.h"
@@ -16,6 +18,7 @@ struct EmbreeOccluder::Impl {
   RTCDevice device = nullptr;
   RTCScene scene = nullptr;
   glm::dvec3 centre{0.0};
+  std::vector<glm::dvec3> triangleNormal;  // per Embree primitive: its patch's front normal
   ~Impl() {
     if (scene) rtcReleaseScene(scene);
     if (device) rtcReleaseDevice(device);
@@ -48,8 +51,13 @@ EmbreeOccluder::EmbreeOccluder(const Patches& patches, double L)
   uint32_t* ib = static_cast<uint32_t*>(rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3,
                                                                 3 * sizeof(uint32_t), std::max<size_t>(1, triangles)));
   size_t t = 0;
+  impl_->triangleNormal.reserve(triangles);
+  std::vector<PatchId> pieceOwner(patches.vertexOffsets.size() - 1);
+  for (PatchId p = 0; p < patches.size(); ++p)
+    for (uint32_t q = patches.pieceOffsets[p]; q < patches.pieceOffsets[p + 1]; ++q) pieceOwner[q] = p;
   for (uint32_t q = 0; q + 1 < patches.vertexOffsets.size(); ++q)
     for (uint32_t v = patches.vertexOffsets[q] + 1; v + 1 < patches.vertexOffsets[q + 1]; ++v, ++t) {
+      impl_->triangleNormal.push_back(patches.normal[pieceOwner[q]]);
       ib[3 * t] = patches.vertexOffsets[q];
       ib[3 * t + 1] = v;
       ib[3 * t + 2] = v + 1;
@@ -127,6 +135,33 @@ void EmbreeOccluder::occludedMany(const glm::dvec3& a, const glm::dvec3* ends, s
     rtcOccluded8(valid, impl_->scene, &ctx, &r);
     for (int l = 0; l < 8 && base + size_t(l) < n; ++l) blocked[base + size_t(l)] = valid[l] && !(r.tfar[l] >= 0.0f);
   }
+}
+
+bool EmbreeOccluder::enclosed(const glm::dvec3& p, const glm::dvec3& n) const {
+  const glm::dvec3 t = glm::normalize(std::abs(n.x) < 0.6 ? glm::cross(n, glm::dvec3(1, 0, 0)) : glm::cross(n, glm::dvec3(0, 1, 0)));
+  const glm::dvec3 b = glm::cross(n, t);
+  const double c = 0.5, sn = 0.8660254037844386;  // cos and sin of 60 degrees
+  const glm::dvec3 dirs[5] = {n, c * n + sn * t, c * n - sn * t, c * n + sn * b, c * n - sn * b};
+  const glm::dvec3 o = p - impl_->centre;
+  for (const glm::dvec3& d : dirs) {
+    RTCIntersectContext ctx;
+    rtcInitIntersectContext(&ctx);
+    RTCRayHit rh{};
+    rh.ray.org_x = float(o.x);
+    rh.ray.org_y = float(o.y);
+    rh.ray.org_z = float(o.z);
+    rh.ray.dir_x = float(d.x);
+    rh.ray.dir_y = float(d.y);
+    rh.ray.dir_z = float(d.z);
+    rh.ray.tnear = float(offset_);
+    rh.ray.tfar = std::numeric_limits<float>::infinity();
+    rh.ray.mask = ~0u;
+    rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
+    rtcIntersect1(impl_->scene, &ctx, &rh);
+    if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) return false;  // escapes: open space
+    if (glm::dot(d, impl_->triangleNormal[rh.hit.primID]) <= 0.0) return false;  // a front face: open space
+  }
+  return true;
 }
 
 }  // namespace baker

@@ -29,6 +29,10 @@ class Occluder {
   virtual void occludedMany(const glm::dvec3& a, const glm::dvec3* ends, size_t n, uint8_t* blocked) const {
     for (size_t k = 0; k < n; ++k) blocked[k] = occluded(a, ends[k]);
   }
+  // True when the point just in front of a surface at p (unit normal n) lies inside a solid:
+  // the floor under a block standing on it. Light cannot land there, so a patch's flux belongs
+  // to its other, exposed part (lightmaps). False where unsure.
+  virtual bool enclosed(const glm::dvec3& p, const glm::dvec3& n) const = 0;
   virtual const char* name() const = 0;
 };
 
@@ -40,6 +44,7 @@ class NoOccluder final : public Occluder {
   void occludedMany(const glm::dvec3&, const glm::dvec3*, size_t n, uint8_t* blocked) const override {
     std::fill(blocked, blocked + n, uint8_t(0));
   }
+  bool enclosed(const glm::dvec3&, const glm::dvec3&) const override { return false; }  // no solid in a convex room
   const char* name() const override { return "none"; }
 };
 
@@ -63,6 +68,11 @@ class EmbreeOccluder final : public Occluder {
   bool occludedRay(const glm::dvec3& a, const glm::dvec3& dir, double maxDistance) const override;
   // rtcOccluded8 packets of the segments (1.7x the single-ray rate in bench/bsp_bench).
   void occludedMany(const glm::dvec3& a, const glm::dvec3* ends, size_t n, uint8_t* blocked) const override;
+  // Five rays over the hemisphere (the normal and four at 60 degrees from it): enclosed when
+  // every one first hits the back of a surface, as from inside a closed solid. One ray that
+  // escapes or meets a front face means open space (a crack in an open level cannot make a
+  // visible point look enclosed unless all five go through cracks).
+  bool enclosed(const glm::dvec3& p, const glm::dvec3& n) const override;
   const char* name() const override { return "embree"; }
   double offset() const { return offset_; }
 

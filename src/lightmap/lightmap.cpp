@@ -329,9 +329,25 @@ Lightmaps bakeLightmaps(const Level& level, const Surfaces& surfaces, const Patc
     emitterTriOffset[s + 1] = uint32_t(emitterTri.size());
   }
 
-  // Indirect part per patch: never negative (rounding, or a direct estimate above the total).
+  // Indirect part per patch: never negative (rounding, or a direct estimate above the total),
+  // and carried by the patch's exposed part only. A patch half under a block received its flux
+  // on the visible half alone (the hemicube never saw the other), but its H spreads that flux
+  // over its whole area: half the light the visible texels should get. So H is divided by the
+  // share of the patch that is not enclosed in a solid (Occluder::enclosed at a k x k grid of
+  // sub-points, k = 4: shares in steps of about 1/16). A patch with no exposed point keeps no
+  // indirect light and is left out of the interpolation, like a patch nothing reached.
   std::vector<glm::dvec3> indirect(P.size());
-  for (PatchId p = 0; p < P.size(); ++p) indirect[p] = glm::max(r.H[p] - r.Hdirect[p], glm::dvec3(0.0));
+  std::vector<uint8_t> exposedAny(P.size(), 1);
+  parallelFor(P.size(), settings.threads, [&](size_t p, unsigned) {
+    std::vector<SubSample> sub;
+    patchSubSamples(P, PatchId(p), 4, &sub);
+    double exposed = 0.0;
+    for (const SubSample& q : sub)
+      if (!occluder.enclosed(q.point, P.normal[p])) exposed += q.weight;
+    const glm::dvec3 h = glm::max(r.H[p] - r.Hdirect[p], glm::dvec3(0.0));
+    exposedAny[p] = exposed > 0.0;
+    indirect[p] = exposed > 0.0 ? h / std::min(1.0, exposed) : glm::dvec3(0.0);
+  });
 
   const double far = 2.0 * level.size() + 1.0;
   const bool clear = dynamic_cast<const NoOccluder*>(&occluder) != nullptr;
@@ -375,7 +391,9 @@ Lightmaps bakeLightmaps(const Level& level, const Surfaces& surfaces, const Patc
     bool surfaceLit = false;
     for (PatchId p = P.surfacePatchOffsets[sid]; p < P.surfacePatchOffsets[sid + 1] && !surfaceLit; ++p)
       surfaceLit = r.H[p] != glm::dvec3(0.0);
-    auto usable = [&](PatchId p) { return p != kInvalidPatch && (!surfaceLit || r.H[p] != glm::dvec3(0.0)); };
+    auto usable = [&](PatchId p) {
+      return p != kInvalidPatch && exposedAny[p] && (!surfaceLit || r.H[p] != glm::dvec3(0.0));
+    };
     const glm::ivec2 g = P.gridSize[sid];
     const glm::dvec2 ext = s.boundsMax - s.boundsMin;
     const glm::dvec2 cell(ext.x / g.x, ext.y / g.y);
