@@ -360,3 +360,26 @@ TEST(Portals, UnreachablePatchesReceiveNothingInTheFullSolution) {
   EXPECT_EQ(closedLevels, 12);  // the slots never touch along an edge only
   EXPECT_GE(withDark, 3);
 }
+
+TEST(Portals, RegionsDoNotDependOnScaleOrPosition) {
+  // The sealed two-room level at 0.1 mm cells, at 10 km cells, and 1000 km from the origin: the
+  // portal step's thresholds are relative to the level's size, so the same 2 regions and the
+  // same unreachable share (exactly half the walls' area) come out every time.
+  for (const auto& [cell, shift] : std::vector<std::pair<float, double>>{{1e-4f, 0.0}, {1e4f, 0.0}, {1.0f, 1e6}}) {
+    SCOPED_TRACE(cell);
+    GltfBuilder b;
+    MeshSpec rooms = voxelRooms("rooms", twoRoomCells(false), cell, -1);
+    rooms.translation = {shift, shift, -shift};
+    b.addMesh(rooms);
+    b.addPointLight("lamp", glm::dvec3(1.5, 1.5, 1.5) * double(cell) + glm::dvec3(shift, shift, -shift), 10.0);
+    const TestScene s = makeScene(b, 0.5 * cell);
+    ASSERT_TRUE(checkClosed(s.surfaces).closed);
+    const Reachability r = findReachable(s.level, s.patches, buildSolidBsp(s.level, s.surfaces));
+    ASSERT_TRUE(r.decided) << r.reason;
+    EXPECT_EQ(r.regions, 2u);
+    EXPECT_EQ(r.litRegions, 1u);
+    double total = 0.0;
+    for (double a : s.patches.area) total += a;
+    EXPECT_NEAR(r.unreachableArea / total, 0.5, 1e-6);  // float positions: rounding of the areas
+  }
+}
