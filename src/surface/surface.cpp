@@ -30,9 +30,11 @@ struct CellKey {
   int64_t x, y, z;
   bool operator==(const CellKey&) const = default;
 };
+// Teschner et al. 2003's spatial hash, in unsigned arithmetic: cell indices of a level far from
+// the origin (1000 km at a 10 um weld tolerance is 1e11 cells) overflow a signed product.
 struct CellHash {
   size_t operator()(const CellKey& k) const {
-    return size_t(k.x * 73856093) ^ size_t(k.y * 19349663) ^ size_t(k.z * 83492791);
+    return size_t(uint64_t(k.x) * 73856093u) ^ size_t(uint64_t(k.y) * 19349663u) ^ size_t(uint64_t(k.z) * 83492791u);
   }
 };
 
@@ -43,10 +45,10 @@ std::vector<uint32_t> weld(const std::vector<glm::dvec3>& corners, double tol, u
   std::unordered_map<CellKey, std::vector<uint32_t>, CellHash> grid;
   grid.reserve(corners.size());
   const double cell = std::max(tol, 1e-300);
-  auto keyOf = [&](const glm::dvec3& p) {
-    return CellKey{int64_t(std::floor(p.x / cell)), int64_t(std::floor(p.y / cell)),
-                   int64_t(std::floor(p.z / cell))};
-  };
+  // Clamped before the conversion, which is undefined past int64's range: cells clamped together
+  // only share a bucket, which costs distance checks, not correctness.
+  auto index = [&](double x) { return int64_t(std::clamp(std::floor(x / cell), -4.0e18, 4.0e18)); };
+  auto keyOf = [&](const glm::dvec3& p) { return CellKey{index(p.x), index(p.y), index(p.z)}; };
   const double tol2 = tol * tol;
   for (size_t i = 0; i < corners.size(); ++i) {
     const glm::dvec3& p = corners[i];
