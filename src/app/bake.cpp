@@ -263,7 +263,6 @@ nlohmann::json runBake(const BakeSettings& s, std::ostream& err, BakeArtifacts* 
     reachable = subsetPatches(scene.patches, reach.reachable, &oldOf);
     directH = gather(prep.directH, oldOf);
     solverSettings.directEmitters = gather(split.texelEmitter, oldOf);
-    split.darkSurface = darkSurfaces(scene.patches, reach);
   }
   if (reach.decided) {  // sources only light the regions they are in, also where nothing is dark
     split.surfaceRegions = surfaceRegions(scene.patches, reach);

@@ -369,19 +369,18 @@ Lightmaps bakeLightmaps(const Level& level, const Surfaces& surfaces, const Patc
 
     // Emitters that can light this surface: some vertex in front of its plane, and some corner of
     // the surface in front of the emitter.
-    const bool dark = !split.darkSurface.empty() && split.darkSurface[sid];
     static const std::vector<uint32_t> kUnknown;
     const std::vector<uint32_t>& myRegions = split.surfaceRegions.empty() ? kUnknown : split.surfaceRegions[sid];
     auto sourceRegions = [](const std::vector<std::vector<uint32_t>>& all, size_t k) -> const std::vector<uint32_t>& {
       return all.empty() ? kUnknown : all[k];
     };
     std::vector<uint32_t> mine;
-    for (uint32_t e = 0; e < emitters.size() && !dark; ++e)
+    for (uint32_t e = 0; e < emitters.size(); ++e)
       if (canLight(level, surfaces, P, sid, emitters[e].patch) &&
           mayShareRegion(myRegions, sourceRegions(split.patchRegions, emitters[e].patch)))
         mine.push_back(e);
     std::vector<uint8_t> lightSeen(level.lights.size(), 0);
-    for (size_t k = 0; k < level.lights.size() && !dark; ++k)
+    for (size_t k = 0; k < level.lights.size(); ++k)
       lightSeen[k] = mayShareRegion(myRegions, sourceRegions(split.lightRegions, k));
 
     // Indirect light on the patch-grid vertices: the mean of the non-empty cells around each.

@@ -51,12 +51,10 @@ struct LightmapSplit {
   std::vector<uint8_t> texelEmitter;  // per patch: 1 = its emission is recomputed per texel
   uint32_t texelEmitterSurfaces = 0, patchEmitterSurfaces = 0;
   std::string reason;
-  // Per surface (empty = none): no light can reach it (bspray/portals.h), so its texels are 0
-  // without a ray traced.
-  std::vector<uint8_t> darkSurface;
   // Regions of empty space (bspray/portals.h; all empty = no bound): per surface, per patch (the
   // emitters'), per punctual light. A source that shares no region with a surface cannot see
-  // it: every ray between them would be blocked, so none is traced.
+  // it: every ray between them would be blocked, so none is traced. A surface no light can reach
+  // faces only regions without a source, so it traces nothing and its texels are 0.
   std::vector<std::vector<uint32_t>> surfaceRegions, patchRegions, lightRegions;
 };
 
