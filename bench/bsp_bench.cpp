@@ -16,7 +16,9 @@ using namespace baker::test;
 
 namespace {
 
-double now() { return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count(); }
+double now() {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
+}
 
 // A sealed 10 x 10 x 3 room with a k x k grid of closed boxes floating above the floor.
 GltfBuilder sealedFurnished(int k) {
@@ -25,8 +27,10 @@ GltfBuilder sealedFurnished(int k) {
   for (int i = 0; i < k; ++i)
     for (int j = 0; j < k; ++j) {
       const float x = 0.5f + 9.0f * i / k, y = 0.5f + 9.0f * j / k, s = 9.0f / k * 0.6f;
-      MeshSpec box = roomBox("box", {x, y, 0.2f + 0.1f * ((i + j) % 5)}, {x + s, y + s * 0.8f, 1.0f + 0.3f * ((i * j) % 4)}, -1);
-      for (size_t t = 0; t < box.indices.size(); t += 3) std::swap(box.indices[t + 1], box.indices[t + 2]);
+      MeshSpec box = roomBox("box", {x, y, 0.2f + 0.1f * ((i + j) % 5)},
+                             {x + s, y + s * 0.8f, 1.0f + 0.3f * ((i * j) % 4)}, -1);
+      for (size_t t = 0; t < box.indices.size(); t += 3)
+        std::swap(box.indices[t + 1], box.indices[t + 2]);
       b.addMesh(box);
     }
   return b;
@@ -34,9 +38,10 @@ GltfBuilder sealedFurnished(int k) {
 
 void run(const char* name, const TestScene& s, int N) {
   const SolidBsp bsp = buildSolidBsp(s.level, s.surfaces);
-  std::printf("\n%s: %zu triangles; BSP %lu nodes, depth %u, %lu polygons after splits, built in %.3f s\n", name,
-              s.level.triangleCount(), (unsigned long)bsp.stats.nodes, bsp.stats.depth,
-              (unsigned long)bsp.stats.polygonsAfterSplits, bsp.stats.seconds);
+  std::printf(
+      "\n%s: %zu triangles; BSP %lu nodes, depth %u, %lu polygons after splits, built in %.3f s\n",
+      name, s.level.triangleCount(), (unsigned long)bsp.stats.nodes, bsp.stats.depth,
+      (unsigned long)bsp.stats.polygonsAfterSplits, bsp.stats.seconds);
   // Portals and the flood fill (issue 7's reachability), from a light at the first empty point
   // of the level's diagonal (the closed Cornell box has its own lamp).
   {
@@ -51,16 +56,21 @@ void run(const char* name, const TestScene& s, int N) {
       break;
     }
     const Reachability r = findReachable(lit, s.patches, bsp);
-    std::printf("portals: %lu empty leaves, %lu portals, %lu regions (%lu lit), %lu unreachable patches, %.4f s (%zu patches)\n",
-                (unsigned long)r.emptyLeaves, (unsigned long)r.portals, (unsigned long)r.regions, (unsigned long)r.litRegions,
-                (unsigned long)r.unreachablePatches, r.seconds, s.patches.size());
+    std::printf(
+        "portals: %lu empty leaves, %lu portals, %lu regions (%lu lit), %lu unreachable patches, "
+        "%.4f s (%zu patches)\n",
+        (unsigned long)r.emptyLeaves, (unsigned long)r.portals, (unsigned long)r.regions,
+        (unsigned long)r.litRegions, (unsigned long)r.unreachablePatches, r.seconds,
+        s.patches.size());
   }
   std::mt19937_64 rng(1);
   std::uniform_real_distribution<double> u(0.001, 0.999);
   std::vector<glm::dvec3> a, b;
   while (int(a.size()) < N) {
-    const glm::dvec3 p = s.level.boundsMin + glm::dvec3(u(rng), u(rng), u(rng)) * (s.level.boundsMax - s.level.boundsMin);
-    const glm::dvec3 q = s.level.boundsMin + glm::dvec3(u(rng), u(rng), u(rng)) * (s.level.boundsMax - s.level.boundsMin);
+    const glm::dvec3 p = s.level.boundsMin + glm::dvec3(u(rng), u(rng), u(rng)) *
+                                                 (s.level.boundsMax - s.level.boundsMin);
+    const glm::dvec3 q = s.level.boundsMin + glm::dvec3(u(rng), u(rng), u(rng)) *
+                                                 (s.level.boundsMax - s.level.boundsMin);
     if (bsp.solidAt(p) || bsp.solidAt(q)) continue;
     a.push_back(p);
     b.push_back(q);
@@ -78,10 +88,12 @@ void run(const char* name, const TestScene& s, int N) {
   RTCDevice dev = rtcNewDevice("verbose=0");
   RTCScene scene = rtcNewScene(dev);
   RTCGeometry g = rtcNewGeometry(dev, RTC_GEOMETRY_TYPE_TRIANGLE);
-  float* vb = static_cast<float*>(rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3, 12, s.level.cornerPosition.size()));
+  float* vb = static_cast<float*>(rtcSetNewGeometryBuffer(
+      g, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3, 12, s.level.cornerPosition.size()));
   for (size_t v = 0; v < s.level.cornerPosition.size(); ++v)
     for (int c = 0; c < 3; ++c) vb[3 * v + c] = float(s.level.cornerPosition[v][c]);
-  uint32_t* ib = static_cast<uint32_t*>(rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3, 12, s.level.triangleCount()));
+  uint32_t* ib = static_cast<uint32_t*>(rtcSetNewGeometryBuffer(
+      g, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3, 12, s.level.triangleCount()));
   for (uint32_t i = 0; i < 3 * s.level.triangleCount(); ++i) ib[i] = i;
   rtcCommitGeometry(g);
   rtcAttachGeometry(scene, g);
@@ -117,16 +129,21 @@ void run(const char* name, const TestScene& s, int N) {
   const double tPacket = now() - t0;
   rtcReleaseScene(scene);
   rtcReleaseDevice(dev);
-  std::printf("| %s | BSP | %.2f M/s | %d occluded |\n| %s | Embree rtcOccluded1 | %.2f M/s | %d |\n| %s | Embree rtcOccluded8 | %.2f M/s | %d |\n",
-              name, N / tBsp / 1e6, hits, name, N / tEmbree / 1e6, hitsE, name, N / tPacket / 1e6, hitsP);
-  for (const BspWeights& w : {BspWeights{8, 1, 2, 24}, BspWeights{1, 8, 2, 24}, BspWeights{32, 0, 0, 24}, BspWeights{32, 0, 0, 0}}) {
+  std::printf(
+      "| %s | BSP | %.2f M/s | %d occluded |\n| %s | Embree rtcOccluded1 | %.2f M/s | %d |\n| %s | "
+      "Embree rtcOccluded8 | %.2f M/s | %d |\n",
+      name, N / tBsp / 1e6, hits, name, N / tEmbree / 1e6, hitsE, name, N / tPacket / 1e6, hitsP);
+  for (const BspWeights& w : {BspWeights{8, 1, 2, 24}, BspWeights{1, 8, 2, 24},
+                              BspWeights{32, 0, 0, 24}, BspWeights{32, 0, 0, 0}}) {
     const SolidBsp t = buildSolidBsp(s.level, s.surfaces, w);
     t0 = now();
     int h = 0;
     for (int k = 0; k < N; ++k) h += t.occluded(a[k], b[k]);
-    std::printf("|   weights split %g balance %g coplanar %g candidates %d | %lu nodes | depth %u | %lu polygons | build %.3f s | %.2f M seg/s |\n",
-                w.split, w.balance, w.coplanar, w.candidates, (unsigned long)t.stats.nodes, t.stats.depth,
-                (unsigned long)t.stats.polygonsAfterSplits, t.stats.seconds, N / (now() - t0) / 1e6);
+    std::printf(
+        "|   weights split %g balance %g coplanar %g candidates %d | %lu nodes | depth %u | %lu "
+        "polygons | build %.3f s | %.2f M seg/s |\n",
+        w.split, w.balance, w.coplanar, w.candidates, (unsigned long)t.stats.nodes, t.stats.depth,
+        (unsigned long)t.stats.polygonsAfterSplits, t.stats.seconds, N / (now() - t0) / 1e6);
   }
 }
 

@@ -14,7 +14,9 @@ using namespace baker::test;
 
 namespace {
 
-double now() { return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count(); }
+double now() {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
+}
 
 struct Case {
   const char* name;
@@ -28,8 +30,9 @@ void row(const Case& c, FormFactorSettings fs, const char* label) {
   auto F = nodeFormFactors(c.scene, fs);
   const double dt = now() - t0;
   const double perHemicube = dt / double(c.scene.patches.size()) * 1e3;
-  std::printf("| %s | %s | %d | %s | %d | %.6f | %+.2e | %.3f | %.3f |\n", c.name, label, fs.resolution,
-              fs.rotate ? "yes" : "no", fs.samples, F[0][1], F[0][1] - c.exact, perHemicube, dt);
+  std::printf("| %s | %s | %d | %s | %d | %.6f | %+.2e | %.3f | %.3f |\n", c.name, label,
+              fs.resolution, fs.rotate ? "yes" : "no", fs.samples, F[0][1], F[0][1] - c.exact,
+              perHemicube, dt);
 }
 
 }  // namespace
@@ -47,7 +50,8 @@ int main(int argc, char** argv) {
   std::printf("Unit squares, 8 x 8 patches each; F to the other square; time on one core.\n\n");
   std::printf("| case | method | res | rotate | samples | F | error | ms / hemicube | total s |\n");
   std::printf("|---|---|---|---|---|---|---|---|---|\n");
-  const std::vector<int> resolutions = quick ? std::vector<int>{32, 256} : std::vector<int>{32, 64, 128, 256, 512, 1024};
+  const std::vector<int> resolutions =
+      quick ? std::vector<int>{32, 256} : std::vector<int>{32, 64, 128, 256, 512, 1024};
   for (const Case& c : cases) {
     for (int res : resolutions)
       for (bool rot : {false, true})
@@ -79,9 +83,14 @@ int main(int argc, char** argv) {
   const double t0 = now();
   auto R = nodeFormFactors(room, ref);
   const double refTime = now() - t0;
-  std::printf("\nFurnished room (2 x 2 boxes, %zu patches): largest node-matrix difference from ray casting "
-              "with %d points per patch (%.1f s).\n\n", room.patches.size(), ref.samples, refTime);
-  std::printf("| method | res | rotate | samples | max abs diff | ms / hemicube | total s |\n|---|---|---|---|---|---|---|\n");
+  std::printf(
+      "\nFurnished room (2 x 2 boxes, %zu patches): largest node-matrix difference from ray "
+      "casting "
+      "with %d points per patch (%.1f s).\n\n",
+      room.patches.size(), ref.samples, refTime);
+  std::printf(
+      "| method | res | rotate | samples | max abs diff | ms / hemicube | total s "
+      "|\n|---|---|---|---|---|---|---|\n");
   for (int res : resolutions)
     for (int samples : {1, 4}) {
       FormFactorSettings fs;

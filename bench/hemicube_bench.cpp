@@ -33,14 +33,31 @@ void hemicube(benchmark::State& state, FormFactorMethod method, double patchSize
     i = PatchId((i + 7919) % s.patches.size());  // a spread of patches, not one
   }
   state.counters["patches"] = double(s.patches.size());
-  state.counters["hemicubes/s"] = benchmark::Counter(double(state.iterations()), benchmark::Counter::kIsRate);
+  state.counters["hemicubes/s"] =
+      benchmark::Counter(double(state.iterations()), benchmark::Counter::kIsRate);
 }
 
 }  // namespace
 
-BENCHMARK_CAPTURE(hemicube, software_1k, FormFactorMethod::Hemicube, 0.6)->Arg(64)->Arg(128)->Arg(256)->Arg(512)->Unit(benchmark::kMillisecond);
-BENCHMARK_CAPTURE(hemicube, software_20k, FormFactorMethod::Hemicube, 0.14)->Arg(64)->Arg(128)->Arg(256)->Arg(512)->Unit(benchmark::kMillisecond);
-BENCHMARK_CAPTURE(hemicube, osmesa_1k, FormFactorMethod::OSMesa, 0.6)->Arg(64)->Arg(256)->Unit(benchmark::kMillisecond);
-BENCHMARK_CAPTURE(hemicube, osmesa_20k, FormFactorMethod::OSMesa, 0.14)->Arg(64)->Arg(256)->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(hemicube, software_1k, FormFactorMethod::Hemicube, 0.6)
+    ->Arg(64)
+    ->Arg(128)
+    ->Arg(256)
+    ->Arg(512)
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(hemicube, software_20k, FormFactorMethod::Hemicube, 0.14)
+    ->Arg(64)
+    ->Arg(128)
+    ->Arg(256)
+    ->Arg(512)
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(hemicube, osmesa_1k, FormFactorMethod::OSMesa, 0.6)
+    ->Arg(64)
+    ->Arg(256)
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(hemicube, osmesa_20k, FormFactorMethod::OSMesa, 0.14)
+    ->Arg(64)
+    ->Arg(256)
+    ->Unit(benchmark::kMillisecond);
 
 BENCHMARK_MAIN();

@@ -1,5 +1,7 @@
 // Solid BSP against brute force (every triangle) and Embree on random segments, save/load,
 // closedness, clipping.
+#include "bspray/bsp.h"
+
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -7,7 +9,6 @@
 #include <filesystem>
 #include <random>
 
-#include "bspray/bsp.h"
 #include "bspray/occluder.h"
 #include "bspray/portals.h"
 #include "common/error.h"
@@ -29,7 +30,8 @@ GltfBuilder sealedRoom() {
                                  {{1.7f, 0.3f, 1.4f}, {2.9f, 0.9f, 2.1f}}};
   for (int k = 0; k < 3; ++k) {
     MeshSpec box = roomBox("box" + std::to_string(k), boxes[k][0], boxes[k][1], -1);
-    for (size_t t = 0; t < box.indices.size(); t += 3) std::swap(box.indices[t + 1], box.indices[t + 2]);
+    for (size_t t = 0; t < box.indices.size(); t += 3)
+      std::swap(box.indices[t + 1], box.indices[t + 2]);
     b.addMesh(box);
   }
   return b;
@@ -38,12 +40,14 @@ GltfBuilder sealedRoom() {
 // Moller & Trumbore 1997 segment-triangle test, the segment shrunk by `offset` at both ends and
 // each triangle moved `grow` (level units) outward along its normal and its corners the same away
 // from its centroid (grow > 0: a slightly larger solid), or inward and toward it (grow < 0).
-bool bruteForce(const Level& L, const glm::dvec3& a, const glm::dvec3& b, double offset, double grow) {
+bool bruteForce(const Level& L, const glm::dvec3& a, const glm::dvec3& b, double offset,
+                double grow) {
   const glm::dvec3 d = b - a;
   const double len = glm::length(d);
   const double t0 = offset / len, t1 = 1 - offset / len;
   for (size_t t = 0; t < L.triangleCount(); ++t) {
-    glm::dvec3 v[3] = {L.cornerPosition[3 * t], L.cornerPosition[3 * t + 1], L.cornerPosition[3 * t + 2]};
+    glm::dvec3 v[3] = {L.cornerPosition[3 * t], L.cornerPosition[3 * t + 1],
+                       L.cornerPosition[3 * t + 2]};
     const glm::dvec3 c = (v[0] + v[1] + v[2]) / 3.0;
     const glm::dvec3 n = glm::normalize(glm::cross(v[1] - v[0], v[2] - v[0]));
     for (auto& x : v) x = c + (x - c) * (1.0 + grow / glm::length(x - c)) + grow * n;
@@ -69,7 +73,8 @@ bool emptyByParity(const Level& L, const glm::dvec3& p) {
   const glm::dvec3 d = glm::normalize(glm::dvec3(0.5773, 0.6180, 0.7071));
   int crossings = 0;
   for (size_t t = 0; t < L.triangleCount(); ++t) {
-    const glm::dvec3 v0 = L.cornerPosition[3 * t], e1 = L.cornerPosition[3 * t + 1] - v0, e2 = L.cornerPosition[3 * t + 2] - v0;
+    const glm::dvec3 v0 = L.cornerPosition[3 * t], e1 = L.cornerPosition[3 * t + 1] - v0,
+                     e2 = L.cornerPosition[3 * t + 2] - v0;
     const glm::dvec3 q = glm::cross(d, e2);
     const double det = glm::dot(e1, q);
     if (std::abs(det) < 1e-300) continue;
@@ -109,13 +114,17 @@ void checkAgainstBruteForce(const TestScene& s, int N) {
     const bool o = bsp.occluded(a, b);
     occludedCount += o;
     const bool bf = bruteForce(s.level, a, b, bsp.offset, 0.0);
-    const bool graze = bruteForce(s.level, a, b, bsp.offset, 2 * bsp.epsilon) != bruteForce(s.level, a, b, bsp.offset, -2 * bsp.epsilon);
+    const bool graze = bruteForce(s.level, a, b, bsp.offset, 2 * bsp.epsilon) !=
+                       bruteForce(s.level, a, b, bsp.offset, -2 * bsp.epsilon);
     grazing += graze;
     if (o != bf && !graze) ++disagreeBrute;
     if (o != embree.occluded(a, b) && !graze) ++disagreeEmbree;
   }
-  std::printf("%zu triangles, %lu nodes: occluded %d of %d, within epsilon of a surface %d (epsilon %.3g)\n",
-              s.level.triangleCount(), (unsigned long)bsp.stats.nodes, occludedCount, N, grazing, bsp.epsilon);
+  std::printf(
+      "%zu triangles, %lu nodes: occluded %d of %d, within epsilon of a surface %d (epsilon "
+      "%.3g)\n",
+      s.level.triangleCount(), (unsigned long)bsp.stats.nodes, occludedCount, N, grazing,
+      bsp.epsilon);
   EXPECT_GT(occludedCount, N / 20);  // the contents do hide things
   EXPECT_LT(occludedCount, N - N / 20);
   EXPECT_EQ(disagreeBrute, 0);
@@ -129,7 +138,10 @@ TEST(SolidBsp, AgreesWithBruteForceAndEmbreeOnRandomSegments) {
   checkAgainstBruteForce(makeScene(sealedRoom(), 10.0), 100000);
   // The closed Cornell box (made from ../shared/data/cornell): rotated blocks standing on the
   // floor, whose bottoms lie in the floor's plane facing the other way.
-  checkAgainstBruteForce(loadScene(std::string(std::getenv("BAKER_SOURCE_DIR")) + "/data/cornell/cornell_box_closed.gltf", 1.0), 100000);
+  checkAgainstBruteForce(loadScene(std::string(std::getenv("BAKER_SOURCE_DIR")) +
+                                       "/data/cornell/cornell_box_closed.gltf",
+                                   1.0),
+                         100000);
 }
 
 TEST(SolidBsp, SaveLoadRoundTripAndDamagedFiles) {
@@ -163,7 +175,8 @@ TEST(SolidBsp, SaveLoadRoundTripAndDamagedFiles) {
 
 TEST(SolidBsp, OpenLevelsAreReportedWithWhereTheyLeak) {
   // The measured Cornell box is open at z = 0: the open edges found lie on that opening.
-  const TestScene s = loadScene(std::string(std::getenv("BAKER_SOURCE_DIR")) + "/data/cornell/cornell_box.gltf", 1.0);
+  const TestScene s = loadScene(
+      std::string(std::getenv("BAKER_SOURCE_DIR")) + "/data/cornell/cornell_box.gltf", 1.0);
   const Closedness c = checkClosed(s.surfaces);
   EXPECT_FALSE(c.closed);
   EXPECT_GT(c.openEdges, 0u);
@@ -205,7 +218,8 @@ TEST(SolidBsp, DegenerateSegmentsOnPlanesEdgesAndVertices) {
   // free; the same line shifted 1 cm into the box: blocked.
   const glm::dvec3 v(1.5, 1.2, 1.1), d = glm::normalize(glm::dvec3(1, -1, 1));
   EXPECT_FALSE(bsp.occluded(v - 0.3 * d, v + 0.3 * d));
-  EXPECT_TRUE(bsp.occluded(v - 0.3 * d + glm::dvec3(-0.01, -0.01, -0.01), v + 0.3 * d + glm::dvec3(-0.01, -0.01, -0.01)));
+  EXPECT_TRUE(bsp.occluded(v - 0.3 * d + glm::dvec3(-0.01, -0.01, -0.01),
+                           v + 0.3 * d + glm::dvec3(-0.01, -0.01, -0.01)));
   // Along box0's top-front edge (y = 0.5, z = 1.1): free (on both faces' fronts); through the
   // box's middle: blocked.
   EXPECT_FALSE(bsp.occluded({0.2, 0.5, 1.1}, {1.8, 0.5, 1.1}));
@@ -227,10 +241,12 @@ std::vector<glm::ivec3> twoRoomCells(bool doorway) {
 }
 
 // Area of the patches west (or east) of the gap's middle, x = 3.5, whose reachability is `value`.
-double patchAreaOf(const TestScene& s, const std::vector<uint8_t>& reachable, bool west, bool value) {
+double patchAreaOf(const TestScene& s, const std::vector<uint8_t>& reachable, bool west,
+                   bool value) {
   double a = 0.0;
   for (PatchId p = 0; p < s.patches.size(); ++p)
-    if ((s.patches.centroid[p].x < 3.5) == west && bool(reachable[p]) == value) a += s.patches.area[p];
+    if ((s.patches.centroid[p].x < 3.5) == west && bool(reachable[p]) == value)
+      a += s.patches.area[p];
   return a;
 }
 
@@ -288,7 +304,8 @@ TEST(Portals, EveryLightSourceSeedsItsRegionAndDirectionalLightsDecideNothing) {
   const int lamp = panel.addMaterial({"lamp", glm::dvec3(0.5), glm::dvec3(1.0), 3.0});
   panel.addMesh(voxelRooms("rooms", twoRoomCells(false), 1.0f, -1));
   MeshSpec cube = voxelRooms("lamp", {{0, 0, 0}}, 0.2f, lamp);
-  for (size_t t = 0; t < cube.indices.size(); t += 3) std::swap(cube.indices[t + 1], cube.indices[t + 2]);  // outward
+  for (size_t t = 0; t < cube.indices.size(); t += 3)
+    std::swap(cube.indices[t + 1], cube.indices[t + 2]);  // outward
   cube.translation = {5.4, 1.4, 1.0};
   panel.addMesh(cube);
   s = makeScene(panel, 0.5);
@@ -296,7 +313,8 @@ TEST(Portals, EveryLightSourceSeedsItsRegionAndDirectionalLightsDecideNothing) {
   ASSERT_TRUE(r.decided) << r.reason;
   EXPECT_EQ(r.regions, 2u);
   EXPECT_EQ(r.litRegions, 1u);
-  EXPECT_NEAR(patchAreaOf(s, r.reachable, true, false), 2 * (3 * 3 + 3 * 2 + 3 * 2), 1e-9);  // west dark
+  EXPECT_NEAR(patchAreaOf(s, r.reachable, true, false), 2 * (3 * 3 + 3 * 2 + 3 * 2),
+              1e-9);  // west dark
 
   GltfBuilder sun;
   sun.addMesh(voxelRooms("rooms", twoRoomCells(false), 1.0f, -1));
@@ -352,8 +370,9 @@ TEST(Portals, UnreachablePatchesReceiveNothingInTheFullSolution) {
     const Radiosity full = solveProgressive(s.patches, *engine, H0, ss);
     for (PatchId p = 0; p < s.patches.size(); ++p) {
       if (r.reachable[p]) continue;
-      ASSERT_EQ(full.H[p], glm::dvec3(0.0)) << "trial " << trial << ": patch " << p << " at " << s.patches.centroid[p].x << " "
-                                            << s.patches.centroid[p].y << " " << s.patches.centroid[p].z;
+      ASSERT_EQ(full.H[p], glm::dvec3(0.0))
+          << "trial " << trial << ": patch " << p << " at " << s.patches.centroid[p].x << " "
+          << s.patches.centroid[p].y << " " << s.patches.centroid[p].z;
     }
   }
   std::printf("%d closed levels of 12, %d with unreachable patches\n", closedLevels, withDark);
@@ -365,13 +384,15 @@ TEST(Portals, RegionsDoNotDependOnScaleOrPosition) {
   // The sealed two-room level at 0.1 mm cells, at 10 km cells, and 1000 km from the origin: the
   // portal step's thresholds are relative to the level's size, so the same 2 regions and the
   // same unreachable share (exactly half the walls' area) come out every time.
-  for (const auto& [cell, shift] : std::vector<std::pair<float, double>>{{1e-4f, 0.0}, {1e4f, 0.0}, {1.0f, 1e6}}) {
+  for (const auto& [cell, shift] :
+       std::vector<std::pair<float, double>>{{1e-4f, 0.0}, {1e4f, 0.0}, {1.0f, 1e6}}) {
     SCOPED_TRACE(cell);
     GltfBuilder b;
     MeshSpec rooms = voxelRooms("rooms", twoRoomCells(false), cell, -1);
     rooms.translation = {shift, shift, -shift};
     b.addMesh(rooms);
-    b.addPointLight("lamp", glm::dvec3(1.5, 1.5, 1.5) * double(cell) + glm::dvec3(shift, shift, -shift), 10.0);
+    b.addPointLight(
+        "lamp", glm::dvec3(1.5, 1.5, 1.5) * double(cell) + glm::dvec3(shift, shift, -shift), 10.0);
     const TestScene s = makeScene(b, 0.5 * cell);
     ASSERT_TRUE(checkClosed(s.surfaces).closed);
     const Reachability r = findReachable(s.level, s.patches, buildSolidBsp(s.level, s.surfaces));

@@ -1,12 +1,13 @@
 // CLI tests: exit codes and error format from SPEC.md, and the info report's keys, run through
 // the same entry point as the binary.
+#include "app/cli.h"
+
 #include <gtest/gtest.h>
 
 #include <filesystem>
 #include <set>
 #include <sstream>
 
-#include "app/cli.h"
 #include "gltf_builder.h"
 
 using namespace baker::test;
@@ -27,7 +28,9 @@ CliRun run(std::vector<std::string> args) {
   return {code, out.str(), err.str()};
 }
 
-std::string cornell() { return std::string(std::getenv("BAKER_SOURCE_DIR")) + "/data/cornell/cornell_box.gltf"; }
+std::string cornell() {
+  return std::string(std::getenv("BAKER_SOURCE_DIR")) + "/data/cornell/cornell_box.gltf";
+}
 
 }  // namespace
 
@@ -43,7 +46,8 @@ TEST(Cli, InfoJsonHasTheSpecKeys) {
   EXPECT_TRUE(j["plan"]["skipped"].is_array());
   // The measured box is open at the front: no solid BSP, and the reason says where.
   EXPECT_EQ(j["plan"]["shadows"]["method"], "embree");
-  EXPECT_NE(j["plan"]["shadows"]["reason"].get<std::string>().find("open edge at"), std::string::npos);
+  EXPECT_NE(j["plan"]["shadows"]["reason"].get<std::string>().find("open edge at"),
+            std::string::npos);
   // Node areas from the measured box: floor 552.8/549.6 x 559.2 mm trapezoid = 0.308231 m^2.
   bool found = false;
   for (auto& n : j["nodes"])
@@ -93,24 +97,30 @@ TEST(Cli, BakeWritesAReportWithTheSpecKeys) {
   ASSERT_EQ(r.code, 0) << r.err;
   const std::vector<uint8_t> bytes = readFile(dir + "/report.json");
   auto j = nlohmann::json::parse(std::string(bytes.begin(), bytes.end()));
-  for (const char* k : {"scene", "settings", "plan", "timings_s", "solver", "energy", "nodes"}) EXPECT_TRUE(j.contains(k)) << k;
+  for (const char* k : {"scene", "settings", "plan", "timings_s", "solver", "energy", "nodes"})
+    EXPECT_TRUE(j.contains(k)) << k;
   for (const char* k : {"load", "surfaces", "patches", "formfactors", "solve", "write", "total"})
     EXPECT_TRUE(j["timings_s"].contains(k)) << k;
-  for (const char* k : {"method", "iterations", "converged", "unshot_fraction", "history"}) EXPECT_TRUE(j["solver"].contains(k)) << k;
-  for (const char* k : {"emitted", "absorbed", "escaped"}) EXPECT_EQ(j["energy"][k].size(), 3u) << k;
+  for (const char* k : {"method", "iterations", "converged", "unshot_fraction", "history"})
+    EXPECT_TRUE(j["solver"].contains(k)) << k;
+  for (const char* k : {"emitted", "absorbed", "escaped"})
+    EXPECT_EQ(j["energy"][k].size(), 3u) << k;
   EXPECT_TRUE(j["solver"]["converged"].get<bool>());
   // The open box lets light out of its front: something escapes, nothing is created.
   EXPECT_GT(j["energy"]["escaped"][0].get<double>(), 0.0);
   EXPECT_LT(j["energy"]["absorbed"][0].get<double>(), j["energy"]["emitted"][0].get<double>());
-  for (auto& n : j["nodes"]) EXPECT_TRUE(n.contains("irradiance") && n.contains("radiosity")) << n["name"];
+  for (auto& n : j["nodes"])
+    EXPECT_TRUE(n.contains("irradiance") && n.contains("radiosity")) << n["name"];
   // The lightmap files the report lists are there, with nothing else and no temporary file.
   ASSERT_TRUE(j.contains("lightmaps"));
   std::set<std::string> listed{"report.json"};
   for (auto& f : j["lightmaps"]["files"]) listed.insert(f.get<std::string>());
-  for (const char* f : {"baked.glb", "preview.png", "lightmap_0.exr", "lightmap_0.png", "baked_0.png"})
+  for (const char* f :
+       {"baked.glb", "preview.png", "lightmap_0.exr", "lightmap_0.png", "baked_0.png"})
     EXPECT_TRUE(listed.count(f)) << f;
   std::set<std::string> found;
-  for (auto& e : std::filesystem::directory_iterator(dir)) found.insert(e.path().filename().string());
+  for (auto& e : std::filesystem::directory_iterator(dir))
+    found.insert(e.path().filename().string());
   EXPECT_EQ(found, listed);
   EXPECT_GT(j["lightmaps"]["covered_texels"].get<double>(), 1000.0);
   EXPECT_GT(j["lightmaps"]["exposure"].get<double>(), 0.0);
@@ -119,13 +129,15 @@ TEST(Cli, BakeWritesAReportWithTheSpecKeys) {
 
 TEST(Cli, CompareAgreesAndGaussSeidelRefusesAHugeMatrix) {
   const std::string dir = tempDir();
-  CliRun r = run({"compare", cornell(), "-o", dir, "--patch-size", "0.08", "--tolerance", "1e-9", "--json", "--quiet"});
+  CliRun r = run({"compare", cornell(), "-o", dir, "--patch-size", "0.08", "--tolerance", "1e-9",
+                  "--json", "--quiet"});
   ASSERT_EQ(r.code, 0) << r.err;
   auto j = nlohmann::json::parse(r.out);
   EXPECT_LT(j["compare"]["max_rel_diff"].get<double>(), 1e-4);
   EXPECT_TRUE(std::filesystem::exists(dir + "/convergence.svg"));
   // Exit 4 before allocating: the matrix bound is over a 1 kB limit.
-  CliRun big = run({"bake", cornell(), "--solver", "gauss-seidel", "--max-matrix-memory", "1e-6", "--quiet"});
+  CliRun big = run(
+      {"bake", cornell(), "--solver", "gauss-seidel", "--max-matrix-memory", "1e-6", "--quiet"});
   EXPECT_EQ(big.code, 4) << big.err;
   EXPECT_NE(big.err.find("--max-matrix-memory"), std::string::npos) << big.err;
   EXPECT_EQ(run({"bake", cornell(), "--solver", "jacobi"}).code, 2);
@@ -142,19 +154,25 @@ TEST(Cli, ShadowsFromTheBspMatchEmbreeAndOpenLevelsFallBack) {
   int wall = b.addMaterial({"wall", {0.6, 0.6, 0.6}});
   b.addMesh(roomBox("room", {0, 0, 0}, {3, 2, 2}, wall));
   MeshSpec box = roomBox("box", {1.0f, 0.6f, 0.3f}, {1.8f, 1.2f, 0.9f}, wall);
-  for (size_t t = 0; t < box.indices.size(); t += 3) std::swap(box.indices[t + 1], box.indices[t + 2]);
+  for (size_t t = 0; t < box.indices.size(); t += 3)
+    std::swap(box.indices[t + 1], box.indices[t + 2]);
   b.addMesh(box);
   b.addPointLight("bulb", {1.4, 0.9, 1.7}, 4.0);
   b.write(dir + "/sealed.gltf");
   auto bake = [&](const std::string& shadows) {
-    CliRun r = run({"bake", dir + "/sealed.gltf", "--shadows", shadows, "--patch-size", "0.25", "--json", "--quiet"});
+    CliRun r = run({"bake", dir + "/sealed.gltf", "--shadows", shadows, "--patch-size", "0.25",
+                    "--json", "--quiet"});
     EXPECT_EQ(r.code, 0) << r.err;
     return nlohmann::json::parse(r.out);
   };
   const auto viaBsp = bake("bsp"), viaEmbree = bake("embree"), viaAuto = bake("auto");
   // A saved tree is reused, and refused for other geometry.
-  ASSERT_EQ(run({"bake", dir + "/sealed.gltf", "--shadows", "bsp", "--save-bsp", dir + "/t.bsp", "--quiet"}).code, 0);
-  CliRun reused = run({"bake", dir + "/sealed.gltf", "--shadows", "bsp", "--load-bsp", dir + "/t.bsp", "--patch-size", "0.25", "--json", "--quiet"});
+  ASSERT_EQ(run({"bake", dir + "/sealed.gltf", "--shadows", "bsp", "--save-bsp", dir + "/t.bsp",
+                 "--quiet"})
+                .code,
+            0);
+  CliRun reused = run({"bake", dir + "/sealed.gltf", "--shadows", "bsp", "--load-bsp",
+                       dir + "/t.bsp", "--patch-size", "0.25", "--json", "--quiet"});
   ASSERT_EQ(reused.code, 0) << reused.err;
   EXPECT_EQ(nlohmann::json::parse(reused.out)["nodes"], viaBsp["nodes"]);
   EXPECT_EQ(viaAuto["plan"]["shadows"]["method"], "bsp");
@@ -162,34 +180,50 @@ TEST(Cli, ShadowsFromTheBspMatchEmbreeAndOpenLevelsFallBack) {
   EXPECT_TRUE(viaBsp["timings_s"].contains("bsp"));
   for (size_t n = 0; n < viaBsp["nodes"].size(); ++n)
     for (int c = 0; c < 3; ++c) {
-      const double x = viaBsp["nodes"][n]["irradiance"][c], y = viaEmbree["nodes"][n]["irradiance"][c];
+      const double x = viaBsp["nodes"][n]["irradiance"][c],
+                   y = viaEmbree["nodes"][n]["irradiance"][c];
       EXPECT_NEAR(x, y, 1e-9 * y) << viaBsp["nodes"][n]["name"];
     }
   // The open Cornell box with a light: auto falls back and says why; bsp is refused (exit 4).
-  const std::string src = std::string(std::getenv("BAKER_SOURCE_DIR")) + "/data/cornell/cornell_box.gltf";
+  const std::string src =
+      std::string(std::getenv("BAKER_SOURCE_DIR")) + "/data/cornell/cornell_box.gltf";
   const std::vector<uint8_t> srcBytes = readFile(src);
   auto j = nlohmann::json::parse(std::string(srcBytes.begin(), srcBytes.end()));
   j["extensions"]["KHR_lights_punctual"]["lights"] = {{{"type", "point"}, {"intensity", 1.0}}};
-  j["nodes"].push_back({{"name", "bulb"}, {"translation", {0.28, 0.4, 0.28}}, {"extensions", {{"KHR_lights_punctual", {{"light", 0}}}}}});
+  j["nodes"].push_back({{"name", "bulb"},
+                        {"translation", {0.28, 0.4, 0.28}},
+                        {"extensions", {{"KHR_lights_punctual", {{"light", 0}}}}}});
   j["scenes"][0]["nodes"].push_back(int(j["nodes"].size()) - 1);
   writeFile(dir + "/lit_cornell.gltf", j.dump());
-  CliRun open = run({"bake", dir + "/lit_cornell.gltf", "--patch-size", "0.1", "--json", "--quiet"});
+  CliRun open =
+      run({"bake", dir + "/lit_cornell.gltf", "--patch-size", "0.1", "--json", "--quiet"});
   ASSERT_EQ(open.code, 0) << open.err;
   const auto plan = nlohmann::json::parse(open.out)["plan"]["shadows"];
   EXPECT_EQ(plan["method"], "embree");
   EXPECT_NE(plan["reason"].get<std::string>().find("not closed"), std::string::npos);
-  EXPECT_EQ(run({"bake", cornell().replace(cornell().find("cornell_box.gltf"), 16, "cornell_box_closed.gltf"), "--shadows", "bsp",
-                 "--load-bsp", dir + "/t.bsp", "--no-lightmaps", "--simulate-all", "--quiet"}).code,
-            0);  // no lights, no lightmaps, no reachability check: no BSP is needed, so the file is not read
+  EXPECT_EQ(
+      run({"bake",
+           cornell().replace(cornell().find("cornell_box.gltf"), 16, "cornell_box_closed.gltf"),
+           "--shadows", "bsp", "--load-bsp", dir + "/t.bsp", "--no-lightmaps", "--simulate-all",
+           "--quiet"})
+          .code,
+      0);  // no lights, no lightmaps, no reachability check: no BSP is needed, so the file is not
+           // read
   // Without --simulate-all the reachability check needs the tree even without lights or
   // lightmaps, and with lightmaps the texels need shadows: either way the saved tree is read,
   // and refused: it was built for another level.
-  EXPECT_EQ(run({"bake", cornell().replace(cornell().find("cornell_box.gltf"), 16, "cornell_box_closed.gltf"), "--shadows", "bsp",
-                 "--load-bsp", dir + "/t.bsp", "--no-lightmaps", "--quiet"}).code,
-            3);
-  EXPECT_EQ(run({"bake", cornell().replace(cornell().find("cornell_box.gltf"), 16, "cornell_box_closed.gltf"), "--shadows", "bsp",
-                 "--load-bsp", dir + "/t.bsp", "--quiet"}).code,
-            3);
+  EXPECT_EQ(
+      run({"bake",
+           cornell().replace(cornell().find("cornell_box.gltf"), 16, "cornell_box_closed.gltf"),
+           "--shadows", "bsp", "--load-bsp", dir + "/t.bsp", "--no-lightmaps", "--quiet"})
+          .code,
+      3);
+  EXPECT_EQ(
+      run({"bake",
+           cornell().replace(cornell().find("cornell_box.gltf"), 16, "cornell_box_closed.gltf"),
+           "--shadows", "bsp", "--load-bsp", dir + "/t.bsp", "--quiet"})
+          .code,
+      3);
   CliRun refused = run({"bake", dir + "/lit_cornell.gltf", "--shadows", "bsp", "--quiet"});
   EXPECT_EQ(refused.code, 4);
   EXPECT_NE(refused.err.find("open edge at"), std::string::npos) << refused.err;
@@ -205,8 +239,10 @@ TEST(Cli, NothingEmitsSkipsTheSolveAndGivesTheSameZeros) {
   b.write(dir + "/dark.gltf");
   for (const char* solver : {"progressive", "gauss-seidel"}) {
     SCOPED_TRACE(solver);
-    CliRun fast = run({"bake", dir + "/dark.gltf", "--solver", solver, "--patch-size", "0.2", "--json", "--quiet"});
-    CliRun full = run({"bake", dir + "/dark.gltf", "--solver", solver, "--patch-size", "0.2", "--json", "--quiet", "--simulate-all"});
+    CliRun fast = run({"bake", dir + "/dark.gltf", "--solver", solver, "--patch-size", "0.2",
+                       "--json", "--quiet"});
+    CliRun full = run({"bake", dir + "/dark.gltf", "--solver", solver, "--patch-size", "0.2",
+                       "--json", "--quiet", "--simulate-all"});
     ASSERT_EQ(fast.code, 0) << fast.err;
     ASSERT_EQ(full.code, 0) << full.err;
     const auto a = nlohmann::json::parse(fast.out), c = nlohmann::json::parse(full.out);
@@ -214,7 +250,8 @@ TEST(Cli, NothingEmitsSkipsTheSolveAndGivesTheSameZeros) {
     for (int ch = 0; ch < 3; ++ch) EXPECT_EQ(a["nodes"][0]["radiosity"][ch].get<double>(), 0.0);
     EXPECT_EQ(a["timings_s"]["formfactors"].get<double>(), 0.0);
     bool said = false;
-    for (const auto& k : a["plan"]["skipped"]) said |= k["reason"].get<std::string>().find("nothing emits") != std::string::npos;
+    for (const auto& k : a["plan"]["skipped"])
+      said |= k["reason"].get<std::string>().find("nothing emits") != std::string::npos;
     EXPECT_TRUE(said);
   }
 }
@@ -230,8 +267,10 @@ TEST(Cli, ZeroReflectanceComputesOnlyTheEmitterRows) {
   auto j = nlohmann::json::parse(std::string(src.begin(), src.end()));
   for (auto& m : j["materials"]) m["pbrMetallicRoughness"]["baseColorFactor"] = {0, 0, 0, 1};
   writeFile(dir + "/black.gltf", j.dump());
-  CliRun fast = run({"bake", dir + "/black.gltf", "--solver", "gauss-seidel", "--patch-size", "0.1", "--no-lightmaps", "--json", "--quiet"});
-  CliRun full = run({"bake", dir + "/black.gltf", "--solver", "gauss-seidel", "--patch-size", "0.1", "--no-lightmaps", "--json", "--quiet", "--simulate-all"});
+  CliRun fast = run({"bake", dir + "/black.gltf", "--solver", "gauss-seidel", "--patch-size", "0.1",
+                     "--no-lightmaps", "--json", "--quiet"});
+  CliRun full = run({"bake", dir + "/black.gltf", "--solver", "gauss-seidel", "--patch-size", "0.1",
+                     "--no-lightmaps", "--json", "--quiet", "--simulate-all"});
   ASSERT_EQ(fast.code, 0) << fast.err;
   ASSERT_EQ(full.code, 0) << full.err;
   const auto a = nlohmann::json::parse(fast.out), c = nlohmann::json::parse(full.out);
@@ -239,12 +278,14 @@ TEST(Cli, ZeroReflectanceComputesOnlyTheEmitterRows) {
   for (const auto& k : a["plan"]["skipped"]) said |= k["name"] == "interreflection";
   EXPECT_TRUE(said);
   for (const auto& k : c["plan"]["skipped"]) EXPECT_NE(k["name"], "interreflection");
-  EXPECT_LT(a["solver"]["iterations"].get<int>(), a["scene"]["patches"].get<int>() / 10);  // emitter rows only
+  EXPECT_LT(a["solver"]["iterations"].get<int>(),
+            a["scene"]["patches"].get<int>() / 10);  // emitter rows only
   for (size_t n = 0; n < a["nodes"].size(); ++n) {
     if (!a["nodes"][n].contains("irradiance")) continue;
     SCOPED_TRACE(a["nodes"][n]["name"].get<std::string>());
     for (int ch = 0; ch < 3; ++ch) {
-      const double x = a["nodes"][n]["irradiance"][ch].get<double>(), y = c["nodes"][n]["irradiance"][ch].get<double>();
+      const double x = a["nodes"][n]["irradiance"][ch].get<double>(),
+                   y = c["nodes"][n]["irradiance"][ch].get<double>();
       EXPECT_NEAR(x, y, 0.03 * y + 1e-12);
       // B = E (node averages of the same values summed by two routines: rounding only).
       const double e = a["nodes"][n]["emission"][ch].get<double>();
@@ -262,8 +303,10 @@ TEST(Cli, ConvexRoomTracesNoShadowRays) {
   b.addMesh(roomBox("room", {0, 0, 0}, {2, 1.5f, 1}, b.addMaterial({"grey", glm::dvec3(0.6)})));
   b.addPointLight("bulb", {0.7, 0.4, 0.6}, 3.0);
   b.write(dir + "/convex.gltf");
-  CliRun fast = run({"bake", dir + "/convex.gltf", "--patch-size", "0.25", "--texel-size", "0.05", "--json", "--quiet"});
-  CliRun full = run({"bake", dir + "/convex.gltf", "--patch-size", "0.25", "--texel-size", "0.05", "--json", "--quiet", "--simulate-all"});
+  CliRun fast = run({"bake", dir + "/convex.gltf", "--patch-size", "0.25", "--texel-size", "0.05",
+                     "--json", "--quiet"});
+  CliRun full = run({"bake", dir + "/convex.gltf", "--patch-size", "0.25", "--texel-size", "0.05",
+                     "--json", "--quiet", "--simulate-all"});
   ASSERT_EQ(fast.code, 0) << fast.err;
   ASSERT_EQ(full.code, 0) << full.err;
   const auto a = nlohmann::json::parse(fast.out), c = nlohmann::json::parse(full.out);
@@ -283,7 +326,8 @@ TEST(Cli, SealedDarkRoomsAreLeftOutAndGiveTheSameAnswer) {
   // the same order; what differs is the bookkeeping over the dropped all-zero rows (rounding).
   const std::string dir = tempDir();
   GltfBuilder b;
-  const int grey = b.addMaterial({"grey", glm::dvec3(0.6)}), lamp = b.addMaterial({"lamp", glm::dvec3(0.5), glm::dvec3(1.0), 4.0});
+  const int grey = b.addMaterial({"grey", glm::dvec3(0.6)}),
+            lamp = b.addMaterial({"lamp", glm::dvec3(0.5), glm::dvec3(1.0), 4.0});
   std::vector<glm::ivec3> west, east;
   for (int x = 0; x < 3; ++x)
     for (int y = 0; y < 3; ++y)
@@ -294,15 +338,17 @@ TEST(Cli, SealedDarkRoomsAreLeftOutAndGiveTheSameAnswer) {
   b.addMesh(voxelRooms("west", west, 1.0f, grey));
   b.addMesh(voxelRooms("east", east, 1.0f, grey));
   MeshSpec cube = voxelRooms("lamp", {{0, 0, 0}}, 0.2f, lamp);
-  for (size_t t = 0; t < cube.indices.size(); t += 3) std::swap(cube.indices[t + 1], cube.indices[t + 2]);  // outward
+  for (size_t t = 0; t < cube.indices.size(); t += 3)
+    std::swap(cube.indices[t + 1], cube.indices[t + 2]);  // outward
   cube.translation = {1.4, 1.4, 1.5};
   b.addMesh(cube);
   b.addPointLight("bulb", {2.2, 0.7, 1.2}, 2.0);
   b.write(dir + "/rooms.gltf");
   for (const char* solver : {"progressive", "gauss-seidel"}) {
     SCOPED_TRACE(solver);
-    const std::vector<std::string> common = {"bake", dir + "/rooms.gltf", "--solver", solver, "--patch-size", "0.25",
-                                             "--texel-size", "0.05", "--tolerance", "1e-6", "--json", "--quiet"};
+    const std::vector<std::string> common = {
+        "bake", dir + "/rooms.gltf", "--solver", solver,   "--patch-size", "0.25", "--texel-size",
+        "0.05", "--tolerance",       "1e-6",     "--json", "--quiet"};
     std::vector<std::string> full = common;
     full.push_back("--simulate-all");
     CliRun a = run(common), c = run(full);
@@ -312,7 +358,8 @@ TEST(Cli, SealedDarkRoomsAreLeftOutAndGiveTheSameAnswer) {
     EXPECT_EQ(ja["plan"]["reachability"]["method"], "portals");
     EXPECT_EQ(ja["plan"]["reachability"]["regions"], 2);
     EXPECT_EQ(ja["plan"]["reachability"]["lit_regions"], 1);
-    EXPECT_NEAR(ja["plan"]["reachability"]["unreachable_area"].get<double>(), 42.0, 1e-9);  // the east room's walls
+    EXPECT_NEAR(ja["plan"]["reachability"]["unreachable_area"].get<double>(), 42.0,
+                1e-9);  // the east room's walls
     bool said = false;
     for (const auto& k : ja["plan"]["skipped"]) said |= k["name"] == "unreachable surfaces";
     EXPECT_TRUE(said);
@@ -342,7 +389,8 @@ TEST(Cli, SealedDarkRoomsAreLeftOutAndGiveTheSameAnswer) {
     // The saving: the east room's texels trace no shadow ray. They are half the texels but fewer
     // than half the rays (every coarse ray there is blocked, so no penumbra refinement):
     // measured 1.27 M against 1.53 M, bound 0.9.
-    EXPECT_LT(ja["lightmaps"]["shadow_rays"].get<double>(), 0.9 * jc["lightmaps"]["shadow_rays"].get<double>());
+    EXPECT_LT(ja["lightmaps"]["shadow_rays"].get<double>(),
+              0.9 * jc["lightmaps"]["shadow_rays"].get<double>());
   }
 }
 
@@ -351,8 +399,10 @@ TEST(Cli, SweepMeasuresErrorAgainstTheFinestSettingAndRefusesBadAxes) {
   // separate bakes give when compared by hand (max over nodes and channels of |B - B_ref| / B_ref),
   // the reference's own error is 0, and the files are written.
   const std::string dir = tempDir();
-  const std::vector<std::string> common = {"--patch-size", "0.1", "--texel-size", "0.02", "--quiet"};
-  std::vector<std::string> args = {"sweep", cornell(), "--vary", "hemicube-res=64,128", "-o", dir, "--json"};
+  const std::vector<std::string> common = {"--patch-size", "0.1", "--texel-size", "0.02",
+                                           "--quiet"};
+  std::vector<std::string> args = {"sweep", cornell(), "--vary", "hemicube-res=64,128",
+                                   "-o",    dir,       "--json"};
   args.insert(args.end(), common.begin(), common.end());
   CliRun sw = run(args);
   ASSERT_EQ(sw.code, 0) << sw.err;
@@ -364,7 +414,8 @@ TEST(Cli, SweepMeasuresErrorAgainstTheFinestSettingAndRefusesBadAxes) {
   EXPECT_EQ(runs[1]["texel_error_rms"].get<double>(), 0.0);
   EXPECT_GT(runs[0]["node_error_max"].get<double>(), 0.0);
   EXPECT_GT(runs[0]["texel_error_median"].get<double>(), 0.0);
-  for (const char* phase : {"formfactors", "solve", "lightmaps", "total"}) EXPECT_TRUE(runs[0]["timings_s"].contains(phase)) << phase;
+  for (const char* phase : {"formfactors", "solve", "lightmaps", "total"})
+    EXPECT_TRUE(runs[0]["timings_s"].contains(phase)) << phase;
   EXPECT_TRUE(std::filesystem::exists(dir + "/sweep.json"));
   EXPECT_TRUE(std::filesystem::exists(dir + "/sweep.svg"));
   auto bake = [&](const char* res) {
@@ -378,11 +429,13 @@ TEST(Cli, SweepMeasuresErrorAgainstTheFinestSettingAndRefusesBadAxes) {
   double worst = 0.0;
   for (size_t n = 0; n < lo["nodes"].size(); ++n)
     for (int c = 0; c < 3; ++c) {
-      const double a = lo["nodes"][n]["radiosity"][c].get<double>(), b = hi["nodes"][n]["radiosity"][c].get<double>();
+      const double a = lo["nodes"][n]["radiosity"][c].get<double>(),
+                   b = hi["nodes"][n]["radiosity"][c].get<double>();
       worst = std::max(worst, std::abs(a - b) / b);
     }
   EXPECT_NEAR(runs[0]["node_error_max"].get<double>(), worst, 1e-12 * worst);
-  for (const char* bad : {"hemicube=64", "hemicube-res=63", "patch-size=0.1,x", "tolerance", "supersample=9"})
+  for (const char* bad :
+       {"hemicube=64", "hemicube-res=63", "patch-size=0.1,x", "tolerance", "supersample=9"})
     EXPECT_EQ(run({"sweep", cornell(), "--vary", bad, "--quiet"}).code, 2) << bad;
   EXPECT_EQ(run({"sweep", cornell(), "--quiet"}).code, 2);  // --vary is required
 }
@@ -395,11 +448,12 @@ TEST(Cli, QualityPresetsSetDefaultsAndExplicitOptionsWin) {
   };
   EXPECT_LT(patches("preview"), patches("production"));
   EXPECT_LT(patches("production"), patches("reference"));
-  CliRun b = run({"bake", cornell(), "--quality", "preview", "--hemicube-res", "96", "--json", "--quiet"});
+  CliRun b =
+      run({"bake", cornell(), "--quality", "preview", "--hemicube-res", "96", "--json", "--quiet"});
   ASSERT_EQ(b.code, 0) << b.err;
   const auto j = nlohmann::json::parse(b.out);
   EXPECT_EQ(j["settings"]["quality"], "preview");
-  EXPECT_EQ(j["settings"]["hemicube_res"], 96);             // explicit wins
+  EXPECT_EQ(j["settings"]["hemicube_res"], 96);               // explicit wins
   EXPECT_EQ(j["settings"]["tolerance"].get<double>(), 1e-2);  // the preset's
   EXPECT_EQ(run({"bake", cornell(), "--quality", "best", "--quiet"}).code, 2);
 }

@@ -21,7 +21,8 @@ inline double ffParallelRectangles(double a, double b, double c) {
           Y * x1 * std::atan(Y / x1) - X * std::atan(X) - Y * std::atan(Y));
 }
 
-// C-14: rectangles at 90 degrees sharing an edge of length l; from the w-wide one to the h-tall one.
+// C-14: rectangles at 90 degrees sharing an edge of length l; from the w-wide one to the h-tall
+// one.
 inline double ffPerpendicularRectangles(double l, double w, double h) {
   const double W = w / l, H = h / l, pi = std::numbers::pi;
   const double W2 = W * W, H2 = H * H, S = W2 + H2;
@@ -48,7 +49,8 @@ inline double ffPointToCornerRectangle(double a, double b, double c) {
 }
 
 // Node-level F[I][J] (SPEC.md): area-weighted over I's patches of the sum over J's patches.
-inline std::vector<std::vector<double>> nodeMatrix(const Patches& P, const FormFactorMatrix& m, size_t nodes) {
+inline std::vector<std::vector<double>> nodeMatrix(const Patches& P, const FormFactorMatrix& m,
+                                                   size_t nodes) {
   std::vector<std::vector<double>> F(nodes, std::vector<double>(nodes, 0.0));
   std::vector<double> area(nodes, 0.0);
   for (PatchId i = 0; i < P.size(); ++i) {
@@ -63,7 +65,8 @@ inline std::vector<std::vector<double>> nodeMatrix(const Patches& P, const FormF
 }
 
 // A flat polygon mesh (fan) with the given CCW vertices, as one node.
-inline MeshSpec fanMesh(const std::string& name, const std::vector<glm::vec3>& ring, int material = -1) {
+inline MeshSpec fanMesh(const std::string& name, const std::vector<glm::vec3>& ring,
+                        int material = -1) {
   MeshSpec m;
   m.name = name;
   m.positions = ring;
@@ -79,7 +82,8 @@ struct TestScene {
 };
 
 // Level file -> surfaces -> patches, as the commands do.
-inline TestScene loadScene(const std::string& path, double patchSize, double maxReflectance = 0.99) {
+inline TestScene loadScene(const std::string& path, double patchSize,
+                           double maxReflectance = 0.99) {
   TestScene s;
   s.level = loadLevel(path);
   s.surfaces = buildSurfaces(s.level);
@@ -96,7 +100,8 @@ inline TestScene makeScene(const GltfBuilder& b, double patchSize, double maxRef
   return loadScene(path, patchSize, maxReflectance);
 }
 
-inline std::vector<std::vector<double>> nodeFormFactors(const TestScene& s, const FormFactorSettings& fs) {
+inline std::vector<std::vector<double>> nodeFormFactors(const TestScene& s,
+                                                        const FormFactorSettings& fs) {
   FormFactorMatrix m = computeFormFactorMatrix(s.patches, fs, s.level.size());
   return nodeMatrix(s.patches, m, s.level.nodes.size());
 }

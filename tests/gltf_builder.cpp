@@ -53,7 +53,8 @@ int GltfBuilder::addView(const void* data, size_t bytes) {
 }
 
 int GltfBuilder::addAccessor(int view, int componentType, size_t count, const std::string& type) {
-  accessors_.push_back({{"bufferView", view}, {"componentType", componentType}, {"count", count}, {"type", type}});
+  accessors_.push_back(
+      {{"bufferView", view}, {"componentType", componentType}, {"count", count}, {"type", type}});
   return int(accessors_.size()) - 1;
 }
 
@@ -66,7 +67,8 @@ int GltfBuilder::addMaterial(const MaterialSpec& m) {
                       {"doubleSided", m.doubleSided}};
   if (m.emissiveStrength != 1.0)
     j["extensions"]["KHR_materials_emissive_strength"]["emissiveStrength"] = m.emissiveStrength;
-  if (m.baseColorTexture >= 0) j["pbrMetallicRoughness"]["baseColorTexture"] = {{"index", m.baseColorTexture}};
+  if (m.baseColorTexture >= 0)
+    j["pbrMetallicRoughness"]["baseColorTexture"] = {{"index", m.baseColorTexture}};
   materials_.push_back(j);
   return int(materials_.size()) - 1;
 }
@@ -77,11 +79,16 @@ int GltfBuilder::addImage(const std::string& uri) {
   return int(textures_.size()) - 1;
 }
 
-void GltfBuilder::addPointLight(const std::string& name, glm::dvec3 p, double intensity, glm::dvec3 color) {
-  lights_.push_back({{"name", name}, {"type", "point"}, {"intensity", intensity}, {"color", {color.r, color.g, color.b}}});
-  nodes_.push_back({{"name", name},
-                    {"translation", {p.x, p.y, p.z}},
-                    {"extensions", {{"KHR_lights_punctual", {{"light", int(lights_.size()) - 1}}}}}});
+void GltfBuilder::addPointLight(const std::string& name, glm::dvec3 p, double intensity,
+                                glm::dvec3 color) {
+  lights_.push_back({{"name", name},
+                     {"type", "point"},
+                     {"intensity", intensity},
+                     {"color", {color.r, color.g, color.b}}});
+  nodes_.push_back(
+      {{"name", name},
+       {"translation", {p.x, p.y, p.z}},
+       {"extensions", {{"KHR_lights_punctual", {{"light", int(lights_.size()) - 1}}}}}});
 }
 
 int GltfBuilder::addMesh(const MeshSpec& m) {
@@ -102,9 +109,13 @@ int GltfBuilder::addMesh(const MeshSpec& m) {
   if (!m.indices.empty()) {
     std::vector<uint8_t> raw;
     for (uint32_t i : m.indices) {
-      if (m.indexComponentType == 5121) raw.push_back(uint8_t(i));
-      else if (m.indexComponentType == 5123) { uint16_t v = uint16_t(i); raw.insert(raw.end(), (uint8_t*)&v, (uint8_t*)&v + 2); }
-      else raw.insert(raw.end(), (const uint8_t*)&i, (const uint8_t*)&i + 4);
+      if (m.indexComponentType == 5121)
+        raw.push_back(uint8_t(i));
+      else if (m.indexComponentType == 5123) {
+        uint16_t v = uint16_t(i);
+        raw.insert(raw.end(), (uint8_t*)&v, (uint8_t*)&v + 2);
+      } else
+        raw.insert(raw.end(), (const uint8_t*)&i, (const uint8_t*)&i + 4);
     }
     int iv = addView(raw.data(), raw.size());
     prim["indices"] = addAccessor(iv, m.indexComponentType, m.indices.size(), "SCALAR");
@@ -143,9 +154,11 @@ nlohmann::json GltfBuilder::json(bool externalBuffer, const std::string& bufferU
   }
   if (!extensionsRequired.empty()) j["extensionsRequired"] = extensionsRequired;
   nlohmann::json buffer = {{"byteLength", bin_.size()}};
-  if (externalBuffer) buffer["uri"] = bufferUri;
+  if (externalBuffer)
+    buffer["uri"] = bufferUri;
   else if (!bufferUri.empty() || true) {
-    if (bufferUri != "<glb>") buffer["uri"] = "data:application/octet-stream;base64," + base64(bin_);
+    if (bufferUri != "<glb>")
+      buffer["uri"] = "data:application/octet-stream;base64," + base64(bin_);
   }
   j["buffers"] = {buffer};
   return j;
@@ -174,11 +187,13 @@ void GltfBuilder::write(const std::string& path) const {
   }
 }
 
-MeshSpec quadXY(const std::string& name, glm::vec2 lo, glm::vec2 hi, float z, bool flip, int material) {
+MeshSpec quadXY(const std::string& name, glm::vec2 lo, glm::vec2 hi, float z, bool flip,
+                int material) {
   MeshSpec m;
   m.name = name;
   m.positions = {{lo.x, lo.y, z}, {hi.x, lo.y, z}, {hi.x, hi.y, z}, {lo.x, hi.y, z}};
-  m.indices = flip ? std::vector<uint32_t>{0, 2, 1, 0, 3, 2} : std::vector<uint32_t>{0, 1, 2, 0, 2, 3};
+  m.indices =
+      flip ? std::vector<uint32_t>{0, 2, 1, 0, 3, 2} : std::vector<uint32_t>{0, 1, 2, 0, 2, 3};
   m.material = material;
   return m;
 }
@@ -189,7 +204,8 @@ MeshSpec roomBox(const std::string& name, glm::vec3 lo, glm::vec3 hi, int materi
   for (int i = 0; i < 8; ++i)
     m.positions.push_back({(i & 1) ? hi.x : lo.x, (i & 2) ? hi.y : lo.y, (i & 4) ? hi.z : lo.z});
   // Faces pointing inward: each quad listed CCW as seen from inside.
-  const uint32_t q[6][4] = {{0, 2, 3, 1}, {4, 5, 7, 6}, {0, 1, 5, 4}, {2, 6, 7, 3}, {0, 4, 6, 2}, {1, 3, 7, 5}};
+  const uint32_t q[6][4] = {{0, 2, 3, 1}, {4, 5, 7, 6}, {0, 1, 5, 4},
+                            {2, 6, 7, 3}, {0, 4, 6, 2}, {1, 3, 7, 5}};
   for (auto& f : q) {
     // Listed CCW from outside; reverse for inward.
     m.indices.insert(m.indices.end(), {f[0], f[2], f[1], f[0], f[3], f[2]});
@@ -198,11 +214,14 @@ MeshSpec roomBox(const std::string& name, glm::vec3 lo, glm::vec3 hi, int materi
   return m;
 }
 
-MeshSpec voxelRooms(const std::string& name, const std::vector<glm::ivec3>& cells, float cell, int material) {
+MeshSpec voxelRooms(const std::string& name, const std::vector<glm::ivec3>& cells, float cell,
+                    int material) {
   MeshSpec m;
   m.name = name;
   m.material = material;
-  auto listed = [&](glm::ivec3 c) { return std::find(cells.begin(), cells.end(), c) != cells.end(); };
+  auto listed = [&](glm::ivec3 c) {
+    return std::find(cells.begin(), cells.end(), c) != cells.end();
+  };
   for (const glm::ivec3& c : cells)
     for (int axis = 0; axis < 3; ++axis)
       for (int side : {-1, 1}) {
@@ -247,7 +266,8 @@ std::string tempDir() {
   };
   static Created created;
   std::string pattern = (std::filesystem::temp_directory_path() / "baker_test_XXXXXX").string();
-  if (!mkdtemp(pattern.data())) throw std::runtime_error("mkdtemp " + pattern + ": " + std::strerror(errno));
+  if (!mkdtemp(pattern.data()))
+    throw std::runtime_error("mkdtemp " + pattern + ": " + std::strerror(errno));
   std::lock_guard<std::mutex> lock(created.mutex);
   created.dirs.emplace_back(pattern);
   return pattern;
@@ -258,7 +278,8 @@ std::vector<uint8_t> readFile(const std::string& path) {
   return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
 }
 void writeFile(const std::string& path, const std::vector<uint8_t>& bytes) {
-  std::ofstream(path, std::ios::binary).write((const char*)bytes.data(), std::streamsize(bytes.size()));
+  std::ofstream(path, std::ios::binary)
+      .write((const char*)bytes.data(), std::streamsize(bytes.size()));
 }
 void writeFile(const std::string& path, const std::string& text) {
   std::ofstream(path, std::ios::binary) << text;

@@ -4,11 +4,10 @@
 #pragma once
 #include <array>
 #include <cstdint>
-#include <string>
-#include <vector>
-
 #include <glm/glm.hpp>
 #include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
 
 namespace baker::test {
 
@@ -36,7 +35,7 @@ struct MaterialSpec {
 class GltfBuilder {
  public:
   int addMaterial(const MaterialSpec& m);
-  int addMesh(const MeshSpec& m);  // one node per mesh, returns node index
+  int addMesh(const MeshSpec& m);        // one node per mesh, returns node index
   int addImage(const std::string& uri);  // an external image file; returns texture index
   void addPointLight(const std::string& name, glm::dvec3 position, double intensity,
                      glm::dvec3 color = glm::dvec3(1.0));
@@ -60,14 +59,16 @@ class GltfBuilder {
 
 // Geometry helpers (all CCW from the outside / from +normal).
 // An axis-aligned quad in z = z0 facing +z (or -z when flip), as two triangles.
-MeshSpec quadXY(const std::string& name, glm::vec2 lo, glm::vec2 hi, float z, bool flip, int material);
+MeshSpec quadXY(const std::string& name, glm::vec2 lo, glm::vec2 hi, float z, bool flip,
+                int material);
 // A closed axis-aligned box with faces pointing inward (a room), 12 triangles.
 MeshSpec roomBox(const std::string& name, glm::vec3 lo, glm::vec3 hi, int material);
 // Rooms made of unit cells: every face between a listed cell and an unlisted one becomes an
 // inward quad (facing into the listed cell), scaled by `cell`. Cells that touch face to face are
 // one room (a doorway where a single cell joins two rooms), so the mesh is closed and manifold
 // as long as no two cells touch only along an edge.
-MeshSpec voxelRooms(const std::string& name, const std::vector<glm::ivec3>& cells, float cell, int material);
+MeshSpec voxelRooms(const std::string& name, const std::vector<glm::ivec3>& cells, float cell,
+                    int material);
 // A temporary directory unique to the test, removed at exit.
 std::string tempDir();
 std::vector<uint8_t> readFile(const std::string& path);

@@ -150,7 +150,8 @@ TEST(Hemicube, DifferentialElementToARectangle) {
 TEST(Hemicube, ParallelSquaresMatchClosedForm) {
   for (float d : {0.5f, 1.0f, 2.0f}) {
     SCOPED_TRACE(d);
-    for (const auto& F : expectClosedForm(makeScene(parallelSquares(d), 0.125), ffParallelRectangles(1, 1, d)))
+    for (const auto& F :
+         expectClosedForm(makeScene(parallelSquares(d), 0.125), ffParallelRectangles(1, 1, d)))
       EXPECT_NEAR(F[1][0], F[0][1], kPixelTol);  // equal areas: reciprocity is symmetry
   }
   EXPECT_NEAR(ffParallelRectangles(1, 1, 1), 0.19982, 5e-6);  // the shared reference values
@@ -197,7 +198,8 @@ TEST(Hemicube, ClosedRoomRowsSumToOne) {
   MeshSpec box = roomBox("table", {0.6f, 0.4f, 0}, {1.3f, 0.9f, 0.4f}, -1);
   // An outward-facing box standing on the floor: reverse the room's winding, and drop its
   // bottom face (the first quad), which would lie on the floor facing into it and see nothing.
-  for (size_t k = 0; k < box.indices.size(); k += 3) std::swap(box.indices[k + 1], box.indices[k + 2]);
+  for (size_t k = 0; k < box.indices.size(); k += 3)
+    std::swap(box.indices[k + 1], box.indices[k + 2]);
   box.indices.erase(box.indices.begin(), box.indices.begin() + 6);
   box.name = "table";
   b.addMesh(box);
@@ -217,7 +219,8 @@ TEST(Hemicube, ClosedRoomRowsSumToOne) {
       worst = std::max(worst, std::abs(sum + back - 1.0));
       // Floor patches under the table see only its inside (back faces); all others see none.
       const glm::dvec3 c = s.patches.centroid[i];
-      const bool under = s.patches.node[i] == 0 && c.z == 0 && c.x > 0.6 && c.x < 1.3 && c.y > 0.4 && c.y < 0.9;
+      const bool under =
+          s.patches.node[i] == 0 && c.z == 0 && c.x > 0.6 && c.x < 1.3 && c.y > 0.4 && c.y < 0.9;
       if (under) {
         ++covered;
         EXPECT_NEAR(back, 1.0, 1e-9) << "patch " << i;
@@ -245,7 +248,8 @@ TEST(Hemicube, ReciprocityInAFurnishedRoom) {
     std::vector<std::vector<double>> AF(S, std::vector<double>(S, 0.0));
     for (PatchId i = 0; i < s.patches.size(); ++i)
       for (uint64_t k = m.offsets[i]; k < m.offsets[i + 1]; ++k)
-        AF[s.patches.surface[i]][s.patches.surface[m.columns[k]]] += s.patches.area[i] * m.values[k];
+        AF[s.patches.surface[i]][s.patches.surface[m.columns[k]]] +=
+            s.patches.area[i] * m.values[k];
     double worst = 0;
     for (size_t I = 0; I < S; ++I)
       for (size_t J = I + 1; J < S; ++J)

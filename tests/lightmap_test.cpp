@@ -1,19 +1,19 @@
 // Lightmaps against closed forms (inverse square law, a point light's hard shadow, the
 // point-to-rectangle form factor of Howell B-3), against the patch solution (a second method),
 // and the written files against their own structure (tinygltf, baker's loader, OpenImageIO).
+#include "lightmap/lightmap.h"
+
+#include <OpenImageIO/imageio.h>
 #include <gtest/gtest.h>
+#include <tiny_gltf.h>
 
 #include <cmath>
 #include <filesystem>
-
-#include <OpenImageIO/imageio.h>
-#include <tiny_gltf.h>
 
 #include "bspray/bsp.h"
 #include "bspray/occluder.h"
 #include "bspray/portals.h"
 #include "ff_util.h"
-#include "lightmap/lightmap.h"
 #include "solver/punctual.h"
 #include "solver/solver.h"
 
@@ -50,7 +50,8 @@ Baked bake(TestScene scene, LightmapSettings ls) {
 // World position of the centre of texel (i, j) of surface sid.
 glm::dvec3 texelCentre(const Baked& b, SurfaceId sid, int i, int j) {
   const SurfaceLightmap& m = b.maps.surfaces[sid];
-  return b.scene.surfaces.surfaces[sid].fromPlane(m.origin + m.texelSize * glm::dvec2(i + 0.5, j + 0.5));
+  return b.scene.surfaces.surfaces[sid].fromPlane(m.origin +
+                                                  m.texelSize * glm::dvec2(i + 0.5, j + 0.5));
 }
 
 template <class F>
@@ -157,14 +158,15 @@ TEST(Lightmaps, FloatingBoxCastsAHardShadowOfTheRightSize) {
       // A lit texel is the mean of the inverse-square value over its ss x ss sample points.
       double full = 0.0;
       for (int q = 0; q < ss * ss; ++q) {
-        const glm::dvec3 p = x + ts * glm::dvec3((q % ss + 0.5) / ss - 0.5, (q / ss + 0.5) / ss - 0.5, 0.0);
+        const glm::dvec3 p =
+            x + ts * glm::dvec3((q % ss + 0.5) / ss - 0.5, (q / ss + 0.5) / ss - 0.5, 0.0);
         const glm::dvec3 d = glm::dvec3(0, 0, 2) - p;
         const double rr = glm::length(d);
         full += 10.0 * (d.z / rr) / (rr * rr) / (ss * ss);
       }
       // Texel square [x - ts/2, x + ts/2]^2 against the shadow square [-0.5, 0.5]^2.
-      const double inner = std::max(std::abs(x.x), std::abs(x.y)) + 0.5 * ts;   // farthest corner
-      const double outer = std::max(std::abs(x.x), std::abs(x.y)) - 0.5 * ts;   // nearest side
+      const double inner = std::max(std::abs(x.x), std::abs(x.y)) + 0.5 * ts;  // farthest corner
+      const double outer = std::max(std::abs(x.x), std::abs(x.y)) - 0.5 * ts;  // nearest side
       if (inner < 0.5 - 1e-9) {
         EXPECT_EQ(r.maps.H[t].x, 0.0f) << "texel at " << x.x << ", " << x.y;
         ++dark;
@@ -203,7 +205,8 @@ TEST(Lightmaps, AreaLightMatchesThePointToRectangleFormFactor) {
   const SurfaceId floor = surfaceOfNode(r, "floor");
   auto G = [](double a, double bb) {
     if (a == 0.0 || bb == 0.0) return 0.0;
-    return (a > 0 ? 1.0 : -1.0) * (bb > 0 ? 1.0 : -1.0) * ffPointToCornerRectangle(std::abs(a), std::abs(bb), 1.0);
+    return (a > 0 ? 1.0 : -1.0) * (bb > 0 ? 1.0 : -1.0) *
+           ffPointToCornerRectangle(std::abs(a), std::abs(bb), 1.0);
   };
   int n = 0;
   forEachTexel(r, floor, [&](int i, int j, uint64_t t) {
@@ -211,7 +214,8 @@ TEST(Lightmaps, AreaLightMatchesThePointToRectangleFormFactor) {
     const glm::dvec3 x = texelCentre(r, floor, i, j);
     const double x0 = -0.3 - x.x, x1 = 0.3 - x.x, y0 = -0.1 - x.y, y1 = 0.3 - x.y;
     const double F = G(x1, y1) - G(x0, y1) - G(x1, y0) + G(x0, y0);
-    EXPECT_NEAR(r.maps.H[t].y, 2.0 * F, 1e-6 * 2.0 * F + 1e-12) << "texel at " << x.x << ", " << x.y;
+    EXPECT_NEAR(r.maps.H[t].y, 2.0 * F, 1e-6 * 2.0 * F + 1e-12)
+        << "texel at " << x.x << ", " << x.y;
     ++n;
   });
   EXPECT_EQ(n, 40 * 40);
@@ -237,7 +241,8 @@ TEST(Lightmaps, CornellBoxTexelsAgreeWithThePatchSolutionAndFilesAreWhole) {
     forEachTexel(r, s, [&](int, int, uint64_t t) { any = any || m.H[t].y > 0.0f; });
     if (!any) continue;
     forEachTexel(r, s, [&](int i, int j, uint64_t t) {
-      EXPECT_GT(m.H[t].y, 0.0f) << "surface " << s << " texel " << i << ", " << j << " coverage " << m.coverage[t];
+      EXPECT_GT(m.H[t].y, 0.0f) << "surface " << s << " texel " << i << ", " << j << " coverage "
+                                << m.coverage[t];
     });
   }
 
@@ -271,7 +276,9 @@ TEST(Lightmaps, CornellBoxTexelsAgreeWithThePatchSolutionAndFilesAreWhole) {
     for (int c = 0; c < 3; ++c) {
       const double a = texelH[n][c] / texelA[n], b = patchH[n][c] / patchA[n];
       EXPECT_NEAR(a, b, 0.04 * b) << "channel " << c;
-      if (c == 0) std::printf("%-12s texel flux / patch flux %.4f\n", r.scene.level.nodes[n].name.c_str(), a / b);
+      if (c == 0)
+        std::printf("%-12s texel flux / patch flux %.4f\n", r.scene.level.nodes[n].name.c_str(),
+                    a / b);
     }
   }
 
@@ -298,7 +305,8 @@ TEST(Lightmaps, CornellBoxTexelsAgreeWithThePatchSolutionAndFilesAreWhole) {
   EXPECT_GT(w.exposure, 0.0);
   for (const std::string& f : w.files) EXPECT_TRUE(std::filesystem::exists(dir + "/" + f)) << f;
   for (const auto& e : std::filesystem::recursive_directory_iterator(dir))
-    EXPECT_EQ(e.path().filename().string().find(".tmp"), std::string::npos) << "left behind: " << e.path();
+    EXPECT_EQ(e.path().filename().string().find(".tmp"), std::string::npos)
+        << "left behind: " << e.path();
 
   // EXR page 0 holds H exactly (float), at the texel's atlas position.
   {
@@ -328,7 +336,8 @@ TEST(Lightmaps, CornellBoxTexelsAgreeWithThePatchSolutionAndFilesAreWhole) {
   ASSERT_EQ(g.images.size(), m.pages);
   EXPECT_EQ(g.images[0].width, m.atlasSize);
   EXPECT_EQ(g.images[0].height, m.pageHeight[0]);
-  EXPECT_NE(std::find(g.extensionsUsed.begin(), g.extensionsUsed.end(), "KHR_materials_unlit"), g.extensionsUsed.end());
+  EXPECT_NE(std::find(g.extensionsUsed.begin(), g.extensionsUsed.end(), "KHR_materials_unlit"),
+            g.extensionsUsed.end());
   size_t triangles = 0;
   for (const tinygltf::Mesh& mesh : g.meshes)
     for (const tinygltf::Primitive& prim : mesh.primitives) {
@@ -342,11 +351,14 @@ TEST(Lightmaps, CornellBoxTexelsAgreeWithThePatchSolutionAndFilesAreWhole) {
       ASSERT_EQ(pa.count, ua.count);
       EXPECT_EQ(pa.minValues.size(), 3u);
       const tinygltf::BufferView& uv = g.bufferViews[size_t(ua.bufferView)];
-      ASSERT_LE(uv.byteOffset + ua.byteOffset + ua.count * 8, g.buffers[size_t(uv.buffer)].data.size());
-      const float* f = reinterpret_cast<const float*>(&g.buffers[size_t(uv.buffer)].data[uv.byteOffset + ua.byteOffset]);
+      ASSERT_LE(uv.byteOffset + ua.byteOffset + ua.count * 8,
+                g.buffers[size_t(uv.buffer)].data.size());
+      const float* f = reinterpret_cast<const float*>(
+          &g.buffers[size_t(uv.buffer)].data[uv.byteOffset + ua.byteOffset]);
       const int page = mat.pbrMetallicRoughness.baseColorTexture.index;
       for (size_t t = 0; t + 2 < ua.count; t += 3) {
-        const double u = (f[2 * t] + f[2 * t + 2] + f[2 * t + 4]) / 3.0, v = (f[2 * t + 1] + f[2 * t + 3] + f[2 * t + 5]) / 3.0;
+        const double u = (f[2 * t] + f[2 * t + 2] + f[2 * t + 4]) / 3.0,
+                     v = (f[2 * t + 1] + f[2 * t + 3] + f[2 * t + 5]) / 3.0;
         ASSERT_GE(u, 0.0);
         ASSERT_LE(u, 1.0);
         ASSERT_GE(v, 0.0);
@@ -354,9 +366,10 @@ TEST(Lightmaps, CornellBoxTexelsAgreeWithThePatchSolutionAndFilesAreWhole) {
         const int px = int(u * m.atlasSize), py = int(v * m.pageHeight[size_t(page)]);
         bool covered = false;
         for (const SurfaceLightmap& sl : m.surfaces)
-          if (int(sl.page) == page && px >= sl.atlasX && px < sl.atlasX + sl.width && py >= sl.atlasY &&
-              py < sl.atlasY + sl.height)
-            covered = m.coverage[sl.firstTexel + uint64_t(py - sl.atlasY) * sl.width + uint64_t(px - sl.atlasX)] > 0.0f;
+          if (int(sl.page) == page && px >= sl.atlasX && px < sl.atlasX + sl.width &&
+              py >= sl.atlasY && py < sl.atlasY + sl.height)
+            covered = m.coverage[sl.firstTexel + uint64_t(py - sl.atlasY) * sl.width +
+                                 uint64_t(px - sl.atlasX)] > 0.0f;
         EXPECT_TRUE(covered) << "triangle centroid uv " << u << ", " << v;
         ++triangles;
       }
@@ -381,9 +394,11 @@ TEST(Lightmaps, CornellBoxTexelsAgreeWithThePatchSolutionAndFilesAreWhole) {
         for (int c = 0; c < 3; ++c) s[c] += px[(size_t(y) * W + x) * 3 + c];
     return s / double((x1 - x0) * (y1 - y0));
   };
-  const glm::dvec3 left = mean(W / 20, W / 8, H / 3, H / 2), right = mean(W - W / 8, W - W / 20, H / 3, H / 2);
-  // Measured (same settings, CLI bake): red wall region (159, 44, 18), green wall (82, 117, 27) in sRGB codes (the
-  // Cornell lamp is yellowish, so green is only 1.4 x red there); the bounds leave margin.
+  const glm::dvec3 left = mean(W / 20, W / 8, H / 3, H / 2),
+                   right = mean(W - W / 8, W - W / 20, H / 3, H / 2);
+  // Measured (same settings, CLI bake): red wall region (159, 44, 18), green wall (82, 117, 27) in
+  // sRGB codes (the Cornell lamp is yellowish, so green is only 1.4 x red there); the bounds leave
+  // margin.
   EXPECT_GT(left.x, 2.0 * left.y) << "left wall should look red";
   EXPECT_GT(right.y, 1.25 * right.x) << "right wall should look green";
   EXPECT_GT(left.x, 60.0) << "and lit";
@@ -406,7 +421,8 @@ TEST(Lightmaps, NoLightLeaksThroughAWallWithEitherShadowMethod) {
     } else {
       occ = std::make_unique<EmbreeOccluder>(r.scene.patches, r.scene.level.size());
     }
-    const Lightmaps maps = bakeLightmaps(r.scene.level, r.scene.surfaces, r.scene.patches, r.solution, *occ, r.split, ls);
+    const Lightmaps maps = bakeLightmaps(r.scene.level, r.scene.surfaces, r.scene.patches,
+                                         r.solution, *occ, r.split, ls);
     double litA = 0.0;
     for (SurfaceId s = 0; s < maps.surfaces.size(); ++s) {
       const std::string& node = r.scene.level.nodes[r.scene.surfaces.surfaces[s].node].name;
@@ -440,17 +456,19 @@ TEST(Lightmaps, SourcesInOtherSealedRegionsAreNotTracedAndChangeNoTexel) {
   EXPECT_EQ(reach.regions, 2u);
   EXPECT_EQ(reach.litRegions, 2u);
   EXPECT_EQ(reach.unreachablePatches, 0u);
-  const Lightmaps all = bakeLightmaps(r.scene.level, r.scene.surfaces, r.scene.patches, r.solution, occ, r.split, ls);
+  const Lightmaps all =
+      bakeLightmaps(r.scene.level, r.scene.surfaces, r.scene.patches, r.solution, occ, r.split, ls);
   LightmapSplit bounded = r.split;
   bounded.surfaceRegions = surfaceRegions(r.scene.patches, reach);
   bounded.patchRegions = reach.patchRegions;
   bounded.lightRegions = reach.lightRegions;
-  const Lightmaps fewer = bakeLightmaps(r.scene.level, r.scene.surfaces, r.scene.patches, r.solution, occ, bounded, ls);
+  const Lightmaps fewer =
+      bakeLightmaps(r.scene.level, r.scene.surfaces, r.scene.patches, r.solution, occ, bounded, ls);
   ASSERT_EQ(all.H.size(), fewer.H.size());
   for (size_t t = 0; t < all.H.size(); ++t) ASSERT_EQ(all.H[t], fewer.H[t]) << "texel " << t;
   EXPECT_LT(fewer.shadowRays, all.shadowRays);
-  std::printf("shadow rays: %lu with the region bound, %lu without\n", (unsigned long)fewer.shadowRays,
-              (unsigned long)all.shadowRays);
+  std::printf("shadow rays: %lu with the region bound, %lu without\n",
+              (unsigned long)fewer.shadowRays, (unsigned long)all.shadowRays);
 }
 
 TEST(Lightmaps, IndirectLightAtABlockBaseIsTheExposedPartsLight) {
@@ -480,7 +498,8 @@ TEST(Lightmaps, IndirectLightAtABlockBaseIsTheExposedPartsLight) {
   Baked r = bake(makeScene(b, 0.2), ls);
   const SurfaceId floor = [&] {
     for (SurfaceId f = 0; f < r.scene.surfaces.surfaces.size(); ++f)
-      if (r.scene.surfaces.surfaces[f].normal.z > 0.9 && r.scene.surfaces.surfaces[f].area > 3.0) return f;
+      if (r.scene.surfaces.surfaces[f].normal.z > 0.9 && r.scene.surfaces.surfaces[f].area > 3.0)
+        return f;
     ADD_FAILURE() << "no floor";
     return SurfaceId(0);
   }();
@@ -491,15 +510,18 @@ TEST(Lightmaps, IndirectLightAtABlockBaseIsTheExposedPartsLight) {
     if (!(r.maps.coverage[t] >= 1.0f)) return;
     const glm::dvec3 c = texelCentre(r, floor, i, j);
     const double dx = std::abs(c.x - 1.0), dy = std::abs(c.y - 1.0);
-    if (dx < 0.3 + margin + 0.01 && dy < 0.3 + margin + 0.01) return;  // under the block or its edge texels
-    if (std::max(dx, dy) > 0.8) return;  // the room's own edges: the hemicube's proximity error, not contact
+    if (dx < 0.3 + margin + 0.01 && dy < 0.3 + margin + 0.01)
+      return;  // under the block or its edge texels
+    if (std::max(dx, dy) > 0.8)
+      return;  // the room's own edges: the hemicube's proximity error, not contact
     ++checked;
     const double h = r.maps.H[t].x;
     worst = std::max(worst, std::abs(h - 1.0));
     if (std::max(dx, dy) < 0.45) nearBlockMin = std::min(nearBlockMin, h);
   });
-  std::printf("floor texels checked %d: max |H - E| = %.4f, smallest H within 0.15 of the block %.4f\n", checked, worst,
-              nearBlockMin);
+  std::printf(
+      "floor texels checked %d: max |H - E| = %.4f, smallest H within 0.15 of the block %.4f\n",
+      checked, worst, nearBlockMin);
   EXPECT_GT(checked, 5000);
   EXPECT_LT(worst, 0.03);
   EXPECT_GT(nearBlockMin, 0.98);
@@ -531,7 +553,8 @@ TEST(Lightmaps, ConvexRoomNeedsNoShadowRaysAndGivesTheSameTexels) {
   LightmapSettings ls;
   ls.texelSize = 0.05;
   Baked r = bake(scene, ls);  // traced with Embree
-  const Lightmaps clear = bakeLightmaps(r.scene.level, r.scene.surfaces, r.scene.patches, r.solution, NoOccluder(), r.split, ls);
+  const Lightmaps clear = bakeLightmaps(r.scene.level, r.scene.surfaces, r.scene.patches,
+                                        r.solution, NoOccluder(), r.split, ls);
   EXPECT_GT(r.maps.shadowRays, 100000u);
   EXPECT_EQ(clear.shadowRays, 0u);
   ASSERT_EQ(clear.H.size(), r.maps.H.size());

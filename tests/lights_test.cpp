@@ -76,12 +76,14 @@ TEST(PunctualLights, SpotAndDirectionalFalloff) {
   EXPECT_EQ(punctualIrradiance(spot, {x, 0, 0}, {0, 0, 1}, &dir, &dist).x, 0.0);
   const double a = 0.3, xm = std::tan(a), r2 = 1 + xm * xm;
   const double t = (std::cos(a) - std::cos(0.4)) / (std::cos(0.2) - std::cos(0.4));
-  EXPECT_NEAR(punctualIrradiance(spot, {xm, 0, 0}, {0, 0, 1}, &dir, &dist).x, 3.0 * std::cos(a) / r2 * t * t, 1e-12);
+  EXPECT_NEAR(punctualIrradiance(spot, {xm, 0, 0}, {0, 0, 1}, &dir, &dist).x,
+              3.0 * std::cos(a) / r2 * t * t, 1e-12);
   PunctualLight sun;
   sun.type = LightType::Directional;
   sun.direction = glm::normalize(glm::dvec3(1, 0, -1));
   sun.intensity = 2.0;
-  EXPECT_NEAR(punctualIrradiance(sun, {5, 5, 0}, {0, 0, 1}, &dir, &dist).x, 2.0 / std::sqrt(2.0), 1e-12);
+  EXPECT_NEAR(punctualIrradiance(sun, {5, 5, 0}, {0, 0, 1}, &dir, &dist).x, 2.0 / std::sqrt(2.0),
+              1e-12);
 }
 
 TEST(PunctualLights, LightInAClosedRoomConservesEnergy) {
@@ -100,5 +102,6 @@ TEST(PunctualLights, LightInAClosedRoomConservesEnergy) {
   SolverSettings ss;
   ss.tolerance = 1e-11;
   Radiosity r = solveProgressive(s.patches, *engine, H0, ss);
-  for (int c = 0; c < 3; ++c) EXPECT_NEAR(r.energy.absorbed[c], r.energy.emitted[c], 1e-6 * r.energy.emitted[c]);
+  for (int c = 0; c < 3; ++c)
+    EXPECT_NEAR(r.energy.absorbed[c], r.energy.emitted[c], 1e-6 * r.energy.emitted[c]);
 }

@@ -1,8 +1,8 @@
 // Loader tests: modes, index types, transforms, materials, and bad input of every kind the
 // issue lists. Each bad file must raise InputError naming the file, never crash.
+#include <OpenImageIO/imageio.h>
 #include <gtest/gtest.h>
 
-#include <OpenImageIO/imageio.h>
 #include <cmath>
 #include <filesystem>
 
@@ -16,11 +16,13 @@ using namespace baker::test;
 namespace {
 
 double triangleArea(const Level& L, size_t t) {
-  auto a = L.cornerPosition[3 * t], b = L.cornerPosition[3 * t + 1], c = L.cornerPosition[3 * t + 2];
+  auto a = L.cornerPosition[3 * t], b = L.cornerPosition[3 * t + 1],
+       c = L.cornerPosition[3 * t + 2];
   return 0.5 * glm::length(glm::cross(b - a, c - a));
 }
 glm::dvec3 triangleNormal(const Level& L, size_t t) {
-  auto a = L.cornerPosition[3 * t], b = L.cornerPosition[3 * t + 1], c = L.cornerPosition[3 * t + 2];
+  auto a = L.cornerPosition[3 * t], b = L.cornerPosition[3 * t + 1],
+       c = L.cornerPosition[3 * t + 2];
   return glm::normalize(glm::cross(b - a, c - a));
 }
 
@@ -42,7 +44,12 @@ void expectBad(const std::string& path, const std::string& what) {
 TEST(Loader, IndexTypesAndModesGiveTheSameSquare) {
   // A unit square as TRIANGLES (u8, u16, u32, non-indexed), STRIP and FAN: area 1, normal +z.
   const std::string dir = tempDir();
-  struct Case { int mode; int type; std::vector<uint32_t> idx; std::vector<glm::vec3> pos; };
+  struct Case {
+    int mode;
+    int type;
+    std::vector<uint32_t> idx;
+    std::vector<glm::vec3> pos;
+  };
   const std::vector<glm::vec3> quad = {{0, 0, 0}, {1, 0, 0}, {1, 1, 0}, {0, 1, 0}};
   std::vector<Case> cases = {
       {4, 5121, {0, 1, 2, 0, 2, 3}, quad},
@@ -84,7 +91,8 @@ TEST(Loader, GlbAndGltfAgree) {
   Level a = loadLevel(dir + "/a.gltf"), g = loadLevel(dir + "/a.glb");
   ASSERT_EQ(a.triangleCount(), 12u);
   ASSERT_EQ(g.triangleCount(), 12u);
-  for (size_t i = 0; i < a.cornerPosition.size(); ++i) EXPECT_EQ(a.cornerPosition[i], g.cornerPosition[i]);
+  for (size_t i = 0; i < a.cornerPosition.size(); ++i)
+    EXPECT_EQ(a.cornerPosition[i], g.cornerPosition[i]);
 }
 
 TEST(Loader, ExternalBufferAndMissingBuffer) {
@@ -106,8 +114,12 @@ TEST(Loader, TransformsKeepFrontsUnderMirroring) {
     GltfBuilder b;
     MeshSpec m = roomBox("room", {0, 0, 0}, {1, 2, 3}, -1);
     if (variant == 0) m.scale = {-1, 1, 1};
-    if (variant == 1) m.matrix = {1, 0, 0, 0, 0, -1, 0, 0, 0, 0, 1, 0, 5, 6, 7, 1};  // mirror y, move
-    if (variant == 2) { m.rotation = {0.2, 0.3, 0.1, 0.927}; m.translation = {1e5, -3, 2}; }
+    if (variant == 1)
+      m.matrix = {1, 0, 0, 0, 0, -1, 0, 0, 0, 0, 1, 0, 5, 6, 7, 1};  // mirror y, move
+    if (variant == 2) {
+      m.rotation = {0.2, 0.3, 0.1, 0.927};
+      m.translation = {1e5, -3, 2};
+    }
     b.addMesh(m);
     b.write(dir + "/t.gltf");
     Level L = loadLevel(dir + "/t.gltf");
@@ -119,7 +131,9 @@ TEST(Loader, TransformsKeepFrontsUnderMirroring) {
       center /= double(L.cornerPosition.size());
     }
     for (size_t t = 0; t < L.triangleCount(); ++t) {
-      glm::dvec3 c = (L.cornerPosition[3 * t] + L.cornerPosition[3 * t + 1] + L.cornerPosition[3 * t + 2]) / 3.0;
+      glm::dvec3 c =
+          (L.cornerPosition[3 * t] + L.cornerPosition[3 * t + 1] + L.cornerPosition[3 * t + 2]) /
+          3.0;
       EXPECT_GT(glm::dot(triangleNormal(L, t), center - c), 0.0) << "triangle " << t;
     }
     EXPECT_EQ(L.stats.flippedNodes, variant == 2 ? 0u : 1u);
@@ -135,7 +149,8 @@ TEST(Loader, NodeHierarchyComposesParentFirst) {
   // A parent that scales by 2 then moves by (10, 0, 0); the child moves by (1, 0, 0) locally.
   nlohmann::json j = b.json();
   j["nodes"][0]["translation"] = {1, 0, 0};
-  j["nodes"].push_back({{"name", "parent"}, {"children", {0}}, {"translation", {10, 0, 0}}, {"scale", {2, 2, 2}}});
+  j["nodes"].push_back(
+      {{"name", "parent"}, {"children", {0}}, {"translation", {10, 0, 0}}, {"scale", {2, 2, 2}}});
   j["scenes"][0]["nodes"] = {1};
   writeFile(dir + "/h.gltf", j.dump());
   Level L = loadLevel(dir + "/h.gltf");

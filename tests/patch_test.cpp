@@ -1,14 +1,15 @@
 // Patch tests: grid counts that follow from the construction, exact area conservation (the
 // clipping partitions each triangle), patches inside their surfaces, invariance under motion.
-#include <gtest/gtest.h>
+#include "patch/patch.h"
 
 #include <OpenImageIO/imageio.h>
+#include <gtest/gtest.h>
+
 #include <algorithm>
 #include <cmath>
 
 #include "common/error.h"
 #include "ff_util.h"
-#include "patch/patch.h"
 
 using namespace baker;
 using namespace baker::test;
@@ -17,7 +18,9 @@ namespace {
 
 using Built = TestScene;
 
-Built build(const GltfBuilder& b, double patchSize, double maxRho = 0.99) { return makeScene(b, patchSize, maxRho); }
+Built build(const GltfBuilder& b, double patchSize, double maxRho = 0.99) {
+  return makeScene(b, patchSize, maxRho);
+}
 
 bool insideTriangle2(glm::dvec2 p, glm::dvec2 a, glm::dvec2 b, glm::dvec2 c, double tol) {
   auto edge = [](glm::dvec2 u, glm::dvec2 v, glm::dvec2 q) {
@@ -82,7 +85,8 @@ TEST(Patches, MergedPiecesAreConvexAndKeepTheArea) {
   // each must be convex with no corner turning back (a spike, found by the coaxial-disks
   // form-factor test when merging allowed one).
   std::vector<glm::vec3> ring;
-  for (int k = 0; k < 64; ++k) ring.push_back({std::cos(2 * float(M_PI) * k / 64), std::sin(2 * float(M_PI) * k / 64), 0});
+  for (int k = 0; k < 64; ++k)
+    ring.push_back({std::cos(2 * float(M_PI) * k / 64), std::sin(2 * float(M_PI) * k / 64), 0});
   GltfBuilder b;
   b.addMesh(fanMesh("disk", ring));
   Built r = build(b, 0.1);
@@ -93,9 +97,11 @@ TEST(Patches, MergedPiecesAreConvexAndKeepTheArea) {
     for (uint32_t q = P.pieceOffsets[p]; q < P.pieceOffsets[p + 1]; ++q) {
       const uint32_t v0 = P.vertexOffsets[q], n = P.vertexOffsets[q + 1] - v0;
       for (uint32_t k = 1; k + 1 < n; ++k)
-        area += 0.5 * glm::length(glm::cross(P.vertices[v0 + k] - P.vertices[v0], P.vertices[v0 + k + 1] - P.vertices[v0]));
+        area += 0.5 * glm::length(glm::cross(P.vertices[v0 + k] - P.vertices[v0],
+                                             P.vertices[v0 + k + 1] - P.vertices[v0]));
       for (uint32_t k = 0; k < n; ++k) {
-        const glm::dvec3 a = P.vertices[v0 + (k + n - 1) % n], c = P.vertices[v0 + k], d = P.vertices[v0 + (k + 1) % n];
+        const glm::dvec3 a = P.vertices[v0 + (k + n - 1) % n], c = P.vertices[v0 + k],
+                         d = P.vertices[v0 + (k + 1) % n];
         const double turn = glm::dot(glm::cross(c - a, d - c), P.normal[p]);
         EXPECT_GE(turn, -1e-12) << "reflex corner in patch " << p;
         if (std::abs(turn) <= 1e-12) {
@@ -126,13 +132,17 @@ TEST(Patches, SliversAreMerged) {
   // along the longest edge, so compare against the true cell of that frame).
   const Surface& f = r.surfaces.surfaces[0];
   const glm::dvec2 ext = f.boundsMax - f.boundsMin;
-  const double trueCell = (ext.x / std::ceil(ext.x / 0.25 - 1e-9)) * (ext.y / std::ceil(ext.y / 0.25 - 1e-9));
+  const double trueCell =
+      (ext.x / std::ceil(ext.x / 0.25 - 1e-9)) * (ext.y / std::ceil(ext.y / 0.25 - 1e-9));
   (void)cell;
   for (double a : r.patches.area) EXPECT_GE(a, 0.1 * trueCell * (1 - 1e-12));
 }
 
 TEST(Patches, SameAnswersFarAwayAndRotated) {
-  auto sorted = [](std::vector<double> a) { std::sort(a.begin(), a.end()); return a; };
+  auto sorted = [](std::vector<double> a) {
+    std::sort(a.begin(), a.end());
+    return a;
+  };
   GltfBuilder b0, b1;
   b0.addMesh(roomBox("room", {0, 0, 0}, {1, 2, 3}, -1));
   MeshSpec m = roomBox("room", {0, 0, 0}, {1, 2, 3}, -1);
@@ -209,7 +219,8 @@ TEST(Patches, RegressSliverFromAFarVertexStaysSmall) {
   // block's side became a 91 km sliver, and the area-derived patch size made 4 million cells
   // for it (28 s and 1.9 million patches). The grid is now coarsened to the surface's area
   // budget, with a warning naming the node; every surface keeps its exact area.
-  const std::string path = std::string(std::getenv("BAKER_SOURCE_DIR")) + "/tests/data/regress_sliver_91km_vertex.gltf";
+  const std::string path =
+      std::string(std::getenv("BAKER_SOURCE_DIR")) + "/tests/data/regress_sliver_91km_vertex.gltf";
   Level L = loadLevel(path);
   Surfaces S = buildSurfaces(L);
   Patches P = buildPatches(L, S, PatchSettings{});
@@ -219,7 +230,8 @@ TEST(Patches, RegressSliverFromAFarVertexStaysSmall) {
   EXPECT_TRUE(warned);
   for (SurfaceId s = 0; s < S.surfaces.size(); ++s) {
     double sum = 0;
-    for (uint32_t p = P.surfacePatchOffsets[s]; p < P.surfacePatchOffsets[s + 1]; ++p) sum += P.area[p];
+    for (uint32_t p = P.surfacePatchOffsets[s]; p < P.surfacePatchOffsets[s + 1]; ++p)
+      sum += P.area[p];
     EXPECT_NEAR(sum, S.surfaces[s].area, 1e-9 * S.surfaces[s].area) << "surface " << s;
   }
 }
@@ -229,12 +241,14 @@ TEST(Patches, SubsetKeepsEveryKeptPatchWhole) {
   // order, with their own areas, normals and vertices (bit-identical copies), each surface's range
   // counting its kept patches, and every grid cell pointing at the same patch as before or at
   // none when that patch was dropped.
-  const TestScene s = makeScene([] {
-    GltfBuilder b;
-    b.addMesh(roomBox("room", {0, 0, 0}, {2, 1.5f, 1}, -1));
-    b.addMesh(roomBox("box", {0.5f, 0.5f, 0}, {1, 1, 0.4f}, -1));
-    return b;
-  }(), 0.3);
+  const TestScene s = makeScene(
+      [] {
+        GltfBuilder b;
+        b.addMesh(roomBox("room", {0, 0, 0}, {2, 1.5f, 1}, -1));
+        b.addMesh(roomBox("box", {0.5f, 0.5f, 0}, {1, 1, 0.4f}, -1));
+        return b;
+      }(),
+      0.3);
   const Patches& P = s.patches;
   std::vector<uint8_t> keep(P.size());
   for (PatchId p = 0; p < P.size(); ++p) keep[p] = p % 2;
@@ -256,11 +270,14 @@ TEST(Patches, SubsetKeepsEveryKeptPatchWhole) {
     EXPECT_EQ(a, b);
   }
   for (size_t f = 0; f + 1 < P.surfacePatchOffsets.size(); ++f)
-    for (PatchId q = Q.surfacePatchOffsets[f]; q < Q.surfacePatchOffsets[f + 1]; ++q) EXPECT_EQ(Q.surface[q], f);
+    for (PatchId q = Q.surfacePatchOffsets[f]; q < Q.surfacePatchOffsets[f + 1]; ++q)
+      EXPECT_EQ(Q.surface[q], f);
   ASSERT_EQ(Q.cellPatch.size(), P.cellPatch.size());
   for (size_t c = 0; c < P.cellPatch.size(); ++c) {
     const PatchId p = P.cellPatch[c], q = Q.cellPatch[c];
-    if (p == kInvalidPatch || !keep[p]) EXPECT_EQ(q, kInvalidPatch);
-    else EXPECT_EQ(oldOf[q], p);
+    if (p == kInvalidPatch || !keep[p])
+      EXPECT_EQ(q, kInvalidPatch);
+    else
+      EXPECT_EQ(oldOf[q], p);
   }
 }

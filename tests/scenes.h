@@ -15,8 +15,10 @@ inline GltfBuilder furnishedRoom(int k = 4) {
   for (int i = 0; i < k; ++i)
     for (int j = 0; j < k; ++j) {
       const float x = 1.0f + 8.0f * i / k, y = 1.0f + 8.0f * j / k;
-      MeshSpec box = roomBox("box", {x, y, 0}, {x + 1.0f, y + 0.8f, 0.5f + 0.3f * ((i + j) % 3)}, wall);
-      for (size_t t = 0; t < box.indices.size(); t += 3) std::swap(box.indices[t + 1], box.indices[t + 2]);
+      MeshSpec box =
+          roomBox("box", {x, y, 0}, {x + 1.0f, y + 0.8f, 0.5f + 0.3f * ((i + j) % 3)}, wall);
+      for (size_t t = 0; t < box.indices.size(); t += 3)
+        std::swap(box.indices[t + 1], box.indices[t + 2]);
       box.indices.erase(box.indices.begin(), box.indices.begin() + 6);
       box.name = "box_" + std::to_string(i) + "_" + std::to_string(j);
       b.addMesh(box);

@@ -1,11 +1,12 @@
 // Solver tests against closed-form solutions and conservation laws. Every tolerance is stated
 // with what bounds the error it allows.
+#include "solver/solver.h"
+
 #include <gtest/gtest.h>
 
 #include <cmath>
 
 #include "ff_util.h"
-#include "solver/solver.h"
 
 using namespace baker;
 using namespace baker::test;
@@ -39,12 +40,15 @@ Solutions solveBoth(const TestScene& scene, int res = 64, double tolerance = kTi
   FormFactorMatrix F = computeFormFactorMatrix(scene.patches, fs, scene.level.size());
   Solutions out;
   auto engine = makeFormFactorEngine(scene.patches, fs, scene.level.size());
-  out.rawProgressive = solveProgressive(scene.patches, *engine, {}, tight(SolverMethod::Progressive, tolerance));
+  out.rawProgressive =
+      solveProgressive(scene.patches, *engine, {}, tight(SolverMethod::Progressive, tolerance));
   balanceReciprocity(scene.patches, &F);
   out.reciprocityDefect = F.reciprocityDefect;
-  out.gaussSeidel = solveGaussSeidel(scene.patches, F, {}, tight(SolverMethod::GaussSeidel, tolerance));
+  out.gaussSeidel =
+      solveGaussSeidel(scene.patches, F, {}, tight(SolverMethod::GaussSeidel, tolerance));
   MatrixRowEngine rows(F);
-  out.progressive = solveProgressive(scene.patches, rows, {}, tight(SolverMethod::Progressive, tolerance));
+  out.progressive =
+      solveProgressive(scene.patches, rows, {}, tight(SolverMethod::Progressive, tolerance));
   return out;
 }
 
@@ -64,7 +68,8 @@ GltfBuilder litRoom(bool withBox = true) {
   b.addMesh(quadXY("lamp", {0.8f, 0.6f}, {1.2f, 0.9f}, 0.999f, true, lamp));
   if (withBox) {
     MeshSpec box = roomBox("box", {0.3f, 0.3f, 0.2f}, {0.7f, 0.8f, 0.5f}, wall);
-    for (size_t k = 0; k < box.indices.size(); k += 3) std::swap(box.indices[k + 1], box.indices[k + 2]);
+    for (size_t k = 0; k < box.indices.size(); k += 3)
+      std::swap(box.indices[k + 1], box.indices[k + 2]);
     b.addMesh(box);
   }
   return b;
@@ -88,13 +93,15 @@ TEST(Solvers, FurnaceGivesEOverOneMinusRho) {
       EXPECT_TRUE(sol->converged);
       double worst = 0;
       for (PatchId p = 0; p < s.patches.size(); ++p)
-        for (int c = 0; c < 3; ++c) worst = std::max(worst, std::abs(sol->B[p][c] - expected) / expected);
+        for (int c = 0; c < 3; ++c)
+          worst = std::max(worst, std::abs(sol->B[p][c] - expected) / expected);
       EXPECT_LT(worst, 1e-6);
       EXPECT_NEAR(sol->H[0].x, expected, 1e-6 * expected);  // H = B: every surface sees the same B
     }
     const double d = r.reciprocityDefect;
     double worst = 0;
-    for (PatchId p = 0; p < s.patches.size(); ++p) worst = std::max(worst, std::abs(r.rawProgressive.B[p].x - expected) / expected);
+    for (PatchId p = 0; p < s.patches.size(); ++p)
+      worst = std::max(worst, std::abs(r.rawProgressive.B[p].x - expected) / expected);
     EXPECT_GT(d, 0.0);
     if (rho * (1 + d) < 1) {
       EXPECT_LT(worst, rho * d / (1 - rho * (1 + d)) * (1 + 1e-6) + 1e-6) << "defect " << d;
@@ -129,7 +136,9 @@ TEST(Solvers, ProgressiveAndGaussSeidelAgree) {
   // the brightest are compared absolutely (their relative error is all rounding).
   for (bool cornell : {false, true}) {
     SCOPED_TRACE(cornell ? "cornell" : "lit room");
-    const TestScene s = cornell ? loadScene(std::string(std::getenv("BAKER_SOURCE_DIR")) + "/data/cornell/cornell_box.gltf", 0.05)
+    const TestScene s = cornell ? loadScene(std::string(std::getenv("BAKER_SOURCE_DIR")) +
+                                                "/data/cornell/cornell_box.gltf",
+                                            0.05)
                                 : makeScene(litRoom(), 0.1);
     Solutions r = solveBoth(s);
     double maxB = 0;
@@ -156,7 +165,8 @@ TEST(Solvers, InsideASphereEveryPatchSeesTheAverage) {
   const int nu = 48, nv = 24;
   auto pos = [&](int i, int j) {
     const double th = M_PI * j / nv, ph = 2 * M_PI * i / nu;
-    return glm::vec3(float(std::sin(th) * std::cos(ph)), float(std::sin(th) * std::sin(ph)), float(std::cos(th)));
+    return glm::vec3(float(std::sin(th) * std::cos(ph)), float(std::sin(th) * std::sin(ph)),
+                     float(std::cos(th)));
   };
   for (int half = 0; half < 2; ++half) {
     MeshSpec m;
@@ -221,7 +231,8 @@ TEST(Solvers, HardCasesStayFiniteAndAccurate) {
     // same picture except for pixel centres within that of an edge.
     for (NodeId n = 0; n < 2; ++n)
       for (int c = 0; c < 3; ++c)
-        EXPECT_NEAR(nodeB(far, r.gaussSeidel, n)[c], nodeB(ref, base.gaussSeidel, n)[c], 1e-6 * nodeB(ref, base.gaussSeidel, n)[c]);
+        EXPECT_NEAR(nodeB(far, r.gaussSeidel, n)[c], nodeB(ref, base.gaussSeidel, n)[c],
+                    1e-6 * nodeB(ref, base.gaussSeidel, n)[c]);
   }
   {
     SCOPED_TRACE("rho = 0.999 furnace");
@@ -229,7 +240,8 @@ TEST(Solvers, HardCasesStayFiniteAndAccurate) {
     Solutions r = solveBoth(s);
     for (const Radiosity* sol : {&r.progressive, &r.gaussSeidel}) {
       EXPECT_TRUE(sol->converged) << toString(sol->method);
-      for (PatchId p = 0; p < s.patches.size(); ++p) ASSERT_NEAR(sol->B[p].x, 1000.0, 1e-6 * 1000.0);
+      for (PatchId p = 0; p < s.patches.size(); ++p)
+        ASSERT_NEAR(sol->B[p].x, 1000.0, 1e-6 * 1000.0);
     }
   }
   {
@@ -287,14 +299,17 @@ TEST(Solvers, HardCasesStayFiniteAndAccurate) {
       floor.positions.push_back({2, y, 0});
     }
     for (uint32_t k = 0; k < strips; ++k)
-      floor.indices.insert(floor.indices.end(), {2 * k, 2 * k + 1, 2 * k + 3, 2 * k, 2 * k + 3, 2 * k + 2});
+      floor.indices.insert(floor.indices.end(),
+                           {2 * k, 2 * k + 1, 2 * k + 3, 2 * k, 2 * k + 3, 2 * k + 2});
     b.addMesh(floor);
     TestScene s = makeScene(b, 0.1);
     Solutions r = solveBoth(s);
     // Node 0 here is the walls without the floor: compare the lamp's node and all energy.
     for (int c = 0; c < 3; ++c) {
-      EXPECT_NEAR(r.gaussSeidel.energy.absorbed[c], base.gaussSeidel.energy.absorbed[c], 1e-6 * base.gaussSeidel.energy.absorbed[c]);
-      EXPECT_NEAR(nodeB(s, r.gaussSeidel, 1)[c], nodeB(ref, base.gaussSeidel, 1)[c], 1e-3 * nodeB(ref, base.gaussSeidel, 1)[c]);
+      EXPECT_NEAR(r.gaussSeidel.energy.absorbed[c], base.gaussSeidel.energy.absorbed[c],
+                  1e-6 * base.gaussSeidel.energy.absorbed[c]);
+      EXPECT_NEAR(nodeB(s, r.gaussSeidel, 1)[c], nodeB(ref, base.gaussSeidel, 1)[c],
+                  1e-3 * nodeB(ref, base.gaussSeidel, 1)[c]);
     }
   }
 }
@@ -328,7 +343,8 @@ TEST(Solvers, PatchesTenThousandTimesSmallerThanTheirNeighbours) {
   };
   for (const Radiosity* sol : {&a.progressive, &a.gaussSeidel}) {
     SCOPED_TRACE(toString(sol->method));
-    for (PatchId p = 0; p < tiny.patches.size(); ++p) ASSERT_TRUE(std::isfinite(sol->B[p].x) && std::isfinite(sol->H[p].x));
+    for (PatchId p = 0; p < tiny.patches.size(); ++p)
+      ASSERT_TRUE(std::isfinite(sol->B[p].x) && std::isfinite(sol->H[p].x));
     EXPECT_NEAR(sol->energy.absorbed.x, sol->energy.emitted.x, 1e-6 * sol->energy.emitted.x);
   }
   const double ht = floorH(tiny, a.gaussSeidel), hp = floorH(plain, c.gaussSeidel);
@@ -347,10 +363,12 @@ TEST(Solvers, OvershootingReachesTheSameAnswerInFewerShots) {
   MatrixRowEngine rows(F);
   SolverSettings plain = tight(SolverMethod::Progressive), over = plain;
   over.overshoot = 1.2;
-  const Radiosity a = solveProgressive(s.patches, rows, {}, plain), b = solveProgressive(s.patches, rows, {}, over);
+  const Radiosity a = solveProgressive(s.patches, rows, {}, plain),
+                  b = solveProgressive(s.patches, rows, {}, over);
   ASSERT_TRUE(a.converged && b.converged);
   EXPECT_LT(b.iterations, a.iterations);
-  for (PatchId p = 0; p < s.patches.size(); ++p) EXPECT_NEAR(b.B[p].x, a.B[p].x, 1e-6 * std::max(a.B[p].x, 1e-3));
+  for (PatchId p = 0; p < s.patches.size(); ++p)
+    EXPECT_NEAR(b.B[p].x, a.B[p].x, 1e-6 * std::max(a.B[p].x, 1e-3));
 }
 
 TEST(Solvers, OpenLevelToleranceCountsOnlyLightThatCanStillLand) {
@@ -380,7 +398,8 @@ TEST(Solvers, OpenLevelToleranceCountsOnlyLightThatCanStillLand) {
   EXPECT_GT(rule.finalValue, rule.absorbableUnshot);  // some unshot light would escape
   EXPECT_GT(exact.energy.escaped.x, 0.3 * exact.energy.emitted.x);
   for (int c = 0; c < 3; ++c) {
-    EXPECT_LE(exact.energy.absorbed[c] - rule.energy.absorbed[c], T * exact.energy.emitted[c] * (1 + 1e-9));
+    EXPECT_LE(exact.energy.absorbed[c] - rule.energy.absorbed[c],
+              T * exact.energy.emitted[c] * (1 + 1e-9));
     EXPECT_GE(exact.energy.absorbed[c] - rule.energy.absorbed[c], -1e-12 * exact.energy.emitted[c]);
   }
 }

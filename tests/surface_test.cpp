@@ -1,13 +1,14 @@
 // Surface grouping tests: counts that follow from the construction of each scene, and plane
 // and frame invariants. Tolerances: exact inputs (small integers in float) make areas exact to
 // double rounding, so area checks use 1e-12 relative.
+#include "surface/surface.h"
+
 #include <gtest/gtest.h>
 
 #include <algorithm>
 #include <cmath>
 
 #include "gltf_builder.h"
-#include "surface/surface.h"
 
 using namespace baker;
 using namespace baker::test;
@@ -61,7 +62,9 @@ TEST(Surfaces, TJunctionFloorIsOneSurface) {
     for (int i = 0; i < 4; ++i) {
       uint32_t base = uint32_t(m.positions.size());
       float x0 = 1 + i * 0.25f, y0 = j * 0.25f;
-      m.positions.insert(m.positions.end(), {{x0, y0, 0}, {x0 + 0.25f, y0, 0}, {x0 + 0.25f, y0 + 0.25f, 0}, {x0, y0 + 0.25f, 0}});
+      m.positions.insert(
+          m.positions.end(),
+          {{x0, y0, 0}, {x0 + 0.25f, y0, 0}, {x0 + 0.25f, y0 + 0.25f, 0}, {x0, y0 + 0.25f, 0}});
       m.indices.insert(m.indices.end(), {base, base + 1, base + 2, base, base + 2, base + 3});
     }
   b.addMesh(m);

@@ -1,10 +1,9 @@
 // `baker bake` and `baker compare`: the pipeline from a level to a radiosity solution and its
 // report (SPEC.md report.json), lightmaps and their files.
 #pragma once
+#include <nlohmann/json.hpp>
 #include <ostream>
 #include <string>
-
-#include <nlohmann/json.hpp>
 
 #include "hemicube/hemicube.h"
 #include "lightmap/lightmap.h"
@@ -23,10 +22,10 @@ struct BakeSettings {
   std::string saveBsp, loadBsp;  // write the built tree / use a saved one instead of building
   bool simulateAll = false;      // run every stage even where the plan would skip it
   bool quiet = false;
-  bool lightmaps = true;         // bake texels (and, with outDir, write the images and .glb)
+  bool lightmaps = true;  // bake texels (and, with outDir, write the images and .glb)
   LightmapSettings lightmap;
-  double exposure = 0.0;         // tone mapping of PNGs and the .glb; 0 = automatic
-  bool perSurface = false;       // also one EXR + PNG per surface
+  double exposure = 0.0;               // tone mapping of PNGs and the .glb; 0 = automatic
+  bool perSurface = false;             // also one EXR + PNG per surface
   std::string quality = "production";  // the preset the defaults came from (reported)
 };
 
@@ -38,7 +37,8 @@ struct BakeArtifacts {
   Surfaces surfaces;
   Lightmaps maps;
 };
-nlohmann::json runBake(const BakeSettings& settings, std::ostream& err, BakeArtifacts* keep = nullptr);
+nlohmann::json runBake(const BakeSettings& settings, std::ostream& err,
+                       BakeArtifacts* keep = nullptr);
 
 // `baker sweep`: one axis per --vary NAME=V1,V2,...; every combination is baked (no files),
 // and each is compared with the finest combination (largest hemicube-res, samples, supersample,
@@ -52,7 +52,8 @@ struct SweepAxis {
 };
 // Parses NAME=V1,V2,...; throws UsageError naming what is wrong (unknown name, bad number).
 SweepAxis parseSweepAxis(const std::string& spec);
-nlohmann::json runSweep(const BakeSettings& base, const std::vector<SweepAxis>& axes, std::ostream& err);
+nlohmann::json runSweep(const BakeSettings& base, const std::vector<SweepAxis>& axes,
+                        std::ostream& err);
 void printSweepSummary(const nlohmann::json& report, std::ostream& out);
 
 // Both solvers on the same patches and form factors (SPEC.md `compare`); writes the report and

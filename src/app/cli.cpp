@@ -2,17 +2,17 @@
 // range and help; --help text comes from those declarations.
 #include "app/cli.h"
 
+#include <fmt/format.h>
+
 #include <CLI/CLI.hpp>
 #include <cmath>
 #include <iostream>
 
-#include <fmt/format.h>
-
 #include "app/bake.h"
 #include "app/progress.h"
 #include "app/scene.h"
-#include "hemicube/hemicube.h"
 #include "common/error.h"
+#include "hemicube/hemicube.h"
 
 namespace baker {
 namespace {
@@ -70,7 +70,9 @@ void applyQuality(Options& o, const CLI::App* cmd) {
   const Preset* p = nullptr;
   for (const Preset& q : kPresets)
     if (o.quality == q.name) p = &q;
-  if (!p) throw UsageError("unknown --quality '" + o.quality + "' (use preview, production or reference)");
+  if (!p)
+    throw UsageError("unknown --quality '" + o.quality +
+                     "' (use preview, production or reference)");
   auto unset = [&](const char* opt) {
     try {
       return cmd->count(opt) == 0;
@@ -104,7 +106,8 @@ void addLevel(CLI::App* cmd, Options& o) {
 }
 void addPatchOptions(CLI::App* cmd, Options& o) {
   cmd->add_option("--patch-size", o.patchSize,
-                  "Largest patch edge in level units (default: sqrt(area / 1000), / 250 for --quality preview, / 8000 for reference; reported)")
+                  "Largest patch edge in level units (default: sqrt(area / 1000), / 250 for "
+                  "--quality preview, / 8000 for reference; reported)")
       ->check(kFinitePositive);
   cmd->add_option("--max-reflectance", o.maxReflectance,
                   "Reflectance above this is clamped, with a warning")
@@ -112,25 +115,29 @@ void addPatchOptions(CLI::App* cmd, Options& o) {
       ->capture_default_str();
   cmd->add_flag("--quiet", o.quiet, "No progress output and no warnings on stderr");
   cmd->add_option("--quality", o.quality,
-                  "Preset defaults: preview (fast), production, or reference (slow, for checking); explicit options win")
+                  "Preset defaults: preview (fast), production, or reference (slow, for checking); "
+                  "explicit options win")
       ->check(CLI::IsMember({"preview", "production", "reference"}))
       ->capture_default_str();
 }
 
 void addFormFactorOptions(CLI::App* cmd, Options& o, const char* methodFlag) {
-  cmd->add_option(methodFlag, o.method, "Form factors: hemicube (software), osmesa, or raycast (reference)")
+  cmd->add_option(methodFlag, o.method,
+                  "Form factors: hemicube (software), osmesa, or raycast (reference)")
       ->check(CLI::IsMember({"hemicube", "osmesa", "raycast"}))
       ->capture_default_str();
   cmd->add_option("--hemicube-res", o.hemicubeRes, "Hemicube pixels along a full face (even)")
       ->check(CLI::Range(2, 8192))
       ->capture_default_str();
-  cmd->add_option("--samples", o.samples,
-                  "Hemicubes per patch on a k x k sub-grid (1, 4, 9, ...); raycast: points per patch "
-                  "(default 1; raycast 4)")
+  cmd->add_option(
+         "--samples", o.samples,
+         "Hemicubes per patch on a k x k sub-grid (1, 4, 9, ...); raycast: points per patch "
+         "(default 1; raycast 4)")
       ->check(CLI::Range(1, 256));
   cmd->add_flag("--rotate", o.rotate, "Turn each hemicube by a random angle about its normal");
   cmd->add_option("--seed", o.seed, "Seed for --rotate")->capture_default_str();
-  cmd->add_option("--threads", o.threads, "Worker threads (0 = all cores)")->check(CLI::Range(0, 1024));
+  cmd->add_option("--threads", o.threads, "Worker threads (0 = all cores)")
+      ->check(CLI::Range(0, 1024));
 }
 
 FormFactorSettings formFactorSettings(const Options& o) {
@@ -153,47 +160,69 @@ void addSolverOptions(CLI::App* cmd, Options& o, bool chooseSolver) {
         ->check(CLI::IsMember({"progressive", "gauss-seidel"}))
         ->capture_default_str();
   cmd->add_option("--tolerance", o.tolerance,
-                  "Progressive: stop below this unshot/emitted flux; Gauss-Seidel: below this max dB / max B")
+                  "Progressive: stop below this unshot/emitted flux; Gauss-Seidel: below this max "
+                  "dB / max B")
       ->check(CLI::Range(1e-15, 1.0))
       ->capture_default_str();
-  cmd->add_option("--max-iterations", o.maxIterations, "Stop after this many shots or sweeps (0 = 100 x patches)")
+  cmd->add_option("--max-iterations", o.maxIterations,
+                  "Stop after this many shots or sweeps (0 = 100 x patches)")
       ->capture_default_str();
-  cmd->add_flag("--no-ambient", o.noAmbient, "Progressive: do not add the ambient term to an unconverged result");
-  cmd->add_option("--overshoot", o.overshoot, "Progressive: shoot this times the unshot light (over-relaxation)")
+  cmd->add_flag("--no-ambient", o.noAmbient,
+                "Progressive: do not add the ambient term to an unconverged result");
+  cmd->add_option("--overshoot", o.overshoot,
+                  "Progressive: shoot this times the unshot light (over-relaxation)")
       ->check(CLI::Range(1.0, 1.9))
       ->capture_default_str();
-  cmd->add_option("--shadows", o.shadows, "Shadow rays of texels and punctual lights: bsp, embree, or auto (none where nothing can shadow, bsp if the level is closed, else embree)")
+  cmd->add_option("--shadows", o.shadows,
+                  "Shadow rays of texels and punctual lights: bsp, embree, or auto (none where "
+                  "nothing can shadow, bsp if the level is closed, else embree)")
       ->check(CLI::IsMember({"bsp", "embree", "auto"}))
       ->capture_default_str();
-  cmd->add_flag("--simulate-all", o.simulateAll, "Run every stage even where the plan would skip it (for checking)");
+  cmd->add_flag("--simulate-all", o.simulateAll,
+                "Run every stage even where the plan would skip it (for checking)");
   cmd->add_option("--save-bsp", o.saveBsp, "Write the solid BSP built for shadows to this file");
-  cmd->add_option("--load-bsp", o.loadBsp, "Use a BSP saved by --save-bsp for this level instead of building one");
-  cmd->add_option("--max-matrix-memory", o.maxMatrixMemoryGB, "Gauss-Seidel: largest matrix in GB (default half the RAM)")
+  cmd->add_option("--load-bsp", o.loadBsp,
+                  "Use a BSP saved by --save-bsp for this level instead of building one");
+  cmd->add_option("--max-matrix-memory", o.maxMatrixMemoryGB,
+                  "Gauss-Seidel: largest matrix in GB (default half the RAM)")
       ->check(CLI::Range(1e-6, 1e6));
 }
 
 void addLightmapOptions(CLI::App* cmd, Options& o) {
-  cmd->add_option("--texel-size", o.texelSize, "Lightmap texel edge in level units (default: sqrt(area / 2^17); 2^15 preview, 2^19 reference; reported)")
+  cmd->add_option("--texel-size", o.texelSize,
+                  "Lightmap texel edge in level units (default: sqrt(area / 2^17); 2^15 preview, "
+                  "2^19 reference; reported)")
       ->check(kFinitePositive);
-  cmd->add_option("--supersample", o.supersample, "N x N sample points per texel (antialiased shadow edges)")
+  cmd->add_option("--supersample", o.supersample,
+                  "N x N sample points per texel (antialiased shadow edges)")
       ->check(CLI::Range(1, 8))
       ->capture_default_str();
-  cmd->add_option("--padding", o.padding, "Border texels around each surface's lightmap, filled by dilation")
+  cmd->add_option("--padding", o.padding,
+                  "Border texels around each surface's lightmap, filled by dilation")
       ->check(CLI::Range(0, 16))
       ->capture_default_str();
   cmd->add_option("--max-lightmap-size", o.maxLightmapSize,
-                  "Longest side of one surface's lightmap in texels; larger surfaces get coarser texels, with a warning")
+                  "Longest side of one surface's lightmap in texels; larger surfaces get coarser "
+                  "texels, with a warning")
       ->check(CLI::Range(1, 16384))
       ->capture_default_str();
-  cmd->add_option("--atlas-size", o.atlasSize, "Atlas page side in texels (default: the smallest power of two that fits, at most 4096)")
+  cmd->add_option(
+         "--atlas-size", o.atlasSize,
+         "Atlas page side in texels (default: the smallest power of two that fits, at most 4096)")
       ->check(CLI::Range(16, 16384));
-  cmd->add_option("--emitter-points", o.emitterPoints, "Visibility points per emitting surface for per-texel direct light (soft shadows)")
+  cmd->add_option(
+         "--emitter-points", o.emitterPoints,
+         "Visibility points per emitting surface for per-texel direct light (soft shadows)")
       ->check(CLI::Range(1, 1024))
       ->capture_default_str();
-  cmd->add_option("--exposure", o.exposure, "Tone-mapping scale for the PNGs, the baked .glb and the preview (default: automatic, reported)")
+  cmd->add_option("--exposure", o.exposure,
+                  "Tone-mapping scale for the PNGs, the baked .glb and the preview (default: "
+                  "automatic, reported)")
       ->check(kFinitePositive);
-  cmd->add_flag("--per-surface", o.perSurface, "Also write one EXR and PNG per surface under OUTDIR/surfaces/");
-  cmd->add_flag("--no-lightmaps", o.noLightmaps, "Solve the patches only: no texels and no image or .glb files");
+  cmd->add_flag("--per-surface", o.perSurface,
+                "Also write one EXR and PNG per surface under OUTDIR/surfaces/");
+  cmd->add_flag("--no-lightmaps", o.noLightmaps,
+                "Solve the patches only: no texels and no image or .glb files");
 }
 
 // Everything a bake is computed with: `bake` and `sweep` take the same options.
@@ -262,7 +291,8 @@ int runFormFactors(const Options& o, std::ostream& out, std::ostream& err) {
   Scene scene = prepareScene(o.level, patchSettings(o));
   printWarnings(scene, o, err);
   ProgressBar bar(err, "form factors", !o.quiet);
-  FormFactorMatrix m = computeFormFactorMatrix(scene.patches, fs, scene.level.size(), bar.callback());
+  FormFactorMatrix m =
+      computeFormFactorMatrix(scene.patches, fs, scene.level.size(), bar.callback());
   bar.finish();
   printFormFactors(scene, fs, m, o.json, out);
   return 0;
@@ -270,14 +300,18 @@ int runFormFactors(const Options& o, std::ostream& out, std::ostream& err) {
 
 int runBakeCmd(const Options& o, std::ostream& out, std::ostream& err) {
   const nlohmann::json report = runBake(bakeSettings(o), err);
-  if (o.json) out << report.dump(2) << "\n";
+  if (o.json)
+    out << report.dump(2) << "\n";
   else {
     printBakeSummary(report, out);
     if (o.outDir.empty())
-      out << "nothing written: give -o OUTDIR for the lightmaps, baked.glb, preview.png and report.json\n";
+      out << "nothing written: give -o OUTDIR for the lightmaps, baked.glb, preview.png and "
+             "report.json\n";
     else if (report.contains("lightmaps") && report["lightmaps"].contains("files"))
-      out << "wrote " << o.outDir << "/: preview.png (look here first), baked.glb (open in any glTF viewer), "
-          << report["lightmaps"]["pages"].get<int>() << " atlas page(s) lightmap_N.exr/.png, report.json\n";
+      out << "wrote " << o.outDir
+          << "/: preview.png (look here first), baked.glb (open in any glTF viewer), "
+          << report["lightmaps"]["pages"].get<int>()
+          << " atlas page(s) lightmap_N.exr/.png, report.json\n";
     else
       out << "wrote " << o.outDir << "/report.json\n";
   }
@@ -286,10 +320,12 @@ int runBakeCmd(const Options& o, std::ostream& out, std::ostream& err) {
 
 int runCompareCmd(const Options& o, std::ostream& out, std::ostream& err) {
   const nlohmann::json report = runCompare(bakeSettings(o), err);
-  if (o.json) out << report.dump(2) << "\n";
+  if (o.json)
+    out << report.dump(2) << "\n";
   else {
     printCompareSummary(report, out);
-    if (!o.outDir.empty()) out << "wrote " << o.outDir << "/report.json and " << o.outDir << "/convergence.svg\n";
+    if (!o.outDir.empty())
+      out << "wrote " << o.outDir << "/report.json and " << o.outDir << "/convergence.svg\n";
   }
   return 0;
 }
@@ -298,10 +334,12 @@ int runSweepCmd(const Options& o, std::ostream& out, std::ostream& err) {
   std::vector<SweepAxis> axes;
   for (const std::string& v : o.vary) axes.push_back(parseSweepAxis(v));
   const nlohmann::json report = runSweep(bakeSettings(o), axes, err);
-  if (o.json) out << report.dump(2) << "\n";
+  if (o.json)
+    out << report.dump(2) << "\n";
   else {
     printSweepSummary(report, out);
-    if (!o.outDir.empty()) out << "wrote " << o.outDir << "/sweep.json and " << o.outDir << "/sweep.svg\n";
+    if (!o.outDir.empty())
+      out << "wrote " << o.outDir << "/sweep.json and " << o.outDir << "/sweep.svg\n";
   }
   return 0;
 }
@@ -325,24 +363,31 @@ int runCli(int argc, char** argv, std::ostream& out, std::ostream& err) {
   addFormFactorOptions(ff, o, "--method,--formfactors");
   ff->add_flag("--json", o.json, "Print one JSON object instead of a table");
 
-  CLI::App* bake = app.add_subcommand("bake", "The whole job: solve, bake lightmaps, write images, baked.glb, preview.png, report.json");
+  CLI::App* bake = app.add_subcommand(
+      "bake",
+      "The whole job: solve, bake lightmaps, write images, baked.glb, preview.png, report.json");
   addBakeOptions(bake, o);
   bake->add_option("-o,--output", o.outDir, "Output directory (created if missing)");
   bake->add_flag("--json", o.json, "Print report.json to stdout too");
 
-  CLI::App* compare = app.add_subcommand("compare", "Progressive refinement and Gauss-Seidel on the same form factors");
+  CLI::App* compare = app.add_subcommand(
+      "compare", "Progressive refinement and Gauss-Seidel on the same form factors");
   addLevel(compare, o);
   addPatchOptions(compare, o);
   addFormFactorOptions(compare, o, "--formfactors");
   addSolverOptions(compare, o, false);
-  compare->add_option("-o,--output", o.outDir, "Output directory for report.json and convergence.svg");
+  compare->add_option("-o,--output", o.outDir,
+                      "Output directory for report.json and convergence.svg");
   compare->add_flag("--json", o.json, "Print the report as JSON");
 
-  CLI::App* sweep = app.add_subcommand("sweep", "What accuracy costs in time: bake for each setting, error against the finest");
+  CLI::App* sweep = app.add_subcommand(
+      "sweep", "What accuracy costs in time: bake for each setting, error against the finest");
   addBakeOptions(sweep, o);
-  sweep->add_option("--vary", o.vary,
-                    "NAME=V1,V2,... with NAME one of hemicube-res, patch-size, tolerance, texel-size, supersample, samples, "
-                    "emitter-points; several make a grid")
+  sweep
+      ->add_option("--vary", o.vary,
+                   "NAME=V1,V2,... with NAME one of hemicube-res, patch-size, tolerance, "
+                   "texel-size, supersample, samples, "
+                   "emitter-points; several make a grid")
       ->required();
   sweep->add_option("-o,--output", o.outDir, "Output directory for sweep.json and sweep.svg");
   sweep->add_flag("--json", o.json, "Print the sweep report as JSON");

@@ -1,16 +1,16 @@
 // `baker formfactors`: reduces the patch matrix to nodes (SPEC.md): F[I][J] is the
 // area-weighted average over I's patches of the sum of their form factors to J's patches.
-#include <ostream>
-
 #include <fmt/format.h>
+
+#include <ostream>
 
 #include "app/scene.h"
 #include "hemicube/hemicube.h"
 
 namespace baker {
 
-void printFormFactors(const Scene& scene, const FormFactorSettings& fs, const FormFactorMatrix& m, bool asJson,
-                      std::ostream& out) {
+void printFormFactors(const Scene& scene, const FormFactorSettings& fs, const FormFactorMatrix& m,
+                      bool asJson, std::ostream& out) {
   const Patches& P = scene.patches;
   // Only nodes with geometry take part; keep their level order.
   std::vector<int> index(scene.level.nodes.size(), -1);
@@ -32,10 +32,13 @@ void printFormFactors(const Scene& scene, const FormFactorSettings& fs, const Fo
     for (size_t J = 0; J < n; ++J) F[I * n + J] = area[I] > 0 ? F[I * n + J] / area[I] : 0.0;
 
   // How far the midpoint delta form factors summed from 1 before normalisation (issue 3).
-  const double rawSumError = fs.method == FormFactorMethod::Raycast ? 0.0 : makeDeltaFormFactors(fs.resolution).rawSum - 1.0;
+  const double rawSumError = fs.method == FormFactorMethod::Raycast
+                                 ? 0.0
+                                 : makeDeltaFormFactors(fs.resolution).rawSum - 1.0;
   if (asJson) {
     nlohmann::json matrix = nlohmann::json::array();
-    for (size_t I = 0; I < n; ++I) matrix.push_back(std::vector<double>(F.begin() + I * n, F.begin() + (I + 1) * n));
+    for (size_t I = 0; I < n; ++I)
+      matrix.push_back(std::vector<double>(F.begin() + I * n, F.begin() + (I + 1) * n));
     nlohmann::json j = {{"scene", sceneJson(scene)},
                         {"formfactors",
                          {{"method", toString(fs.method)},
@@ -51,12 +54,15 @@ void printFormFactors(const Scene& scene, const FormFactorSettings& fs, const Fo
     out << j.dump(2) << "\n";
     return;
   }
-  out << fmt::format("form factors: {} (resolution {}, {} hemicube{} per patch{}), {} patches, {:.3f} s\n",
-                     toString(fs.method), fs.resolution, fs.samples, fs.samples == 1 ? "" : "s",
-                     fs.rotate ? ", rotated" : "", P.size(), m.seconds);
+  out << fmt::format(
+      "form factors: {} (resolution {}, {} hemicube{} per patch{}), {} patches, {:.3f} s\n",
+      toString(fs.method), fs.resolution, fs.samples, fs.samples == 1 ? "" : "s",
+      fs.rotate ? ", rotated" : "", P.size(), m.seconds);
   if (fs.method != FormFactorMethod::Raycast)
-    out << fmt::format("delta form factors summed to 1 {:+.3e} before normalisation\n", rawSumError);
-  out << "F[row][column]: fraction of the energy leaving the row's node that reaches the column's\n";
+    out << fmt::format("delta form factors summed to 1 {:+.3e} before normalisation\n",
+                       rawSumError);
+  out << "F[row][column]: fraction of the energy leaving the row's node that reaches the "
+         "column's\n";
   out << fmt::format("{:<18}", "");
   for (const std::string& name : names) out << fmt::format(" {:>10.10}", name);
   out << fmt::format(" {:>10}\n", "sum");

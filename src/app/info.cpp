@@ -1,9 +1,9 @@
 // `baker info` and the scene summaries shared by every command's report.
+#include <fmt/format.h>
+
 #include <algorithm>
 #include <chrono>
 #include <ostream>
-
-#include <fmt/format.h>
 
 #include "app/scene.h"
 #include "bspray/bsp.h"
@@ -119,13 +119,16 @@ nlohmann::json nodesJson(const Scene& scene) {
   return list;
 }
 
-nlohmann::json planReachability(const Scene& scene, const std::string& shadows, const Occluder* occluder, Reachability* out) {
+nlohmann::json planReachability(const Scene& scene, const std::string& shadows,
+                                const Occluder* occluder, Reachability* out) {
   nlohmann::json j = {{"name", "reachability"}, {"method", "none"}};
   bool lit = !scene.level.lights.empty();
   for (const glm::dvec3& e : scene.patches.emission) lit = lit || emits(e);
-  const bool convex = occluder ? dynamic_cast<const NoOccluder*>(occluder) != nullptr
-                               : shadows == "auto" && nothingCanShadow(scene.level, scene.surfaces,
-                                                                       eps::kCoplanarDistanceRelative * scene.level.size());
+  const bool convex =
+      occluder ? dynamic_cast<const NoOccluder*>(occluder) != nullptr
+               : shadows == "auto" &&
+                     nothingCanShadow(scene.level, scene.surfaces,
+                                      eps::kCoplanarDistanceRelative * scene.level.size());
   const auto* bspOccluder = dynamic_cast<const BspOccluder*>(occluder);
   const Closedness closed = checkClosed(scene.surfaces);
   SolidBsp built;
@@ -135,7 +138,8 @@ nlohmann::json planReachability(const Scene& scene, const std::string& shadows, 
     return j;
   }
   if (convex) {
-    j["reason"] = "no surface can shadow another, so empty space is one region and the light fills it";
+    j["reason"] =
+        "no surface can shadow another, so empty space is one region and the light fills it";
     return j;
   }
   if (!tree) {
@@ -144,7 +148,8 @@ nlohmann::json planReachability(const Scene& scene, const std::string& shadows, 
       return j;
     }
     if (!closed.closed) {
-      j["reason"] = "the level is not closed (" + closed.describe() + "), so its empty space is not divided into sealed regions";
+      j["reason"] = "the level is not closed (" + closed.describe() +
+                    "), so its empty space is not divided into sealed regions";
       return j;
     }
     if (occluder) {  // a closed level shadowed by something else than its BSP
@@ -156,9 +161,12 @@ nlohmann::json planReachability(const Scene& scene, const std::string& shadows, 
   }
   *out = findReachable(scene.level, scene.patches, *tree);
   j["method"] = "portals";
-  j["reason"] = out->decided ? out->reason + "; lightmap texels trace no ray to an emitter or light in a region their surface "
-                                             "does not face"
-                              : "not decided, every patch is solved: " + out->reason;
+  j["reason"] =
+      out->decided
+          ? out->reason +
+                "; lightmap texels trace no ray to an emitter or light in a region their surface "
+                "does not face"
+          : "not decided, every patch is solved: " + out->reason;
   j["regions"] = out->regions;
   j["lit_regions"] = out->litRegions;
   j["portals"] = out->portals;
@@ -172,12 +180,17 @@ nlohmann::json unreachableSkip(const Scene& scene, const Reachability& r) {
   double area = 0.0;
   for (const Surface& f : scene.surfaces.surfaces) area += f.area;
   const std::vector<uint8_t> dark = darkSurfaces(scene.patches, r);
-  return {{"name", "unreachable surfaces"},
-          {"reason", fmt::format("{} of {} patches ({:.1f}% of the area; {} whole surfaces) face only the {} of {} regions of "
-                                 "empty space that no emitter or light opens onto (solid BSP portals): B = H = 0 there, with "
-                                 "no form factors, solve or shadow rays (override with --simulate-all)",
-                                 r.unreachablePatches, scene.patches.size(), 100.0 * r.unreachableArea / std::max(area, 1e-300),
-                                 std::count(dark.begin(), dark.end(), 1), r.regions - r.litRegions, r.regions)}};
+  return {
+      {"name", "unreachable surfaces"},
+      {"reason",
+       fmt::format("{} of {} patches ({:.1f}% of the area; {} whole surfaces) face only the {} of "
+                   "{} regions of "
+                   "empty space that no emitter or light opens onto (solid BSP portals): B = H = 0 "
+                   "there, with "
+                   "no form factors, solve or shadow rays (override with --simulate-all)",
+                   r.unreachablePatches, scene.patches.size(),
+                   100.0 * r.unreachableArea / std::max(area, 1e-300),
+                   std::count(dark.begin(), dark.end(), 1), r.regions - r.litRegions, r.regions)}};
 }
 
 nlohmann::json planJson(const Scene& scene, bool reachability) {
@@ -192,13 +205,15 @@ nlohmann::json planJson(const Scene& scene, bool reachability) {
   const size_t lights = scene.level.lights.size();
   if (emitterPatches == 0 && lights == 0) {
     skipped.push_back({{"name", "lighting"},
-                       {"reason", "nothing emits light: no emissive material and no "
-                                  "KHR_lights_punctual light; every result is zero"}});
+                       {"reason",
+                        "nothing emits light: no emissive material and no "
+                        "KHR_lights_punctual light; every result is zero"}});
   } else {
     if (emitterPatches)
       effects.push_back(fmt::format("emission ({} emitting patches)", emitterPatches));
     if (lights) effects.push_back(fmt::format("punctual lights ({})", lights));
-    if (anyReflectance) effects.push_back("interreflection");
+    if (anyReflectance)
+      effects.push_back("interreflection");
     else
       skipped.push_back({{"name", "interreflection"},
                          {"reason", "every reflectance is zero: direct light only"}});
@@ -211,19 +226,26 @@ nlohmann::json planJson(const Scene& scene, bool reachability) {
     const glm::dvec3 &r = scene.patches.reflectance[p], &e = scene.patches.emission[p];
     grey = r.x == r.y && r.y == r.z && e.x == e.y && e.y == e.z;
   }
-  for (const PunctualLight& l : scene.level.lights) grey = grey && l.color.x == l.color.y && l.color.y == l.color.z;
+  for (const PunctualLight& l : scene.level.lights)
+    grey = grey && l.color.x == l.color.y && l.color.y == l.color.z;
   if (grey && (emitterPatches || lights))
-    effects.push_back("grey (all channels equal; solved together, since channels share every form factor)");
+    effects.push_back(
+        "grey (all channels equal; solved together, since channels share every form factor)");
   // What --shadows auto would choose (bake repeats this in plan.shadows).
   nlohmann::json shadows = {{"name", "shadows"}};
-  if (nothingCanShadow(scene.level, scene.surfaces, eps::kCoplanarDistanceRelative * scene.level.size())) {
+  if (nothingCanShadow(scene.level, scene.surfaces,
+                       eps::kCoplanarDistanceRelative * scene.level.size())) {
     shadows["method"] = "none";
-    shadows["reason"] = "no surface can shadow another (every corner lies in front of every surface's plane): no shadow rays";
+    shadows["reason"] =
+        "no surface can shadow another (every corner lies in front of every surface's plane): no "
+        "shadow rays";
   } else {
     const Closedness closed = checkClosed(scene.surfaces);
     shadows["method"] = closed.closed ? "bsp" : "embree";
-    shadows["reason"] = closed.closed ? std::string("the level is closed: a solid BSP answers shadow rays")
-                                      : "the level is not closed: " + closed.describe() + "; Embree answers shadow rays";
+    shadows["reason"] =
+        closed.closed
+            ? std::string("the level is closed: a solid BSP answers shadow rays")
+            : "the level is not closed: " + closed.describe() + "; Embree answers shadow rays";
   }
   nlohmann::json plan = {{"effects", effects}, {"skipped", skipped}, {"shadows", shadows}};
   if (reachability) {
@@ -261,41 +283,50 @@ void printInfo(const Scene& scene, bool asJson, std::ostream& out) {
   }
   const Level& L = scene.level;
   out << fmt::format("level      {}\n", L.path);
-  out << fmt::format("triangles  {} ({} degenerate dropped; {} point and {} line primitives skipped)\n",
-                     L.triangleCount(), L.stats.degenerateTriangles, L.stats.skippedPointPrimitives,
-                     L.stats.skippedLinePrimitives);
-  out << fmt::format("vertices   {} after welding within {:.3g} ({} open edges, {} non-manifold faces)\n",
-                     scene.surfaces.stats.weldedVertices, scene.surfaces.stats.weldTolerance,
-                     scene.surfaces.stats.boundaryEdges, scene.surfaces.stats.nonManifoldFaces);
+  out << fmt::format(
+      "triangles  {} ({} degenerate dropped; {} point and {} line primitives skipped)\n",
+      L.triangleCount(), L.stats.degenerateTriangles, L.stats.skippedPointPrimitives,
+      L.stats.skippedLinePrimitives);
+  out << fmt::format(
+      "vertices   {} after welding within {:.3g} ({} open edges, {} non-manifold faces)\n",
+      scene.surfaces.stats.weldedVertices, scene.surfaces.stats.weldTolerance,
+      scene.surfaces.stats.boundaryEdges, scene.surfaces.stats.nonManifoldFaces);
   out << fmt::format("surfaces   {} (coplanar within {:.3g} rad and {:.3g} units)\n",
                      scene.surfaces.surfaces.size(), scene.surfaces.stats.angleTolerance,
                      scene.surfaces.stats.planeTolerance);
   out << fmt::format("patches    {} at patch size {:g} ({} slivers merged)\n", scene.patches.size(),
                      scene.patches.patchSize, scene.patches.mergedSlivers);
-  out << fmt::format("patch area min {:.4g}, median {:.4g}, max {:.4g}\n", areas["min"].get<double>(),
-                     areas["median"].get<double>(), areas["max"].get<double>());
+  out << fmt::format("patch area min {:.4g}, median {:.4g}, max {:.4g}\n",
+                     areas["min"].get<double>(), areas["median"].get<double>(),
+                     areas["max"].get<double>());
   out << fmt::format("emitters   {} surfaces ({} patches), {} punctual lights\n",
-                     sc["emitters"].get<size_t>(), sc["emitter_patches"].get<size_t>(), L.lights.size());
+                     sc["emitters"].get<size_t>(), sc["emitter_patches"].get<size_t>(),
+                     L.lights.size());
   out << fmt::format("area       {:.6g}\n", sc["area"].get<double>());
-  out << fmt::format("bounds     [{:.6g}, {:.6g}, {:.6g}] .. [{:.6g}, {:.6g}, {:.6g}]\n", L.boundsMin.x,
-                     L.boundsMin.y, L.boundsMin.z, L.boundsMax.x, L.boundsMax.y, L.boundsMax.z);
+  out << fmt::format("bounds     [{:.6g}, {:.6g}, {:.6g}] .. [{:.6g}, {:.6g}, {:.6g}]\n",
+                     L.boundsMin.x, L.boundsMin.y, L.boundsMin.z, L.boundsMax.x, L.boundsMax.y,
+                     L.boundsMax.z);
   out << fmt::format("cameras    {}\n", L.cameras.size());
   out << "nodes\n";
-  out << fmt::format("  {:<24} {:>9} {:>8} {:>8} {:>12}  {:<24} {}\n", "name", "triangles", "surfaces",
-                     "patches", "area", "reflectance", "emission");
+  out << fmt::format("  {:<24} {:>9} {:>8} {:>8} {:>12}  {:<24} {}\n", "name", "triangles",
+                     "surfaces", "patches", "area", "reflectance", "emission");
   for (const auto& n : nodesJson(scene)) {
     auto v = [](const nlohmann::json& a) {
-      return fmt::format("{:.3g} {:.3g} {:.3g}", a[0].get<double>(), a[1].get<double>(), a[2].get<double>());
+      return fmt::format("{:.3g} {:.3g} {:.3g}", a[0].get<double>(), a[1].get<double>(),
+                         a[2].get<double>());
     };
-    out << fmt::format("  {:<24} {:>9} {:>8} {:>8} {:>12.6g}  {:<24} {}\n", n["name"].get<std::string>(),
-                       n["triangles"].get<size_t>(), n["surfaces"].get<size_t>(), n["patches"].get<size_t>(),
+    out << fmt::format("  {:<24} {:>9} {:>8} {:>8} {:>12.6g}  {:<24} {}\n",
+                       n["name"].get<std::string>(), n["triangles"].get<size_t>(),
+                       n["surfaces"].get<size_t>(), n["patches"].get<size_t>(),
                        n["area"].get<double>(), v(n["reflectance"]), v(n["emission"]));
   }
   out << "plan\n";
   for (const auto& e : plan["effects"]) out << "  simulate  " << e.get<std::string>() << "\n";
   for (const auto& s : plan["skipped"])
-    out << "  skip      " << s["name"].get<std::string>() << ": " << s["reason"].get<std::string>() << "\n";
-  out << "  shadows   " << plan["shadows"]["method"].get<std::string>() << ": " << plan["shadows"]["reason"].get<std::string>() << "\n";
+    out << "  skip      " << s["name"].get<std::string>() << ": " << s["reason"].get<std::string>()
+        << "\n";
+  out << "  shadows   " << plan["shadows"]["method"].get<std::string>() << ": "
+      << plan["shadows"]["reason"].get<std::string>() << "\n";
   out << "  reach     " << plan["reachability"]["method"].get<std::string>() << ": "
       << plan["reachability"]["reason"].get<std::string>() << "\n";
 }

@@ -1,9 +1,8 @@
 // Terminal progress bar: redrawn at most ten times a second, erased when the phase ends.
 #include "app/progress.h"
 
-#include <unistd.h>
-
 #include <fmt/format.h>
+#include <unistd.h>
 
 namespace baker {
 

@@ -2,9 +2,8 @@
 // phase, plus the summaries every command reports (SPEC.md `scene`, `nodes`, `plan`).
 #pragma once
 #include <map>
-#include <string>
-
 #include <nlohmann/json.hpp>
+#include <string>
 
 #include "bspray/occluder.h"
 #include "bspray/portals.h"
@@ -42,8 +41,8 @@ nlohmann::json planJson(const Scene& scene, bool reachability = true);
 // Issue 7's rule "surfaces no light can reach are not lit": plan.reachability, and *out filled
 // where it ran. `occluder`: the bake's shadow structure (its solid BSP is used), or null to build
 // the BSP here when the level is closed and `shadows` allows one.
-nlohmann::json planReachability(const Scene& scene, const std::string& shadows, const Occluder* occluder,
-                                Reachability* out);
+nlohmann::json planReachability(const Scene& scene, const std::string& shadows,
+                                const Occluder* occluder, Reachability* out);
 // The plan.skipped entry for patches left out by a reachability check.
 nlohmann::json unreachableSkip(const Scene& scene, const Reachability& r);
 // Smallest, median and largest patch area.
@@ -58,6 +57,6 @@ namespace baker {
 struct FormFactorSettings;
 struct FormFactorMatrix;
 // `baker formfactors`: the node matrix (SPEC.md `formfactors`) as a table or JSON.
-void printFormFactors(const Scene& scene, const FormFactorSettings& settings, const FormFactorMatrix& m,
-                      bool asJson, std::ostream& out);
+void printFormFactors(const Scene& scene, const FormFactorSettings& settings,
+                      const FormFactorMatrix& m, bool asJson, std::ostream& out);
 }  // namespace baker

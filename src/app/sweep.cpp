@@ -2,12 +2,12 @@
 // memory; errors are measured against the finest combination, for node radiosities and for
 // lightmap texels at probe points fixed in each surface's frame (so lightmaps of different
 // texel sizes compare at the same places, by bilinear lookup as a renderer would sample them).
+#include <fmt/format.h>
+
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <sstream>
-
-#include <fmt/format.h>
 
 #include "app/bake.h"
 #include "app/plot.h"
@@ -21,8 +21,8 @@ struct AxisInfo {
   const char* name;
   bool finerIsLarger;
 };
-constexpr AxisInfo kAxes[] = {{"hemicube-res", true}, {"patch-size", false},  {"tolerance", false},
-                              {"texel-size", false},  {"supersample", true},  {"samples", true},
+constexpr AxisInfo kAxes[] = {{"hemicube-res", true},  {"patch-size", false}, {"tolerance", false},
+                              {"texel-size", false},   {"supersample", true}, {"samples", true},
                               {"emitter-points", true}};
 
 const AxisInfo* findAxis(const std::string& name) {
@@ -35,7 +35,9 @@ bool isInteger(double v) { return std::floor(v) == v; }
 
 // Applies one axis value, with the same ranges the CLI options enforce.
 void apply(BakeSettings& s, const std::string& name, double v) {
-  auto bad = [&](const char* why) { throw UsageError(fmt::format("--vary {}={:g}: {}", name, v, why)); };
+  auto bad = [&](const char* why) {
+    throw UsageError(fmt::format("--vary {}={:g}: {}", name, v, why));
+  };
   if (!std::isfinite(v) || v <= 0.0) bad("must be a finite number above 0");
   if (name == "hemicube-res") {
     if (!isInteger(v) || int(v) % 2 || v > 8192) bad("must be an even integer up to 8192");
@@ -65,11 +67,13 @@ void apply(BakeSettings& s, const std::string& name, double v) {
 glm::dvec3 lookup(const Lightmaps& m, SurfaceId s, glm::dvec2 q) {
   const SurfaceLightmap& l = m.surfaces[s];
   const glm::dvec2 t = (q - l.origin) / l.texelSize - 0.5;
-  const int i0 = std::clamp(int(std::floor(t.x)), 0, l.width - 1), j0 = std::clamp(int(std::floor(t.y)), 0, l.height - 1);
+  const int i0 = std::clamp(int(std::floor(t.x)), 0, l.width - 1),
+            j0 = std::clamp(int(std::floor(t.y)), 0, l.height - 1);
   const int i1 = std::min(i0 + 1, l.width - 1), j1 = std::min(j0 + 1, l.height - 1);
   const double fx = std::clamp(t.x - i0, 0.0, 1.0), fy = std::clamp(t.y - j0, 0.0, 1.0);
   auto at = [&](int i, int j) { return glm::dvec3(m.H[l.firstTexel + uint64_t(j) * l.width + i]); };
-  return (1 - fy) * ((1 - fx) * at(i0, j0) + fx * at(i1, j0)) + fy * ((1 - fx) * at(i0, j1) + fx * at(i1, j1));
+  return (1 - fy) * ((1 - fx) * at(i0, j0) + fx * at(i1, j0)) +
+         fy * ((1 - fx) * at(i0, j1) + fx * at(i1, j1));
 }
 
 struct Probe {
@@ -86,10 +90,12 @@ std::vector<Probe> makeProbes(const BakeArtifacts& ref) {
     const SurfaceLightmap& l = ref.maps.surfaces[s];
     for (int a = 0; a < 5; ++a)
       for (int b = 0; b < 5; ++b) {
-        const glm::dvec2 q = f.boundsMin + (f.boundsMax - f.boundsMin) * glm::dvec2((a + 0.5) / 5, (b + 0.5) / 5);
+        const glm::dvec2 q =
+            f.boundsMin + (f.boundsMax - f.boundsMin) * glm::dvec2((a + 0.5) / 5, (b + 0.5) / 5);
         const glm::ivec2 t = glm::ivec2(glm::floor((q - l.origin) / l.texelSize));
         if (t.x < 0 || t.y < 0 || t.x >= l.width || t.y >= l.height) continue;
-        if (ref.maps.coverage[l.firstTexel + uint64_t(t.y) * l.width + t.x] >= 1.0f) probes.push_back({s, q});
+        if (ref.maps.coverage[l.firstTexel + uint64_t(t.y) * l.width + t.x] >= 1.0f)
+          probes.push_back({s, q});
       }
   }
   return probes;
@@ -100,12 +106,14 @@ std::vector<Probe> makeProbes(const BakeArtifacts& ref) {
 SweepAxis parseSweepAxis(const std::string& spec) {
   const size_t eq = spec.find('=');
   if (eq == std::string::npos || eq == 0 || eq + 1 >= spec.size())
-    throw UsageError(fmt::format("--vary '{}' must look like NAME=V1,V2,... (for example hemicube-res=32,64,128)", spec));
+    throw UsageError(fmt::format(
+        "--vary '{}' must look like NAME=V1,V2,... (for example hemicube-res=32,64,128)", spec));
   SweepAxis axis{spec.substr(0, eq), {}};
   if (!findAxis(axis.name)) {
     std::string names;
     for (const AxisInfo& a : kAxes) names += std::string(names.empty() ? "" : ", ") + a.name;
-    throw UsageError(fmt::format("--vary: '{}' cannot be varied (use one of {})", axis.name, names));
+    throw UsageError(
+        fmt::format("--vary: '{}' cannot be varied (use one of {})", axis.name, names));
   }
   std::stringstream ss(spec.substr(eq + 1));
   std::string item;
@@ -125,11 +133,13 @@ SweepAxis parseSweepAxis(const std::string& spec) {
   return axis;
 }
 
-nlohmann::json runSweep(const BakeSettings& base, const std::vector<SweepAxis>& axes, std::ostream& err) {
+nlohmann::json runSweep(const BakeSettings& base, const std::vector<SweepAxis>& axes,
+                        std::ostream& err) {
   if (axes.empty()) throw UsageError("sweep needs at least one --vary NAME=V1,V2,...");
   for (size_t a = 0; a < axes.size(); ++a)
     for (size_t b = a + 1; b < axes.size(); ++b)
-      if (axes[a].name == axes[b].name) throw UsageError("--vary " + axes[a].name + " is given twice");
+      if (axes[a].name == axes[b].name)
+        throw UsageError("--vary " + axes[a].name + " is given twice");
   // Every combination, first axis slowest; values checked before any work.
   std::vector<std::vector<double>> combos{{}};
   for (const SweepAxis& ax : axes) {
@@ -143,11 +153,14 @@ nlohmann::json runSweep(const BakeSettings& base, const std::vector<SweepAxis>& 
       }
     combos.swap(next);
   }
-  if (combos.size() > 256) throw UsageError(fmt::format("--vary makes {} combinations; at most 256 are run", combos.size()));
+  if (combos.size() > 256)
+    throw UsageError(
+        fmt::format("--vary makes {} combinations; at most 256 are run", combos.size()));
   std::vector<double> finest;
   for (const SweepAxis& ax : axes)
-    finest.push_back(findAxis(ax.name)->finerIsLarger ? *std::max_element(ax.values.begin(), ax.values.end())
-                                                      : *std::min_element(ax.values.begin(), ax.values.end()));
+    finest.push_back(findAxis(ax.name)->finerIsLarger
+                         ? *std::max_element(ax.values.begin(), ax.values.end())
+                         : *std::min_element(ax.values.begin(), ax.values.end()));
 
   std::vector<nlohmann::json> reports(combos.size());
   std::vector<BakeArtifacts> arts(combos.size());
@@ -159,7 +172,8 @@ nlohmann::json runSweep(const BakeSettings& base, const std::vector<SweepAxis>& 
     for (size_t a = 0; a < axes.size(); ++a) apply(s, axes[a].name, combos[k][a]);
     if (!base.quiet) {
       std::string what;
-      for (size_t a = 0; a < axes.size(); ++a) what += fmt::format(" {}={:g}", axes[a].name, combos[k][a]);
+      for (size_t a = 0; a < axes.size(); ++a)
+        what += fmt::format(" {}={:g}", axes[a].name, combos[k][a]);
       err << fmt::format("sweep: run {}/{}:{}\n", k + 1, combos.size(), what);
     }
     reports[k] = runBake(s, err, &arts[k]);
@@ -167,7 +181,8 @@ nlohmann::json runSweep(const BakeSettings& base, const std::vector<SweepAxis>& 
   }
 
   const nlohmann::json& ref = reports[refIndex];
-  const std::vector<Probe> probes = base.lightmaps ? makeProbes(arts[refIndex]) : std::vector<Probe>{};
+  const std::vector<Probe> probes =
+      base.lightmaps ? makeProbes(arts[refIndex]) : std::vector<Probe>{};
   std::vector<double> refProbe(probes.size());
   double probeMean = 0.0;
   for (size_t p = 0; p < probes.size(); ++p) {
@@ -179,7 +194,9 @@ nlohmann::json runSweep(const BakeSettings& base, const std::vector<SweepAxis>& 
   // node that is all but black (pandora has some at 1e-7) does not turn rounding into 1e4 %.
   double maxB = 0.0;
   for (const auto& n : ref["nodes"])
-    if (n.contains("radiosity") && n["emission"][0].get<double>() + n["emission"][1].get<double>() + n["emission"][2].get<double>() == 0.0)
+    if (n.contains("radiosity") && n["emission"][0].get<double>() + n["emission"][1].get<double>() +
+                                           n["emission"][2].get<double>() ==
+                                       0.0)
       for (int c = 0; c < 3; ++c) maxB = std::max(maxB, n["radiosity"][c].get<double>());
 
   nlohmann::json runs = nlohmann::json::array();
@@ -193,7 +210,8 @@ nlohmann::json runSweep(const BakeSettings& base, const std::vector<SweepAxis>& 
     for (size_t n = 0; n < r["nodes"].size(); ++n) {
       if (!r["nodes"][n].contains("radiosity") || !ref["nodes"][n].contains("radiosity")) continue;
       for (int c = 0; c < 3; ++c) {
-        const double b = r["nodes"][n]["radiosity"][c].get<double>(), b0 = ref["nodes"][n]["radiosity"][c].get<double>();
+        const double b = r["nodes"][n]["radiosity"][c].get<double>(),
+                     b0 = ref["nodes"][n]["radiosity"][c].get<double>();
         const double e = std::abs(b - b0) / std::max(std::abs(b0), 1e-3 * maxB + 1e-300);
         nodeMax = std::max(nodeMax, e);
         nodeSum += e;
@@ -216,8 +234,10 @@ nlohmann::json runSweep(const BakeSettings& base, const std::vector<SweepAxis>& 
       std::vector<double> errors;
       for (size_t p = 0; p < probes.size(); ++p) {
         const glm::dvec3 h = lookup(arts[k].maps, probes[p].surface, probes[p].q);
-        const double e = std::abs(h.x + h.y + h.z - refProbe[p]) / std::max(refProbe[p], 1e-3 * probeMean + 1e-300);
-        if (refProbe[p] < 1e-3 * probeMean) continue;  // unlit in the reference: hidden (under a block)
+        const double e = std::abs(h.x + h.y + h.z - refProbe[p]) /
+                         std::max(refProbe[p], 1e-3 * probeMean + 1e-300);
+        if (refProbe[p] < 1e-3 * probeMean)
+          continue;  // unlit in the reference: hidden (under a block)
         sq += e * e;
         mx = std::max(mx, e);
         errors.push_back(e);
@@ -235,34 +255,43 @@ nlohmann::json runSweep(const BakeSettings& base, const std::vector<SweepAxis>& 
   }
   nlohmann::json vary = nlohmann::json::object();
   for (const SweepAxis& ax : axes) vary[ax.name] = ax.values;
-  nlohmann::json report = {{"scene", ref["scene"]},
-                           {"sweep",
-                            {{"vary", vary},
-                             {"reference", "the finest combination: " + runs[refIndex]["settings"].dump()},
-                             {"probes", probes.size()},
-                             {"runs", runs}}}};
+  nlohmann::json report = {
+      {"scene", ref["scene"]},
+      {"sweep",
+       {{"vary", vary},
+        {"reference", "the finest combination: " + runs[refIndex]["settings"].dump()},
+        {"probes", probes.size()},
+        {"runs", runs}}}};
   if (!base.outDir.empty()) {
     makeDirectories(base.outDir);
-    writeFileAtomic((std::filesystem::path(base.outDir) / "sweep.json").string(), report.dump(2) + "\n");
+    writeFileAtomic((std::filesystem::path(base.outDir) / "sweep.json").string(),
+                    report.dump(2) + "\n");
     // Error against time: one series per value of the first axis (a 1-D sweep is one series),
     // points along the last axis; the reference itself (error 0) cannot sit on a log scale.
     std::vector<PlotSeries> series;
-    const char* colours[] = {"#c0392b", "#2471a3", "#27ae60", "#8e44ad", "#d35400", "#16a085", "#7f8c8d", "#2c3e50"};
+    const char* colours[] = {"#c0392b", "#2471a3", "#27ae60", "#8e44ad",
+                             "#d35400", "#16a085", "#7f8c8d", "#2c3e50"};
     const std::string measure = probes.empty() ? "node_error_max" : "texel_error_median";
     for (size_t k = 0; k < runs.size(); ++k) {
-      const std::string label = axes.size() == 1 ? "by " + axes[0].name
-                                                 : fmt::format("{}={:g}", axes[0].name, combos[k][0]);
-      auto it = std::find_if(series.begin(), series.end(), [&](const PlotSeries& p) { return p.name == label; });
+      const std::string label = axes.size() == 1
+                                    ? "by " + axes[0].name
+                                    : fmt::format("{}={:g}", axes[0].name, combos[k][0]);
+      auto it = std::find_if(series.begin(), series.end(),
+                             [&](const PlotSeries& p) { return p.name == label; });
       if (it == series.end()) {
         series.push_back({label, colours[series.size() % 8], {}, {}});
         it = series.end() - 1;
       }
-      it->points.push_back({runs[k]["timings_s"]["total"].get<double>(), runs[k][measure].get<double>()});
+      it->points.push_back(
+          {runs[k]["timings_s"]["total"].get<double>(), runs[k][measure].get<double>()});
       it->labels.push_back(fmt::format("{:g}", combos[k].back()));
     }
     writeFileAtomic((std::filesystem::path(base.outDir) / "sweep.svg").string(),
-                    svgLogPlot(fmt::format("Accuracy against time: {}", ref["scene"]["file"].get<std::string>()),
-                               "bake time (s)", measure == "texel_error_median" ? "texel error (median, relative)" : "node B error (max, relative)",
+                    svgLogPlot(fmt::format("Accuracy against time: {}",
+                                           ref["scene"]["file"].get<std::string>()),
+                               "bake time (s)",
+                               measure == "texel_error_median" ? "texel error (median, relative)"
+                                                               : "node B error (max, relative)",
                                series));
   }
   return report;
@@ -270,24 +299,29 @@ nlohmann::json runSweep(const BakeSettings& base, const std::vector<SweepAxis>& 
 
 void printSweepSummary(const nlohmann::json& r, std::ostream& out) {
   const auto& sw = r["sweep"];
-  out << fmt::format("{}: sweep against {} ({} texel probes)\n", r["scene"]["file"].get<std::string>(),
-                     sw["reference"].get<std::string>(), sw["probes"].get<size_t>());
+  out << fmt::format("{}: sweep against {} ({} texel probes)\n",
+                     r["scene"]["file"].get<std::string>(), sw["reference"].get<std::string>(),
+                     sw["probes"].get<size_t>());
   std::string head;
   for (const auto& [k, v] : sw["runs"][0]["settings"].items()) head += fmt::format("{:>14} ", k);
   out << head
-      << fmt::format("{:>8} {:>9} {:>9} {:>9} {:>9} {:>11} {:>11} {:>10} {:>10} {:>10}\n", "patches", "total_s", "ff_s",
-                     "solve_s", "lmaps_s", "node_B_max", "node_B_mean", "texel_med", "texel_rms", "texel_max");
+      << fmt::format("{:>8} {:>9} {:>9} {:>9} {:>9} {:>11} {:>11} {:>10} {:>10} {:>10}\n",
+                     "patches", "total_s", "ff_s", "solve_s", "lmaps_s", "node_B_max",
+                     "node_B_mean", "texel_med", "texel_rms", "texel_max");
   for (const auto& run : sw["runs"]) {
     std::string line;
-    for (const auto& [k, v] : run["settings"].items()) line += fmt::format("{:>14g} ", v.get<double>());
+    for (const auto& [k, v] : run["settings"].items())
+      line += fmt::format("{:>14g} ", v.get<double>());
     const auto& t = run["timings_s"];
     auto phase = [&](const char* p) { return t.contains(p) ? t[p].get<double>() : 0.0; };
-    line += fmt::format("{:>8} {:>9.3f} {:>9.3f} {:>9.3f} {:>9.3f} {:>11.3g} {:>11.3g}", run["patches"].get<size_t>(),
-                        phase("total"), phase("formfactors"), phase("solve"), phase("lightmaps"),
-                        run["node_error_max"].get<double>(), run["node_error_mean"].get<double>());
+    line += fmt::format("{:>8} {:>9.3f} {:>9.3f} {:>9.3f} {:>9.3f} {:>11.3g} {:>11.3g}",
+                        run["patches"].get<size_t>(), phase("total"), phase("formfactors"),
+                        phase("solve"), phase("lightmaps"), run["node_error_max"].get<double>(),
+                        run["node_error_mean"].get<double>());
     if (run.contains("texel_error_rms"))
-      line += fmt::format(" {:>10.3g} {:>10.3g} {:>10.3g}", run["texel_error_median"].get<double>(),
-                          run["texel_error_rms"].get<double>(), run["texel_error_max"].get<double>());
+      line +=
+          fmt::format(" {:>10.3g} {:>10.3g} {:>10.3g}", run["texel_error_median"].get<double>(),
+                      run["texel_error_rms"].get<double>(), run["texel_error_max"].get<double>());
     out << line << (run["reference"].get<bool>() ? "   (reference)" : "") << "\n";
   }
 }

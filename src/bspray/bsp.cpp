@@ -13,13 +13,13 @@
 // and clip() finds the first boundary.
 #include "bspray/bsp.h"
 
+#include <fmt/format.h>
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstring>
 #include <fstream>
-
-#include <fmt/format.h>
 
 #include "common/atomic_file.h"
 #include "common/error.h"
@@ -50,8 +50,10 @@ struct Builder {
     int sides = 0;
     for (const glm::dvec3& x : poly.v) {
       const double d = dist(p, x);
-      if (d > eps) sides |= kFront;
-      else if (d < -eps) sides |= kBack;
+      if (d > eps)
+        sides |= kFront;
+      else if (d < -eps)
+        sides |= kBack;
     }
     return sides;  // 0 on, 1 front, 2 back, 3 spanning
   }
@@ -82,7 +84,8 @@ struct Builder {
     std::vector<uint32_t> unused;
     for (uint32_t i = 0; i < polys.size(); ++i)
       if (!polys[i].used) unused.push_back(i);
-    const size_t tries = w.candidates > 0 ? std::min<size_t>(size_t(w.candidates), unused.size()) : unused.size();
+    const size_t tries =
+        w.candidates > 0 ? std::min<size_t>(size_t(w.candidates), unused.size()) : unused.size();
     double best = 1e300;
     uint32_t bestPlane = polys[unused[0]].plane;
     for (size_t t = 0; t < tries; ++t) {
@@ -90,10 +93,17 @@ struct Builder {
       double front = 0, back = 0, spans = 0, on = 0;
       for (const Poly& q : polys) {
         switch (classify(p, q)) {
-          case kFront: ++front; break;
-          case kBack: ++back; break;
-          case kOn: ++on; break;
-          default: ++spans;
+          case kFront:
+            ++front;
+            break;
+          case kBack:
+            ++back;
+            break;
+          case kOn:
+            ++on;
+            break;
+          default:
+            ++spans;
         }
       }
       const double score = w.split * spans + w.balance * std::abs(front - back) - w.coplanar * on;
@@ -107,10 +117,13 @@ struct Builder {
 
   int32_t build(std::vector<Poly>& polys, bool frontChild, uint32_t depth) {
     out.stats.depth = std::max(out.stats.depth, depth);
-    if (depth > 10000) throw ComputeError("", "the BSP tree is deeper than 10000 levels (degenerate input?)");
+    if (depth > 10000)
+      throw ComputeError("", "the BSP tree is deeper than 10000 levels (degenerate input?)");
     if (std::none_of(polys.begin(), polys.end(), [](const Poly& q) { return !q.used; })) {
-      if (frontChild) ++out.stats.emptyLeaves;
-      else ++out.stats.solidLeaves;
+      if (frontChild)
+        ++out.stats.emptyLeaves;
+      else
+        ++out.stats.solidLeaves;
       return frontChild ? kEmptyLeaf : kSolidLeaf;
     }
     const uint32_t p = choose(polys);
@@ -123,8 +136,12 @@ struct Builder {
         hi = glm::max(hi, x);
       }
       switch (classify(p, q)) {
-        case kFront: F.push_back(std::move(q)); break;
-        case kBack: B.push_back(std::move(q)); break;
+        case kFront:
+          F.push_back(std::move(q));
+          break;
+        case kBack:
+          B.push_back(std::move(q));
+          break;
         case kOn: {
           q.used = true;
           const bool same = glm::dot(glm::dvec3(planes[q.plane]), glm::dvec3(planes[p])) > 0.0;
@@ -177,7 +194,8 @@ bool stab(const SolidBsp& t, int32_t n, glm::dvec3 a, glm::dvec3 b) {
 }
 
 // The parameter in [ta, tb] of the segment's first entry into a solid leaf, or -1.
-double firstSolid(const SolidBsp& t, int32_t n, const glm::dvec3& a, const glm::dvec3& b, double ta, double tb) {
+double firstSolid(const SolidBsp& t, int32_t n, const glm::dvec3& a, const glm::dvec3& b, double ta,
+                  double tb) {
   if (n == kEmptyLeaf) return -1.0;
   if (n == kSolidLeaf) return ta;
   const glm::dvec3 N(t.plane[n]);
@@ -218,8 +236,8 @@ uint64_t levelFingerprint(const Level& level, const Surfaces& surfaces) {
 std::string Closedness::describe() const {
   std::string s = fmt::format("{} open or non-manifold edges", openEdges);
   if (!openEdgeSamples.empty())
-    s += fmt::format(" (an open edge at [{:.6g}, {:.6g}, {:.6g}])", openEdgeSamples[0].x, openEdgeSamples[0].y,
-                     openEdgeSamples[0].z);
+    s += fmt::format(" (an open edge at [{:.6g}, {:.6g}, {:.6g}])", openEdgeSamples[0].x,
+                     openEdgeSamples[0].y, openEdgeSamples[0].z);
   return s;
 }
 
@@ -233,7 +251,9 @@ SolidBsp buildSolidBsp(const Level& level, const Surfaces& surfaces, const BspWe
     const Surface& f = surfaces.surfaces[s];
     b.planes.push_back(glm::dvec4(f.normal, f.offset));
     for (uint32_t t = f.firstTriangle; t < f.firstTriangle + f.triangleCount; ++t)
-      polys.push_back({{surfaces.corner(level, t, 0), surfaces.corner(level, t, 1), surfaces.corner(level, t, 2)}, s});
+      polys.push_back({{surfaces.corner(level, t, 0), surfaces.corner(level, t, 1),
+                        surfaces.corner(level, t, 2)},
+                       s});
   }
   b.out.stats.polygonsIn = polys.size();
   b.out.stats.polygonsAfterSplits = polys.size();
@@ -249,7 +269,8 @@ SolidBsp buildSolidBsp(const Level& level, const Surfaces& surfaces, const BspWe
     b.build(polys, true, 0);
   }
   b.out.fingerprint = levelFingerprint(level, surfaces);
-  b.out.stats.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  b.out.stats.seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return std::move(b.out);
 }
 
@@ -275,7 +296,8 @@ glm::dvec3 SolidBsp::clip(const glm::dvec3& a, const glm::dvec3& b) const {
 
 bool SolidBsp::solidAt(const glm::dvec3& p) const {
   int32_t n = plane.empty() ? kEmptyLeaf : 0;
-  while (n >= 0) n = glm::dot(glm::dvec3(plane[n]), p) - plane[n].w >= -epsilon ? front[n] : back[n];
+  while (n >= 0)
+    n = glm::dot(glm::dvec3(plane[n]), p) - plane[n].w >= -epsilon ? front[n] : back[n];
   return n == kSolidLeaf;
 }
 
@@ -298,8 +320,9 @@ void saveSolidBsp(const SolidBsp& t, const std::string& path) {
   while (!stack.empty()) {
     const int32_t n = stack.back();
     stack.pop_back();
-    const uint8_t flags = uint8_t((t.front[n] >= 0 ? 1 : 0) | (t.back[n] >= 0 ? 2 : 0) |
-                                  (t.front[n] == kSolidLeaf ? 4 : 0) | (t.back[n] == kSolidLeaf ? 8 : 0));
+    const uint8_t flags =
+        uint8_t((t.front[n] >= 0 ? 1 : 0) | (t.back[n] >= 0 ? 2 : 0) |
+                (t.front[n] == kSolidLeaf ? 4 : 0) | (t.back[n] == kSolidLeaf ? 8 : 0));
     put(&flags, 1);
     put(&t.plane[n], 32);
     put(&t.boundsMin[n], 24);
@@ -325,25 +348,32 @@ SolidBsp loadSolidBsp(const std::string& path) {
   if (std::memcmp(magic, kMagic, 6) != 0) throw InputError(path, "is not a baker BSP file");
   uint32_t version = 0;
   get(&version, 4);
-  if (version != kVersion) throw InputError(path, fmt::format("has BSP format version {}, this baker reads {}", version, kVersion));
+  if (version != kVersion)
+    throw InputError(
+        path, fmt::format("has BSP format version {}, this baker reads {}", version, kVersion));
   SolidBsp t;
   uint64_t count = 0;
   get(&t.fingerprint, 8);
   get(&t.epsilon, 8);
   get(&t.offset, 8);
   get(&count, 8);
-  if (!(t.epsilon >= 0.0) || !(t.offset >= 0.0) || !std::isfinite(t.epsilon) || !std::isfinite(t.offset))
+  if (!(t.epsilon >= 0.0) || !(t.offset >= 0.0) || !std::isfinite(t.epsilon) ||
+      !std::isfinite(t.offset))
     throw InputError(path, "has a damaged header (epsilon or offset)");
   constexpr size_t kNodeBytes = 1 + 32 + 24 + 24;  // flags, plane, bounds
   if (count == 0 || count > (bytes.size() - at) / kNodeBytes)
-    throw InputError(path, fmt::format("claims {} nodes, more than its {} bytes hold", count, bytes.size()));
+    throw InputError(
+        path, fmt::format("claims {} nodes, more than its {} bytes hold", count, bytes.size()));
   t.plane.resize(count);
   t.front.resize(count);
   t.back.resize(count);
   t.boundsMin.resize(count);
   t.boundsMax.resize(count);
   // Rebuild child indices from the depth-first order: a stack of (parent, which side) slots.
-  struct Slot { int32_t parent; bool front; };
+  struct Slot {
+    int32_t parent;
+    bool front;
+  };
   std::vector<Slot> pending{{-1, true}};
   int32_t next = 0;
   while (!pending.empty()) {
@@ -367,7 +397,8 @@ SolidBsp loadSolidBsp(const std::string& path) {
     if (flags & 2) pending.push_back({n, false});
     if (flags & 1) pending.push_back({n, true});
   }
-  if (uint64_t(next) != count || at != bytes.size()) throw InputError(path, "has trailing or missing nodes");
+  if (uint64_t(next) != count || at != bytes.size())
+    throw InputError(path, "has trailing or missing nodes");
   t.stats.nodes = count;
   return t;
 }

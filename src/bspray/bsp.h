@@ -11,10 +11,9 @@
 // Embree when it fails (SPEC.md --shadows auto).
 #pragma once
 #include <cstdint>
+#include <glm/glm.hpp>
 #include <string>
 #include <vector>
-
-#include <glm/glm.hpp>
 
 #include "bspray/occluder.h"
 #include "surface/surface.h"
@@ -46,8 +45,8 @@ struct SolidBsp {
   std::vector<int32_t> front, back;
   std::vector<glm::dvec3> boundsMin, boundsMax;  // per node: of the polygons below it
   uint64_t fingerprint = 0;  // of the geometry it was built from (levelFingerprint)
-  double epsilon = 0.0;  // plane thickness used to build and query (level units)
-  double offset = 0.0;   // segment ends are pulled in by this before a query
+  double epsilon = 0.0;      // plane thickness used to build and query (level units)
+  double offset = 0.0;       // segment ends are pulled in by this before a query
   BspStats stats;
 
   // True when the segment from a to b (each end moved inward by `offset`) passes through solid
@@ -71,15 +70,20 @@ struct Closedness {
 // From the surface stage's welded-edge counts: every edge must have exactly two triangles.
 Closedness checkClosed(const Surfaces& surfaces);
 
-SolidBsp buildSolidBsp(const Level& level, const Surfaces& surfaces, const BspWeights& weights = {});
+SolidBsp buildSolidBsp(const Level& level, const Surfaces& surfaces,
+                       const BspWeights& weights = {});
 
 // The BSP as an Occluder (a closed level's outside is solid: a ray that leaves it is blocked).
 class BspOccluder final : public Occluder {
  public:
   explicit BspOccluder(SolidBsp bsp) : bsp_(std::move(bsp)) {}
-  bool occluded(const glm::dvec3& a, const glm::dvec3& b) const override { return bsp_.occluded(a, b); }
+  bool occluded(const glm::dvec3& a, const glm::dvec3& b) const override {
+    return bsp_.occluded(a, b);
+  }
   // The point 2 offsets in front of the surface is in a solid leaf.
-  bool enclosed(const glm::dvec3& p, const glm::dvec3& n) const override { return bsp_.solidAt(p + 2.0 * bsp_.offset * n); }
+  bool enclosed(const glm::dvec3& p, const glm::dvec3& n) const override {
+    return bsp_.solidAt(p + 2.0 * bsp_.offset * n);
+  }
   const char* name() const override { return "bsp"; }
   const SolidBsp& tree() const { return bsp_; }
 
@@ -91,9 +95,10 @@ class BspOccluder final : public Occluder {
 // geometry it was built from.
 uint64_t levelFingerprint(const Level& level, const Surfaces& surfaces);
 
-// Versioned binary file: magic "BKRBSP", version, fingerprint, epsilon, offset, then nodes depth-first, each
-// a flag byte (bit 0: front child is a node, bit 1: back child is a node, bits 2-3: the leaf
-// kinds otherwise) and its plane. load() checks every field and throws InputError on damage.
+// Versioned binary file: magic "BKRBSP", version, fingerprint, epsilon, offset, then nodes
+// depth-first, each a flag byte (bit 0: front child is a node, bit 1: back child is a node, bits
+// 2-3: the leaf kinds otherwise) and its plane. load() checks every field and throws InputError on
+// damage.
 void saveSolidBsp(const SolidBsp& bsp, const std::string& path);
 SolidBsp loadSolidBsp(const std::string& path);
 

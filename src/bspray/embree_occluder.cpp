@@ -40,23 +40,27 @@ EmbreeOccluder::EmbreeOccluder(const Patches& patches, double L)
   for (uint32_t q = 0; q + 1 < patches.vertexOffsets.size(); ++q)
     triangles += patches.vertexOffsets[q + 1] - patches.vertexOffsets[q] - 2;
   RTCGeometry g = rtcNewGeometry(impl_->device, RTC_GEOMETRY_TYPE_TRIANGLE);
-  float* vb = static_cast<float*>(rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3,
-                                                          3 * sizeof(float), std::max<size_t>(1, patches.vertices.size())));
+  float* vb = static_cast<float*>(
+      rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3, 3 * sizeof(float),
+                              std::max<size_t>(1, patches.vertices.size())));
   for (size_t v = 0; v < patches.vertices.size(); ++v) {
     const glm::dvec3 r = patches.vertices[v] - impl_->centre;
     vb[3 * v] = float(r.x);
     vb[3 * v + 1] = float(r.y);
     vb[3 * v + 2] = float(r.z);
   }
-  uint32_t* ib = static_cast<uint32_t*>(rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3,
-                                                                3 * sizeof(uint32_t), std::max<size_t>(1, triangles)));
+  uint32_t* ib = static_cast<uint32_t*>(
+      rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3, 3 * sizeof(uint32_t),
+                              std::max<size_t>(1, triangles)));
   size_t t = 0;
   impl_->triangleNormal.reserve(triangles);
   std::vector<PatchId> pieceOwner(patches.vertexOffsets.size() - 1);
   for (PatchId p = 0; p < patches.size(); ++p)
-    for (uint32_t q = patches.pieceOffsets[p]; q < patches.pieceOffsets[p + 1]; ++q) pieceOwner[q] = p;
+    for (uint32_t q = patches.pieceOffsets[p]; q < patches.pieceOffsets[p + 1]; ++q)
+      pieceOwner[q] = p;
   for (uint32_t q = 0; q + 1 < patches.vertexOffsets.size(); ++q)
-    for (uint32_t v = patches.vertexOffsets[q] + 1; v + 1 < patches.vertexOffsets[q + 1]; ++v, ++t) {
+    for (uint32_t v = patches.vertexOffsets[q] + 1; v + 1 < patches.vertexOffsets[q + 1];
+         ++v, ++t) {
       impl_->triangleNormal.push_back(patches.normal[pieceOwner[q]]);
       ib[3 * t] = patches.vertexOffsets[q];
       ib[3 * t + 1] = v;
@@ -71,7 +75,8 @@ EmbreeOccluder::EmbreeOccluder(const Patches& patches, double L)
 
 EmbreeOccluder::~EmbreeOccluder() = default;
 
-bool EmbreeOccluder::occludedRay(const glm::dvec3& a, const glm::dvec3& dir, double maxDistance) const {
+bool EmbreeOccluder::occludedRay(const glm::dvec3& a, const glm::dvec3& dir,
+                                 double maxDistance) const {
   if (maxDistance <= offset_) return false;
   RTCIntersectContext ctx;
   rtcInitIntersectContext(&ctx);
@@ -97,7 +102,8 @@ bool EmbreeOccluder::occluded(const glm::dvec3& a, const glm::dvec3& b) const {
   return occludedRay(a, d / len, len);
 }
 
-void EmbreeOccluder::occludedMany(const glm::dvec3& a, const glm::dvec3* ends, size_t n, uint8_t* blocked) const {
+void EmbreeOccluder::occludedMany(const glm::dvec3& a, const glm::dvec3* ends, size_t n,
+                                  uint8_t* blocked) const {
   const glm::dvec3 o = a - impl_->centre;
   for (size_t base = 0; base < n; base += 8) {
     alignas(32) int valid[8];
@@ -133,12 +139,14 @@ void EmbreeOccluder::occludedMany(const glm::dvec3& a, const glm::dvec3* ends, s
     rtcInitIntersectContext(&ctx);
     ctx.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;  // one origin: the rays are coherent
     rtcOccluded8(valid, impl_->scene, &ctx, &r);
-    for (int l = 0; l < 8 && base + size_t(l) < n; ++l) blocked[base + size_t(l)] = valid[l] && !(r.tfar[l] >= 0.0f);
+    for (int l = 0; l < 8 && base + size_t(l) < n; ++l)
+      blocked[base + size_t(l)] = valid[l] && !(r.tfar[l] >= 0.0f);
   }
 }
 
 bool EmbreeOccluder::enclosed(const glm::dvec3& p, const glm::dvec3& n) const {
-  const glm::dvec3 t = glm::normalize(std::abs(n.x) < 0.6 ? glm::cross(n, glm::dvec3(1, 0, 0)) : glm::cross(n, glm::dvec3(0, 1, 0)));
+  const glm::dvec3 t = glm::normalize(std::abs(n.x) < 0.6 ? glm::cross(n, glm::dvec3(1, 0, 0))
+                                                          : glm::cross(n, glm::dvec3(0, 1, 0)));
   const glm::dvec3 b = glm::cross(n, t);
   const double c = 0.5, sn = 0.8660254037844386;  // cos and sin of 60 degrees
   const glm::dvec3 dirs[5] = {n, c * n + sn * t, c * n - sn * t, c * n + sn * b, c * n - sn * b};
@@ -159,7 +167,8 @@ bool EmbreeOccluder::enclosed(const glm::dvec3& p, const glm::dvec3& n) const {
     rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
     rtcIntersect1(impl_->scene, &ctx, &rh);
     if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) return false;  // escapes: open space
-    if (glm::dot(d, impl_->triangleNormal[rh.hit.primID]) <= 0.0) return false;  // a front face: open space
+    if (glm::dot(d, impl_->triangleNormal[rh.hit.primID]) <= 0.0)
+      return false;  // a front face: open space
   }
   return true;
 }

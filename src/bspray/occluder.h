@@ -4,9 +4,8 @@
 #pragma once
 #include <algorithm>
 #include <cstdint>
-#include <memory>
-
 #include <glm/glm.hpp>
+#include <memory>
 
 #include "level/level.h"
 #include "patch/patch.h"
@@ -26,7 +25,8 @@ class Occluder {
   }
   // The segments from a to each of ends[0..n): blocked[k] = occluded(a, ends[k]). One origin,
   // many ends (a texel and the points on an emitter): implementations may trace them together.
-  virtual void occludedMany(const glm::dvec3& a, const glm::dvec3* ends, size_t n, uint8_t* blocked) const {
+  virtual void occludedMany(const glm::dvec3& a, const glm::dvec3* ends, size_t n,
+                            uint8_t* blocked) const {
     for (size_t k = 0; k < n; ++k) blocked[k] = occluded(a, ends[k]);
   }
   // True when the point just in front of a surface at p (unit normal n) lies inside a solid:
@@ -41,10 +41,13 @@ class NoOccluder final : public Occluder {
  public:
   bool occluded(const glm::dvec3&, const glm::dvec3&) const override { return false; }
   bool occludedRay(const glm::dvec3&, const glm::dvec3&, double) const override { return false; }
-  void occludedMany(const glm::dvec3&, const glm::dvec3*, size_t n, uint8_t* blocked) const override {
+  void occludedMany(const glm::dvec3&, const glm::dvec3*, size_t n,
+                    uint8_t* blocked) const override {
     std::fill(blocked, blocked + n, uint8_t(0));
   }
-  bool enclosed(const glm::dvec3&, const glm::dvec3&) const override { return false; }  // no solid in a convex room
+  bool enclosed(const glm::dvec3&, const glm::dvec3&) const override {
+    return false;
+  }  // no solid in a convex room
   const char* name() const override { return "none"; }
 };
 
@@ -67,7 +70,8 @@ class EmbreeOccluder final : public Occluder {
   bool occluded(const glm::dvec3& a, const glm::dvec3& b) const override;
   bool occludedRay(const glm::dvec3& a, const glm::dvec3& dir, double maxDistance) const override;
   // rtcOccluded8 packets of the segments (1.7x the single-ray rate in bench/bsp_bench).
-  void occludedMany(const glm::dvec3& a, const glm::dvec3* ends, size_t n, uint8_t* blocked) const override;
+  void occludedMany(const glm::dvec3& a, const glm::dvec3* ends, size_t n,
+                    uint8_t* blocked) const override;
   // Five rays over the hemisphere (the normal and four at 60 degrees from it): enclosed when
   // every one first hits the back of a surface, as from inside a closed solid. One ray that
   // escapes or meets a front face means open space (a crack in an open level cannot make a

@@ -13,19 +13,21 @@
 // (a patch's front, a portal's front or back); one with vertices on both sides is split.
 #include "bspray/portals.h"
 
+#include <fmt/format.h>
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <numeric>
-
-#include <fmt/format.h>
 
 namespace baker {
 namespace {
 
 using Poly = std::vector<glm::dvec3>;
 
-double signedDistance(const glm::dvec4& plane, const glm::dvec3& x) { return glm::dot(glm::dvec3(plane), x) - plane.w; }
+double signedDistance(const glm::dvec4& plane, const glm::dvec3& x) {
+  return glm::dot(glm::dvec3(plane), x) - plane.w;
+}
 
 // Cuts `in` by the plane into its front and back parts; vertices within eps of the plane go to
 // both (the builder's split, so pieces meet the tree's cells the way the tree was built).
@@ -70,7 +72,8 @@ struct UnionFind {
 // fn(leafId, solid, piece) for every piece with the leaf it ends in. `dir` is the side of the
 // polygon whose neighbourhood is meant: a polygon lying on a plane goes where dir points.
 template <class Fn>
-void descend(const SolidBsp& t, int32_t start, int32_t parent, bool front, Poly poly, const glm::dvec3& dir, Fn&& fn) {
+void descend(const SolidBsp& t, int32_t start, int32_t parent, bool front, Poly poly,
+             const glm::dvec3& dir, Fn&& fn) {
   struct Item {
     int32_t node, parent;
     bool front;
@@ -95,7 +98,8 @@ void descend(const SolidBsp& t, int32_t start, int32_t parent, bool front, Poly 
     }
     if (!anyFront && !anyBack) {
       const bool toFront = glm::dot(dir, glm::dvec3(pl)) > 0.0;
-      stack.push_back({toFront ? t.front[it.node] : t.back[it.node], it.node, toFront, std::move(it.poly)});
+      stack.push_back(
+          {toFront ? t.front[it.node] : t.back[it.node], it.node, toFront, std::move(it.poly)});
     } else if (!anyBack) {
       stack.push_back({t.front[it.node], it.node, true, std::move(it.poly)});
     } else if (!anyFront) {
@@ -140,8 +144,10 @@ Reachability findReachable(const Level& level, const Patches& P, const SolidBsp&
   };
   for (const PunctualLight& l : level.lights)
     if (l.type == LightType::Directional) {
-      r.reason = fmt::format("the directional light '{}' shines from outside the level, where the BSP separates nothing",
-                             l.name);
+      r.reason = fmt::format(
+          "the directional light '{}' shines from outside the level, where the BSP separates "
+          "nothing",
+          l.name);
       return done();
     }
   if (t.plane.empty()) {
@@ -180,37 +186,43 @@ Reachability findReachable(const Level& level, const Patches& P, const SolidBsp&
     const glm::dvec3 u = glm::normalize(glm::cross(N, axis)), v = glm::cross(N, u);
     const double R = 100.0 * L;
     Poly poly{c - R * u - R * v, c + R * u - R * v, c + R * u + R * v, c - R * u + R * v};
-    for (int32_t child = int32_t(n), a = parent[n]; a >= 0 && poly.size() >= 3; child = a, a = parent[a]) {
+    for (int32_t child = int32_t(n), a = parent[n]; a >= 0 && poly.size() >= 3;
+         child = a, a = parent[a]) {
       splitPoly(poly, t.plane[a], t.epsilon, &clipped, &scratch);
       poly.swap(frontOfParent[child] ? clipped : scratch);
     }
     if (poly.size() < 3 || polyArea(poly) <= minArea) continue;
-    descend(t, t.front[n], int32_t(n), true, std::move(poly), N, [&](uint32_t lf, bool solid, const Poly& piece) {
-      if (solid) return;
-      descend(t, t.back[n], int32_t(n), false, piece, -N, [&](uint32_t lb, bool solidB, const Poly& across) {
-        if (solidB || polyArea(across) <= minArea) return;
-        regions.unite(lf, lb);
-        ++r.portals;
-      });
-    });
+    descend(t, t.front[n], int32_t(n), true, std::move(poly), N,
+            [&](uint32_t lf, bool solid, const Poly& piece) {
+              if (solid) return;
+              descend(t, t.back[n], int32_t(n), false, piece, -N,
+                      [&](uint32_t lb, bool solidB, const Poly& across) {
+                        if (solidB || polyArea(across) <= minArea) return;
+                        regions.unite(lf, lb);
+                        ++r.portals;
+                      });
+            });
   }
 
   // Each patch's front: the empty leaves its pieces face.
   std::vector<std::vector<uint32_t>> faces(P.size());
   for (PatchId p = 0; p < P.size(); ++p)
     for (uint32_t q = P.pieceOffsets[p]; q < P.pieceOffsets[p + 1]; ++q) {
-      Poly piece(P.vertices.begin() + P.vertexOffsets[q], P.vertices.begin() + P.vertexOffsets[q + 1]);
-      descend(t, 0, -1, true, std::move(piece), P.normal[p], [&](uint32_t leaf, bool solid, const Poly&) {
-        if (!solid) faces[p].push_back(leaf);
-      });
+      Poly piece(P.vertices.begin() + P.vertexOffsets[q],
+                 P.vertices.begin() + P.vertexOffsets[q + 1]);
+      descend(t, 0, -1, true, std::move(piece), P.normal[p],
+              [&](uint32_t leaf, bool solid, const Poly&) {
+                if (!solid) faces[p].push_back(leaf);
+              });
     }
 
   std::vector<uint8_t> lit(2 * nodes, 0);
   for (PatchId p = 0; p < P.size(); ++p) {
     if (P.emission[p] == glm::dvec3(0.0)) continue;
     if (faces[p].empty()) {
-      r.reason = fmt::format("an emitting patch at [{:.6g}, {:.6g}, {:.6g}] faces only solid space in the BSP",
-                             P.centroid[p].x, P.centroid[p].y, P.centroid[p].z);
+      r.reason = fmt::format(
+          "an emitting patch at [{:.6g}, {:.6g}, {:.6g}] faces only solid space in the BSP",
+          P.centroid[p].x, P.centroid[p].y, P.centroid[p].z);
       return done();
     }
     for (uint32_t leaf : faces[p]) lit[regions.find(leaf)] = 1;
@@ -248,8 +260,9 @@ Reachability findReachable(const Level& level, const Patches& P, const SolidBsp&
     }
   }
   r.decided = true;
-  r.reason = fmt::format("{} region{} of empty space ({} empty BSP leaves, {} portals), {} holding a light source",
-                         r.regions, r.regions == 1 ? "" : "s", r.emptyLeaves, r.portals, r.litRegions);
+  r.reason = fmt::format(
+      "{} region{} of empty space ({} empty BSP leaves, {} portals), {} holding a light source",
+      r.regions, r.regions == 1 ? "" : "s", r.emptyLeaves, r.portals, r.litRegions);
   return done();
 }
 
@@ -266,7 +279,8 @@ std::vector<uint8_t> darkSurfaces(const Patches& P, const Reachability& r) {
   std::vector<uint8_t> dark(P.surfacePatchOffsets.size() - 1, 0);
   for (size_t f = 0; f + 1 < P.surfacePatchOffsets.size(); ++f) {
     bool none = P.surfacePatchOffsets[f] < P.surfacePatchOffsets[f + 1];
-    for (PatchId p = P.surfacePatchOffsets[f]; p < P.surfacePatchOffsets[f + 1] && none; ++p) none = !r.reachable[p];
+    for (PatchId p = P.surfacePatchOffsets[f]; p < P.surfacePatchOffsets[f + 1] && none; ++p)
+      none = !r.reachable[p];
     dark[f] = none;
   }
   return dark;

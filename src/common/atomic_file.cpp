@@ -37,11 +37,15 @@ void makeDirectories(const std::string& dir) {
   if (ec) throw ComputeError(dir, "cannot create the output directory: " + ec.message());
 }
 
-void writeFileAtomicVia(const std::string& path, const std::function<void(const std::string& tmp)>& write) {
+void writeFileAtomicVia(const std::string& path,
+                        const std::function<void(const std::string& tmp)>& write) {
   const std::filesystem::path target(path);
   // Built by append: GCC 12 reports a false -Wrestrict on the chain of operator+ here.
   std::string name = ".";
-  name.append(target.stem().string()).append(".tmp").append(std::to_string(getpid())).append(target.extension().string());
+  name.append(target.stem().string())
+      .append(".tmp")
+      .append(std::to_string(getpid()))
+      .append(target.extension().string());
   const std::string tmp = (target.parent_path() / name).string();
   try {
     write(tmp);

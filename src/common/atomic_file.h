@@ -15,6 +15,7 @@ void makeDirectories(const std::string& dir);
 // For writers that want a file name (image libraries): `write` is called with a temporary path
 // in the same directory that keeps `path`'s extension (so format detection still works), and
 // the result is renamed over `path`. If `write` throws, the temporary file is removed.
-void writeFileAtomicVia(const std::string& path, const std::function<void(const std::string& tmp)>& write);
+void writeFileAtomicVia(const std::string& path,
+                        const std::function<void(const std::string& tmp)>& write);
 
 }  // namespace baker

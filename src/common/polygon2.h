@@ -1,9 +1,8 @@
 // Convex 2D polygon helpers shared by patch subdivision and sub-patch sampling:
 // Sutherland-Hodgman clipping against an axis-aligned half-plane, area and centroid (shoelace).
 #pragma once
-#include <vector>
-
 #include <glm/glm.hpp>
+#include <vector>
 
 namespace baker {
 

@@ -5,10 +5,10 @@
 // 1 only up to O(1/res^2); the table is normalised so that a closed scene's rows sum to exactly 1.
 // Symmetry would let one octant be stored, but at res 1024 the full table is 12 MB, and a full
 // table keeps the accumulation loop a plain indexed read.
+#include <fmt/format.h>
+
 #include <cmath>
 #include <numbers>
-
-#include <fmt/format.h>
 
 #include "common/error.h"
 #include "hemicube/hemicube.h"
@@ -23,7 +23,8 @@ DeltaFormFactors makeDeltaFormFactors(int res) {
   d.top.resize(size_t(res) * res);
   d.side.resize(size_t(res) * (res / 2));
   const double h = 2.0 / res, dA = h * h, invPi = 1.0 / std::numbers::pi;
-  // Sum in a fixed order; pairwise is unnecessary here (terms are of one magnitude, <= 4e6 of them).
+  // Sum in a fixed order; pairwise is unnecessary here (terms are of one magnitude, <= 4e6 of
+  // them).
   double sum = 0.0;
   for (int y = 0; y < res; ++y) {
     const double py = -1.0 + (y + 0.5) * h;

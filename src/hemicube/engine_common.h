@@ -4,10 +4,9 @@
 // seen from eye e are (X, Y, Z) = ((p-e).t, (p-e).b, (p-e).n). Face frames (u, v, w), w the
 // depth axis: top (X, Y, Z); +X (Y, Z, X); -X (-Y, Z, -X); +Y (-X, Z, Y); -Y (X, Z, -Y).
 #pragma once
+#include <glm/glm.hpp>
 #include <memory>
 #include <vector>
-
-#include <glm/glm.hpp>
 
 #include "hemicube/hemicube.h"
 
@@ -26,14 +25,18 @@ struct HemicubeFrame {
 };
 // The frame for hemicube `sample` of patch i: a fixed tangent from n (Duff et al. 2017), turned
 // about n by a random angle from stream (seed, i, sample) when settings.rotate is set.
-HemicubeFrame hemicubeFrame(const glm::dvec3& n, const FormFactorSettings& settings, PatchId i, int sample);
+HemicubeFrame hemicubeFrame(const glm::dvec3& n, const FormFactorSettings& settings, PatchId i,
+                            int sample);
 
 // A counter-based random number in [0, 1) from (seed, a, b): splitmix64 of the three, so the
 // value depends on the patch and pass, never on the thread that asks.
 double hashUniform(uint64_t seed, uint64_t a, uint64_t b);
 
-std::unique_ptr<FormFactorEngine> makeSoftwareHemicube(const Patches&, const FormFactorSettings&, double L);
-std::unique_ptr<FormFactorEngine> makeOsmesaHemicube(const Patches&, const FormFactorSettings&, double L);
-std::unique_ptr<FormFactorEngine> makeRaycastEngine(const Patches&, const FormFactorSettings&, double L);
+std::unique_ptr<FormFactorEngine> makeSoftwareHemicube(const Patches&, const FormFactorSettings&,
+                                                       double L);
+std::unique_ptr<FormFactorEngine> makeOsmesaHemicube(const Patches&, const FormFactorSettings&,
+                                                     double L);
+std::unique_ptr<FormFactorEngine> makeRaycastEngine(const Patches&, const FormFactorSettings&,
+                                                    double L);
 
 }  // namespace baker

@@ -1,11 +1,11 @@
 // Shared form-factor machinery: method selection, the full matrix (rows in parallel), sample
 // points on patches, hemicube frames, and Lambert's contour integral.
+#include <fmt/format.h>
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <numbers>
-
-#include <fmt/format.h>
 
 #include "common/error.h"
 #include "common/polygon2.h"
@@ -15,9 +15,12 @@ namespace baker {
 
 const char* toString(FormFactorMethod m) {
   switch (m) {
-    case FormFactorMethod::Hemicube: return "hemicube";
-    case FormFactorMethod::OSMesa: return "osmesa";
-    default: return "raycast";
+    case FormFactorMethod::Hemicube:
+      return "hemicube";
+    case FormFactorMethod::OSMesa:
+      return "osmesa";
+    default:
+      return "raycast";
   }
 }
 
@@ -51,7 +54,8 @@ double hashUniform(uint64_t seed, uint64_t a, uint64_t b) {
   return double(h >> 11) * (1.0 / 9007199254740992.0);
 }
 
-HemicubeFrame hemicubeFrame(const glm::dvec3& n, const FormFactorSettings& s, PatchId i, int sample) {
+HemicubeFrame hemicubeFrame(const glm::dvec3& n, const FormFactorSettings& s, PatchId i,
+                            int sample) {
   // Duff, Burgess, Christensen, Hery, Kensler, Liani, Villemin 2017, "Building an orthonormal
   // basis, revisited" (JCGT 6(1)): continuous except at the sign flip, no normalisation needed.
   const double sign = std::copysign(1.0, n.z);
@@ -72,8 +76,10 @@ HemicubeFrame hemicubeFrame(const glm::dvec3& n, const FormFactorSettings& s, Pa
 int subSampleGrid(int samples) {
   const int k = int(std::lround(std::sqrt(double(std::max(samples, 1)))));
   if (k * k != samples || k > 16)
-    throw UsageError(fmt::format("--samples {} must be a square from 1 to 256 (1, 4, 9, 16, ...): "
-                                 "the hemicubes sit on a k x k sub-grid of each patch", samples));
+    throw UsageError(
+        fmt::format("--samples {} must be a square from 1 to 256 (1, 4, 9, 16, ...): "
+                    "the hemicubes sit on a k x k sub-grid of each patch",
+                    samples));
   return k;
 }
 
@@ -166,18 +172,21 @@ double pointToPolygonFormFactor(const glm::dvec3& x, const glm::dvec3& n, const 
   return std::abs(sum) / (2.0 * std::numbers::pi);
 }
 
-std::unique_ptr<FormFactorEngine> makeFormFactorEngine(const Patches& patches, const FormFactorSettings& s,
-                                                       double L) {
+std::unique_ptr<FormFactorEngine> makeFormFactorEngine(const Patches& patches,
+                                                       const FormFactorSettings& s, double L) {
   subSampleGrid(s.samples);  // validates
   switch (s.method) {
-    case FormFactorMethod::Hemicube: return makeSoftwareHemicube(patches, s, L);
-    case FormFactorMethod::OSMesa: return makeOsmesaHemicube(patches, s, L);
-    default: return makeRaycastEngine(patches, s, L);
+    case FormFactorMethod::Hemicube:
+      return makeSoftwareHemicube(patches, s, L);
+    case FormFactorMethod::OSMesa:
+      return makeOsmesaHemicube(patches, s, L);
+    default:
+      return makeRaycastEngine(patches, s, L);
   }
 }
 
-FormFactorMatrix computeFormFactorMatrix(const Patches& patches, const FormFactorSettings& s, double L,
-                                         const ProgressFn& progress) {
+FormFactorMatrix computeFormFactorMatrix(const Patches& patches, const FormFactorSettings& s,
+                                         double L, const ProgressFn& progress) {
   const auto t0 = std::chrono::steady_clock::now();
   std::unique_ptr<FormFactorEngine> engine = makeFormFactorEngine(patches, s, L);
   const size_t n = patches.size();
@@ -209,7 +218,8 @@ namespace baker {
 
 void MatrixRowEngine::row(PatchId i, unsigned, FormFactorRow* out) {
   out->clear();
-  for (uint64_t k = m_.offsets[i]; k < m_.offsets[i + 1]; ++k) out->push_back({m_.columns[k], m_.values[k]});
+  for (uint64_t k = m_.offsets[i]; k < m_.offsets[i + 1]; ++k)
+    out->push_back({m_.columns[k], m_.values[k]});
   last_ = m_.back.empty() ? 0.0 : m_.back[i];
 }
 
@@ -236,8 +246,10 @@ void balanceReciprocity(const Patches& P, FormFactorMatrix* m, double tolerance)
     std::sort(row.begin(), row.end());
     size_t w = 0;
     for (size_t r = 0; r < row.size(); ++r) {
-      if (w > 0 && row[w - 1].first == row[r].first) row[w - 1].second += row[r].second;
-      else row[w++] = row[r];
+      if (w > 0 && row[w - 1].first == row[r].first)
+        row[w - 1].second += row[r].second;
+      else
+        row[w++] = row[r];
     }
     row.resize(w);
   }

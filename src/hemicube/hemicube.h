@@ -9,12 +9,11 @@
 // shooting) or all at once (for the Gauss-Seidel reference and `baker formfactors`).
 #pragma once
 #include <cstdint>
+#include <glm/glm.hpp>
 #include <memory>
 #include <string>
 #include <utility>
 #include <vector>
-
-#include <glm/glm.hpp>
 
 #include "common/parallel.h"
 #include "patch/patch.h"
@@ -57,7 +56,10 @@ class FormFactorEngine {
   virtual void row(PatchId i, unsigned worker, FormFactorRow* out) = 0;
   virtual unsigned workers() const = 0;
   // Fraction of row i's hemicube that saw the back of a single-sided surface (absorbed there).
-  virtual double lastBackfaceFraction(unsigned worker) const { (void)worker; return 0.0; }
+  virtual double lastBackfaceFraction(unsigned worker) const {
+    (void)worker;
+    return 0.0;
+  }
 };
 
 // `sceneSize` is the level's L (numeric.h): it scales the near-plane and ray offsets.
@@ -73,9 +75,11 @@ struct FormFactorMatrix {
   std::vector<double> back;  // per row: fraction absorbed by the backs of single-sided surfaces
   double seconds = 0.0;
   double balanceSeconds = 0.0;
-  int balanceSweeps = 0;     // 0: not balanced
+  int balanceSweeps = 0;           // 0: not balanced
   double reciprocityDefect = 0.0;  // max_j |sum_i A_i F_ij / (A_j sum_k F_jk) - 1| before balancing
-  size_t bytes() const { return offsets.size() * 8 + columns.size() * 4 + values.size() * 8 + back.size() * 8; }
+  size_t bytes() const {
+    return offsets.size() * 8 + columns.size() * 4 + values.size() * 8 + back.size() * 8;
+  }
 };
 FormFactorMatrix computeFormFactorMatrix(const Patches& patches, const FormFactorSettings& settings,
                                          double sceneSize, const ProgressFn& progress = {});

@@ -11,11 +11,10 @@
 // centre is clipped (the software rasteriser has no such limit).
 #include <GL/gl.h>
 #include <GL/osmesa.h>
+#include <fmt/format.h>
 
 #include <algorithm>
 #include <mutex>
-
-#include <fmt/format.h>
 
 #include "common/error.h"
 #include "hemicube/engine_common.h"
@@ -30,7 +29,8 @@ class OsmesaHemicube final : public FormFactorEngine {
   OsmesaHemicube(const Patches& patches, const FormFactorSettings& s, double L)
       : geo_(patches, L), settings_(s), dff_(makeDeltaFormFactors(s.resolution)) {
     if (patches.size() + 1 >= kBackColour)
-      throw ComputeError("", fmt::format("OSMesa ids are 24-bit: {} patches is too many", patches.size()));
+      throw ComputeError(
+          "", fmt::format("OSMesa ids are 24-bit: {} patches is too many", patches.size()));
     ctx_ = OSMesaCreateContextExt(OSMESA_RGBA, 24, 0, 0, nullptr);
     if (!ctx_) throw ComputeError("", "OSMesa could not create a rendering context");
     const int res = s.resolution;
@@ -59,7 +59,8 @@ class OsmesaHemicube final : public FormFactorEngine {
     }
     patchFirstVertex[patches.size()] = uint32_t(xyz_.size() / 3);
     // Patches are stored surface by surface, so each surface's triangles are one range.
-    for (uint32_t off : patches.surfacePatchOffsets) surfaceFirstVertex_.push_back(patchFirstVertex[off]);
+    for (uint32_t off : patches.surfacePatchOffsets)
+      surfaceFirstVertex_.push_back(patchFirstVertex[off]);
     back_.assign(rgb_.size(), 0xFF);
     near_ = 1e-4 * L;
     far_ = 1.05 * L + near_;
@@ -95,14 +96,18 @@ class OsmesaHemicube final : public FormFactorEngine {
     back_fraction_ = 0.0;
     patchSubSamples(geo_.patches, i, subSampleGrid(settings_.samples), &samples_);
     const SurfaceId own = geo_.patches.surface[i];
-    const GLint skipBegin = GLint(surfaceFirstVertex_[own]), skipEnd = GLint(surfaceFirstVertex_[own + 1]);
+    const GLint skipBegin = GLint(surfaceFirstVertex_[own]),
+                skipEnd = GLint(surfaceFirstVertex_[own + 1]);
     const GLint total = GLint(xyz_.size() / 3);
     for (size_t s = 0; s < samples_.size(); ++s) {
       const glm::dvec3 eye = samples_[s].point;
       const double weight = samples_[s].weight;
       const HemicubeFrame fr = hemicubeFrame(geo_.patches.normal[i], settings_, i, int(s));
-      const glm::dvec3 axes[5][3] = {{fr.t, fr.b, fr.n}, {fr.b, fr.n, fr.t}, {-fr.b, fr.n, -fr.t},
-                                     {-fr.t, fr.n, fr.b}, {fr.t, fr.n, -fr.b}};
+      const glm::dvec3 axes[5][3] = {{fr.t, fr.b, fr.n},
+                                     {fr.b, fr.n, fr.t},
+                                     {-fr.b, fr.n, -fr.t},
+                                     {-fr.t, fr.n, fr.b},
+                                     {fr.t, fr.n, -fr.b}};
       for (int f = 0; f < 5; ++f) {
         const int H = f == 0 ? res : res / 2;
         glViewport(0, 0, res, H);
@@ -113,9 +118,22 @@ class OsmesaHemicube final : public FormFactorEngine {
         // Eye coordinates (u, v, -w): rows of the face frame, after moving the eye to the origin.
         const glm::dvec3 &u = axes[f][0], &v = axes[f][1], &w = axes[f][2];
         const glm::dvec3 e = eye - centre_;
-        const GLfloat m[16] = {float(u.x), float(v.x), float(-w.x), 0,  float(u.y), float(v.y), float(-w.y), 0,
-                               float(u.z), float(v.z), float(-w.z), 0,  float(-glm::dot(u, e)), float(-glm::dot(v, e)),
-                               float(glm::dot(w, e)), 1};
+        const GLfloat m[16] = {float(u.x),
+                               float(v.x),
+                               float(-w.x),
+                               0,
+                               float(u.y),
+                               float(v.y),
+                               float(-w.y),
+                               0,
+                               float(u.z),
+                               float(v.z),
+                               float(-w.z),
+                               0,
+                               float(-glm::dot(u, e)),
+                               float(-glm::dot(v, e)),
+                               float(glm::dot(w, e)),
+                               1};
         glLoadMatrixf(m);
         glClear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
         // Front faces with their ids, then back faces in the reserved colour.
@@ -143,7 +161,8 @@ class OsmesaHemicube final : public FormFactorEngine {
             continue;
           }
           const PatchId j = c - 1;
-          if (j >= acc_.size()) throw InvariantError("OSMesa returned a colour that is no patch id");
+          if (j >= acc_.size())
+            throw InvariantError("OSMesa returned a colour that is no patch id");
           if (acc_[j] == 0.0) touched_.push_back(j);
           acc_[j] += table[k] * weight;
         }
@@ -176,8 +195,8 @@ class OsmesaHemicube final : public FormFactorEngine {
 
 }  // namespace
 
-std::unique_ptr<FormFactorEngine> makeOsmesaHemicube(const Patches& patches, const FormFactorSettings& s,
-                                                     double L) {
+std::unique_ptr<FormFactorEngine> makeOsmesaHemicube(const Patches& patches,
+                                                     const FormFactorSettings& s, double L) {
   return std::make_unique<OsmesaHemicube>(patches, s, L);
 }
 

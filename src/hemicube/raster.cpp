@@ -32,11 +32,16 @@ struct Plane {  // a u + b v + c w + d >= 0
 // engine_common.h. All five frames are right-handed.
 inline glm::dvec3 toFace(int f, const glm::dvec3& q) {
   switch (f) {
-    case 0: return {q.x, q.y, q.z};
-    case 1: return {q.y, q.z, q.x};
-    case 2: return {-q.y, q.z, -q.x};
-    case 3: return {-q.x, q.z, q.y};
-    default: return {q.x, q.z, -q.y};
+    case 0:
+      return {q.x, q.y, q.z};
+    case 1:
+      return {q.y, q.z, q.x};
+    case 2:
+      return {-q.y, q.z, -q.x};
+    case 3:
+      return {-q.x, q.z, q.y};
+    default:
+      return {q.x, q.z, -q.y};
   }
 }
 
@@ -82,8 +87,8 @@ class SoftwareHemicube final : public FormFactorEngine {
     bool includeTies;
   };
   struct Scratch {
-    std::vector<glm::dvec3> local;       // the patch being drawn, hemicube coordinates
-    std::vector<uint32_t> pieceStart;    // its pieces in `local`
+    std::vector<glm::dvec3> local;     // the patch being drawn, hemicube coordinates
+    std::vector<uint32_t> pieceStart;  // its pieces in `local`
     std::vector<glm::dvec2> screen;
     std::vector<SubSample> samples;
     std::vector<Edge> edges;
@@ -129,8 +134,9 @@ class SoftwareHemicube final : public FormFactorEngine {
           transformPatch(j, eye, fr, w);
           transformed = true;
         }
-        const glm::dvec3 nf = toFace(f, glm::dvec3(glm::dot(P.normal[j], fr.t), glm::dot(P.normal[j], fr.b),
-                                                   glm::dot(P.normal[j], fr.n)));
+        const glm::dvec3 nf =
+            toFace(f, glm::dvec3(glm::dot(P.normal[j], fr.t), glm::dot(P.normal[j], fr.b),
+                                 glm::dot(P.normal[j], fr.n)));
         for (size_t k = 0; k + 1 < w.pieceStart.size(); ++k) {
           w.poly.clear();
           bool allInside = true;
@@ -139,11 +145,12 @@ class SoftwareHemicube final : public FormFactorEngine {
             w.poly.push_back(p);
             // Inside every plane: no clipping needed (the common case, and it leaves the
             // polygon's edges exactly as its neighbours see them).
-            allInside = allInside && p.z >= near_ && p.z - p.x >= 0 && p.z + p.x >= 0 && p.z - p.y >= 0 &&
-                        (f == 0 ? p.z + p.y >= 0 : p.y >= base_);
+            allInside = allInside && p.z >= near_ && p.z - p.x >= 0 && p.z + p.x >= 0 &&
+                        p.z - p.y >= 0 && (f == 0 ? p.z + p.y >= 0 : p.y >= base_);
           }
           if (!allInside) {
-            for (int pl = 0; pl < (f == 0 ? 4 : 3) && w.poly.size() >= 3; ++pl) clip(kSides[pl], w.poly, w.tmp);
+            for (int pl = 0; pl < (f == 0 ? 4 : 3) && w.poly.size() >= 3; ++pl)
+              clip(kSides[pl], w.poly, w.tmp);
             if (w.poly.size() >= 3 && f != 0) clip(sideBase, w.poly, w.tmp);
             if (w.poly.size() >= 3) clip(nearPlane, w.poly, w.tmp);
             if (w.poly.size() < 3) continue;
@@ -219,8 +226,10 @@ class SoftwareHemicube final : public FormFactorEngine {
       lo = glm::min(lo, s);
       hi = glm::max(hi, s);
     }
-    const int x0 = std::max(0, int(std::ceil(lo.x - 0.5))), x1 = std::min(W - 1, int(std::floor(hi.x - 0.5)));
-    const int y0 = std::max(0, int(std::ceil(lo.y - 0.5))), y1 = std::min(H - 1, int(std::floor(hi.y - 0.5)));
+    const int x0 = std::max(0, int(std::ceil(lo.x - 0.5))),
+              x1 = std::min(W - 1, int(std::floor(hi.x - 0.5)));
+    const int y0 = std::max(0, int(std::ceil(lo.y - 0.5))),
+              y1 = std::min(H - 1, int(std::floor(hi.y - 0.5)));
     if (x0 > x1 || y0 > y1) return;
 
     // Edges as signed distances: dist(p) = ((b - a) x (p - a)) / |b - a|, positive inside. A
@@ -263,16 +272,18 @@ class SoftwareHemicube final : public FormFactorEngine {
       for (const Edge& e : w.edges) {
         if (e.d.y == 0.0) continue;
         const double xc = e.a.x + (py - e.a.y) * e.d.x / e.d.y;
-        if (e.d.y < 0.0) xl = std::max(xl, xc);  // a downward edge bounds the run on the left
-        else xr = std::min(xr, xc);
+        if (e.d.y < 0.0)
+          xl = std::max(xl, xc);  // a downward edge bounds the run on the left
+        else
+          xr = std::min(xr, xc);
       }
       int left = int(std::ceil(xl - 0.5)), right = int(std::floor(xr - 0.5));
       // The crossings are exact to ~1e-12 px; the exact test (with its tie rule) is needed only
       // for a centre within kSafe of a run end, or on a row within kSafe of a vertex.
       bool exact = false;
       for (const glm::dvec2& v : w.screen) exact = exact || std::abs(v.y - py) < kSafe;
-      if (exact || left + 0.5 - xl < kSafe || xl - (left - 0.5) < kSafe || xr - (right + 0.5) < kSafe ||
-          (right + 1.5) - xr < kSafe) {
+      if (exact || left + 0.5 - xl < kSafe || xl - (left - 0.5) < kSafe ||
+          xr - (right + 0.5) < kSafe || (right + 1.5) - xr < kSafe) {
         left = std::max(x0, left - 1);
         right = std::min(x1, right + 1);
         while (left <= right && !inside(left + 0.5, py)) ++left;
@@ -336,8 +347,8 @@ class SoftwareHemicube final : public FormFactorEngine {
 
 }  // namespace
 
-std::unique_ptr<FormFactorEngine> makeSoftwareHemicube(const Patches& patches, const FormFactorSettings& s,
-                                                       double L) {
+std::unique_ptr<FormFactorEngine> makeSoftwareHemicube(const Patches& patches,
+                                                       const FormFactorSettings& s, double L) {
   return std::make_unique<SoftwareHemicube>(patches, s, L);
 }
 

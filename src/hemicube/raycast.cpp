@@ -6,13 +6,13 @@
 // hemicube where occlusion rules out a closed form. O(N^2 S^2): slow by design. Visibility
 // weights each target point by its sub-cell's area, so a half-hidden patch counts the hidden
 // area, not the hidden point count.
+#include <fmt/format.h>
+
 #include <algorithm>
 #include <cmath>
 
-#include <fmt/format.h>
-
-#include "common/error.h"
 #include "bspray/occluder.h"
+#include "common/error.h"
 #include "hemicube/engine_common.h"
 
 namespace baker {
@@ -72,7 +72,8 @@ class RaycastEngine final : public FormFactorEngine {
 
 }  // namespace
 
-std::unique_ptr<FormFactorEngine> makeRaycastEngine(const Patches& patches, const FormFactorSettings& s, double L) {
+std::unique_ptr<FormFactorEngine> makeRaycastEngine(const Patches& patches,
+                                                    const FormFactorSettings& s, double L) {
   return std::make_unique<RaycastEngine>(patches, s, L);
 }
 

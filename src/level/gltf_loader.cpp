@@ -3,6 +3,7 @@
 // tinygltf parses the JSON and the containers; everything it hands back is checked here
 // again before use (accessor ranges, index ranges, finite numbers, node graph), because a
 // level file is untrusted input and a crash is never an acceptable answer to it.
+#include <fmt/format.h>
 #include <tiny_gltf.h>
 
 #include <algorithm>
@@ -14,8 +15,6 @@
 #include <glm/gtc/type_ptr.hpp>
 #include <limits>
 #include <set>
-
-#include <fmt/format.h>
 
 #include "common/error.h"
 #include "common/numeric.h"
@@ -42,24 +41,36 @@ struct Loader {
   static int componentSize(int type) {
     switch (type) {
       case TINYGLTF_COMPONENT_TYPE_BYTE:
-      case TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE: return 1;
+      case TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE:
+        return 1;
       case TINYGLTF_COMPONENT_TYPE_SHORT:
-      case TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT: return 2;
+      case TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT:
+        return 2;
       case TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT:
-      case TINYGLTF_COMPONENT_TYPE_FLOAT: return 4;
-      default: return 0;
+      case TINYGLTF_COMPONENT_TYPE_FLOAT:
+        return 4;
+      default:
+        return 0;
     }
   }
   static int componentCount(int type) {
     switch (type) {
-      case TINYGLTF_TYPE_SCALAR: return 1;
-      case TINYGLTF_TYPE_VEC2: return 2;
-      case TINYGLTF_TYPE_VEC3: return 3;
-      case TINYGLTF_TYPE_VEC4: return 4;
-      case TINYGLTF_TYPE_MAT2: return 4;
-      case TINYGLTF_TYPE_MAT3: return 9;
-      case TINYGLTF_TYPE_MAT4: return 16;
-      default: return 0;
+      case TINYGLTF_TYPE_SCALAR:
+        return 1;
+      case TINYGLTF_TYPE_VEC2:
+        return 2;
+      case TINYGLTF_TYPE_VEC3:
+        return 3;
+      case TINYGLTF_TYPE_VEC4:
+        return 4;
+      case TINYGLTF_TYPE_MAT2:
+        return 4;
+      case TINYGLTF_TYPE_MAT3:
+        return 9;
+      case TINYGLTF_TYPE_MAT4:
+        return 16;
+      default:
+        return 0;
     }
   }
   static double decode(const unsigned char* p, int type, bool normalized) {
@@ -69,7 +80,8 @@ struct Loader {
         std::memcpy(&v, p, 1);
         return normalized ? std::max(v / 127.0, -1.0) : v;
       }
-      case TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE: return normalized ? p[0] / 255.0 : p[0];
+      case TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE:
+        return normalized ? p[0] / 255.0 : p[0];
       case TINYGLTF_COMPONENT_TYPE_SHORT: {
         int16_t v;
         std::memcpy(&v, p, 2);
@@ -107,20 +119,24 @@ struct Loader {
     const uint64_t elem = uint64_t(componentSize(compType)) * comps;
     const uint64_t stride = view.byteStride ? view.byteStride : elem;
     if (view.byteStride && (view.byteStride < elem || view.byteStride > 252))
-      fail(fmt::format("{}: bufferView {} has byteStride {} (elements are {} bytes; glTF allows "
-                       "up to 252)", what, viewIndex, view.byteStride, elem));
+      fail(
+          fmt::format("{}: bufferView {} has byteStride {} (elements are {} bytes; glTF allows "
+                      "up to 252)",
+                      what, viewIndex, view.byteStride, elem));
     if (uint64_t(view.byteOffset) + view.byteLength > buffer.data.size())
-      fail(fmt::format("{}: bufferView {} covers bytes {}..{} of buffer {}, which has only {} "
-                       "(truncated file?)", what, viewIndex, view.byteOffset,
-                       uint64_t(view.byteOffset) + view.byteLength, view.buffer,
-                       buffer.data.size()));
+      fail(
+          fmt::format("{}: bufferView {} covers bytes {}..{} of buffer {}, which has only {} "
+                      "(truncated file?)",
+                      what, viewIndex, view.byteOffset, uint64_t(view.byteOffset) + view.byteLength,
+                      view.buffer, buffer.data.size()));
     if (count == 0) return;
     // Overflow-safe: count is bounded by the view's length before the multiplication.
     if (count > view.byteLength || byteOffset > view.byteLength ||
         byteOffset + (count - 1) * stride + elem > view.byteLength)
-      fail(fmt::format("{}: {} elements of {} bytes from offset {} run past the end of "
-                       "bufferView {} ({} bytes)", what, count, elem, byteOffset, viewIndex,
-                       view.byteLength));
+      fail(
+          fmt::format("{}: {} elements of {} bytes from offset {} run past the end of "
+                      "bufferView {} ({} bytes)",
+                      what, count, elem, byteOffset, viewIndex, view.byteLength));
     const unsigned char* base = buffer.data.data() + view.byteOffset + byteOffset;
     const int cs = componentSize(compType);
     for (size_t i = 0; i < count; ++i)
@@ -146,11 +162,13 @@ struct Loader {
                   acc.normalized, where, values.data());
     if (acc.sparse.isSparse) {
       const size_t n = size_t(std::max(0, acc.sparse.count));
-      if (n > acc.count) fail(fmt::format("{}: sparse count {} exceeds count {}", where, n, acc.count));
+      if (n > acc.count)
+        fail(fmt::format("{}: sparse count {} exceeds count {}", where, n, acc.count));
       std::vector<double> idx(n), val(n * comps);
       const int it = acc.sparse.indices.componentType;
       if (it != TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE &&
-          it != TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT && it != TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT)
+          it != TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT &&
+          it != TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT)
         fail(fmt::format("{}: sparse indices have componentType {}", where, it));
       readStrided(acc.sparse.indices.bufferView, acc.sparse.indices.byteOffset, n, it, 1, false,
                   where + " sparse indices", idx.data());
@@ -158,7 +176,8 @@ struct Loader {
                   comps, acc.normalized, where + " sparse values", val.data());
       for (size_t i = 0; i < n; ++i) {
         if (idx[i] >= double(acc.count))
-          fail(fmt::format("{}: sparse index {} is out of range (count {})", where, idx[i], acc.count));
+          fail(fmt::format("{}: sparse index {} is out of range (count {})", where, idx[i],
+                           acc.count));
         std::copy_n(&val[i * comps], comps, &values[size_t(idx[i]) * comps]);
       }
     }
@@ -180,19 +199,22 @@ struct Loader {
     if (size_t(textureIndex) >= model.textures.size())
       fail(fmt::format("{}: texture {} does not exist", what, textureIndex));
     if (texCoord < 0 || texCoord > 1)
-      fail(fmt::format("{}: TEXCOORD_{} is not supported (baker reads sets 0 and 1)", what, texCoord));
+      fail(fmt::format("{}: TEXCOORD_{} is not supported (baker reads sets 0 and 1)", what,
+                       texCoord));
     if (textureMap[textureIndex] < 0) {
       const tinygltf::Texture& tex = model.textures[textureIndex];
       if (tex.source < 0 || size_t(tex.source) >= model.images.size())
-        fail(fmt::format("{}: texture {} has no image (source {})", what, textureIndex, tex.source));
+        fail(
+            fmt::format("{}: texture {} has no image (source {})", what, textureIndex, tex.source));
       const tinygltf::Image& img = model.images[tex.source];
       if (img.width <= 0 || img.height <= 0 || img.component < 1 || img.component > 4 ||
           (img.bits != 8 && img.bits != 16) ||
           img.image.size() < size_t(img.width) * img.height * img.component * (img.bits / 8))
         fail(fmt::format("{}: image {} ('{}') could not be decoded", what, tex.source, img.uri));
       Texture out;
-      out.name = img.name.empty() ? (img.uri.empty() ? fmt::format("image_{}", tex.source) : img.uri)
-                                  : img.name;
+      out.name = img.name.empty()
+                     ? (img.uri.empty() ? fmt::format("image_{}", tex.source) : img.uri)
+                     : img.name;
       out.width = img.width;
       out.height = img.height;
       out.rgb.resize(size_t(img.width) * img.height * 3);
@@ -211,7 +233,7 @@ struct Loader {
       if (tex.sampler >= 0 && size_t(tex.sampler) < model.samplers.size()) {
         const tinygltf::Sampler& s = model.samplers[tex.sampler];
         auto wrap = [](int w) {
-          return w == TINYGLTF_TEXTURE_WRAP_CLAMP_TO_EDGE ? Wrap::Clamp
+          return w == TINYGLTF_TEXTURE_WRAP_CLAMP_TO_EDGE     ? Wrap::Clamp
                  : w == TINYGLTF_TEXTURE_WRAP_MIRRORED_REPEAT ? Wrap::Mirror
                                                               : Wrap::Repeat;
         };
@@ -228,11 +250,10 @@ struct Loader {
   void checkColor(const glm::dvec3& c, const std::string& what, const std::string& field) const {
     for (int i = 0; i < 3; ++i)
       if (!std::isfinite(c[i]) || c[i] < 0.0 || c[i] > 1.0)
-        fail(fmt::format("{}: {} [{}, {}, {}] is outside glTF's range [0, 1]{}", what, field, c.r,
-                         c.g, c.b,
-                         field == "emissiveFactor"
-                             ? "; brighter emitters use KHR_materials_emissive_strength"
-                             : ""));
+        fail(fmt::format(
+            "{}: {} [{}, {}, {}] is outside glTF's range [0, 1]{}", what, field, c.r, c.g, c.b,
+            field == "emissiveFactor" ? "; brighter emitters use KHR_materials_emissive_strength"
+                                      : ""));
   }
 
   void loadMaterials() {
@@ -254,7 +275,8 @@ struct Loader {
         if (!v.IsNumber()) fail(what + ": emissiveStrength is not a number");
         strength = v.GetNumberAsDouble();
         if (!std::isfinite(strength) || strength < 0.0)
-          fail(fmt::format("{}: emissiveStrength {} must be finite and non-negative", what, strength));
+          fail(fmt::format("{}: emissiveStrength {} must be finite and non-negative", what,
+                           strength));
       }
       out.emission = emissive * strength;
       out.emissionTexture = textureRef(m.emissiveTexture.index, m.emissiveTexture.texCoord, what);
@@ -295,7 +317,8 @@ struct Loader {
       if (n.rotation.size() == 4) {
         r = glm::dquat(n.rotation[3], n.rotation[0], n.rotation[1], n.rotation[2]);
         double len = glm::length(r);
-        if (!(len > 0.0) || !std::isfinite(len)) fail(what + ": rotation is not a valid quaternion");
+        if (!(len > 0.0) || !std::isfinite(len))
+          fail(what + ": rotation is not a valid quaternion");
         r = r / len;
       }
       m = glm::translate(glm::dmat4(1.0), t) * glm::mat4_cast(r) * glm::scale(glm::dmat4(1.0), s);
@@ -376,10 +399,14 @@ struct Loader {
     out.name = l.name.empty() ? fmt::format("light_{}", index) : l.name;
     const std::string what = fmt::format("KHR_lights_punctual light {} ('{}')", index, out.name);
     out.node = node;
-    if (l.type == "point") out.type = LightType::Point;
-    else if (l.type == "spot") out.type = LightType::Spot;
-    else if (l.type == "directional") out.type = LightType::Directional;
-    else fail(fmt::format("{}: unknown type '{}'", what, l.type));
+    if (l.type == "point")
+      out.type = LightType::Point;
+    else if (l.type == "spot")
+      out.type = LightType::Spot;
+    else if (l.type == "directional")
+      out.type = LightType::Directional;
+    else
+      fail(fmt::format("{}: unknown type '{}'", what, l.type));
     out.color = vec3(l.color, glm::dvec3(1.0));
     out.intensity = l.intensity;
     out.range = l.range;
@@ -394,8 +421,10 @@ struct Loader {
       fail(fmt::format("{}: range {} must be finite and non-negative", what, out.range));
     if (out.type == LightType::Spot &&
         !(out.innerCone >= 0.0 && out.innerCone < out.outerCone && out.outerCone <= 1.5707963268))
-      fail(fmt::format("{}: spot cone angles inner {} / outer {} must satisfy 0 <= inner < outer "
-                       "<= pi/2", what, out.innerCone, out.outerCone));
+      fail(
+          fmt::format("{}: spot cone angles inner {} / outer {} must satisfy 0 <= inner < outer "
+                      "<= pi/2",
+                      what, out.innerCone, out.outerCone));
     out.position = glm::dvec3(world * glm::dvec4(0, 0, 0, 1));
     glm::dvec3 dir = glm::dvec3(world * glm::dvec4(0, 0, -1, 0));
     if (!(glm::length(dir) > 0.0)) fail(what + ": its node's transform has no -Z direction");
@@ -417,15 +446,21 @@ struct Loader {
           fmt::format("{}: mesh {} ('{}') primitive {}", nodeWhat, meshIndex, mesh.name, p);
       ++level.stats.primitives;
       switch (prim.mode) {
-        case TINYGLTF_MODE_POINTS: ++level.stats.skippedPointPrimitives; continue;
+        case TINYGLTF_MODE_POINTS:
+          ++level.stats.skippedPointPrimitives;
+          continue;
         case TINYGLTF_MODE_LINE:
         case TINYGLTF_MODE_LINE_LOOP:
-        case TINYGLTF_MODE_LINE_STRIP: ++level.stats.skippedLinePrimitives; continue;
+        case TINYGLTF_MODE_LINE_STRIP:
+          ++level.stats.skippedLinePrimitives;
+          continue;
         case TINYGLTF_MODE_TRIANGLES:
         case TINYGLTF_MODE_TRIANGLE_STRIP:
         case TINYGLTF_MODE_TRIANGLE_FAN:
-        case -1: break;  // tinygltf's "absent" means the default, TRIANGLES
-        default: fail(fmt::format("{}: unknown mode {}", what, prim.mode));
+        case -1:
+          break;  // tinygltf's "absent" means the default, TRIANGLES
+        default:
+          fail(fmt::format("{}: unknown mode {}", what, prim.mode));
       }
       const int mode = prim.mode == -1 ? TINYGLTF_MODE_TRIANGLES : prim.mode;
       auto posIt = prim.attributes.find("POSITION");
@@ -458,7 +493,8 @@ struct Loader {
           if (ct != TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE &&
               ct != TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT &&
               ct != TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT)
-            fail(fmt::format("{}: indices (accessor {}) must be unsigned integers", what, prim.indices));
+            fail(fmt::format("{}: indices (accessor {}) must be unsigned integers", what,
+                             prim.indices));
         }
         int ic = 0;
         std::vector<double> raw = readAccessor(prim.indices, what + " indices", &ic);
@@ -485,9 +521,8 @@ struct Loader {
           level.positionNoise =
               std::max(level.positionNoise, eps::kFloatPositionNoise * mag * scale);
           for (int set = 0; set < 2; ++set)
-            level.cornerUV[set].push_back(uv[set].empty()
-                                              ? glm::dvec2(0.0)
-                                              : glm::dvec2(uv[set][2 * v], uv[set][2 * v + 1]));
+            level.cornerUV[set].push_back(
+                uv[set].empty() ? glm::dvec2(0.0) : glm::dvec2(uv[set][2 * v], uv[set][2 * v + 1]));
         }
         level.triangleNode.push_back(node);
         level.triangleMaterial.push_back(material);
@@ -495,8 +530,10 @@ struct Loader {
       const size_t n = indices.size();
       if (mode == TINYGLTF_MODE_TRIANGLES) {
         if (n % 3 != 0)
-          level.warnings.push_back(fmt::format("{}: {} indices is not a multiple of 3; the last "
-                                               "{} are ignored", what, n, n % 3));
+          level.warnings.push_back(
+              fmt::format("{}: {} indices is not a multiple of 3; the last "
+                          "{} are ignored",
+                          what, n, n % 3));
         for (size_t i = 0; i + 2 < n; i += 3) emit(indices[i], indices[i + 1], indices[i + 2]);
       } else if (mode == TINYGLTF_MODE_TRIANGLE_STRIP) {
         // glTF 2.0 3.7.2.1: triangle i is {v_i, v_(i+1+i%2), v_(i+2-i%2)}.
@@ -525,8 +562,7 @@ struct Loader {
       const glm::dvec3 a = level.cornerPosition[3 * t], b = level.cornerPosition[3 * t + 1],
                        c = level.cornerPosition[3 * t + 2];
       const double area = 0.5 * glm::length(glm::cross(b - a, c - a));
-      const double longest =
-          std::max({glm::length(b - a), glm::length(c - b), glm::length(a - c)});
+      const double longest = std::max({glm::length(b - a), glm::length(c - b), glm::length(a - c)});
       if (!(area > minArea) || area < eps::kNeedleAreaRatio * longest * longest) {
         ++level.stats.degenerateTriangles;
         continue;
@@ -552,9 +588,11 @@ struct Loader {
   void run() {
     for (const std::string& ext : model.extensionsRequired)
       if (!kSupportedRequired.count(ext))
-        fail(fmt::format("requires extension {}, which baker does not support (supported: "
-                         "KHR_lights_punctual, KHR_materials_emissive_strength, "
-                         "KHR_mesh_quantization)", ext));
+        fail(
+            fmt::format("requires extension {}, which baker does not support (supported: "
+                        "KHR_lights_punctual, KHR_materials_emissive_strength, "
+                        "KHR_mesh_quantization)",
+                        ext));
     textureMap.assign(model.textures.size(), -1);
     loadMaterials();
 
@@ -621,7 +659,8 @@ Level loadLevelFromMemory(const std::string& name, const unsigned char* data, si
   if (!ok) {
     std::string why = trimmed(err.empty() ? warn : err);
     if (why.empty()) why = "unknown parse failure";
-    throw InputError(name, std::string("is not valid ") + (binary ? "GLB" : "glTF JSON") + ": " + why);
+    throw InputError(name,
+                     std::string("is not valid ") + (binary ? "GLB" : "glTF JSON") + ": " + why);
   }
   Loader loader{model, name, {}, kInvalidId, {}};
   loader.level.path = name;
@@ -632,10 +671,12 @@ Level loadLevelFromMemory(const std::string& name, const unsigned char* data, si
 Level loadLevel(const std::string& path) {
   std::error_code ec;
   if (!std::filesystem::exists(path, ec)) throw InputError(path, "does not exist");
-  if (std::filesystem::is_directory(path, ec)) throw InputError(path, "is a directory, not a level file");
+  if (std::filesystem::is_directory(path, ec))
+    throw InputError(path, "is a directory, not a level file");
   std::ifstream in(path, std::ios::binary);
   if (!in) throw InputError(path, "cannot be opened for reading");
-  std::vector<unsigned char> bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  std::vector<unsigned char> bytes((std::istreambuf_iterator<char>(in)),
+                                   std::istreambuf_iterator<char>());
   if (in.bad()) throw InputError(path, "could not be read");
   const std::string dir = std::filesystem::path(path).parent_path().string();
   return loadLevelFromMemory(path, bytes.data(), bytes.size(), dir.empty() ? "." : dir);

@@ -3,10 +3,9 @@
 // punctual lights and cameras. Plain data; later stages never look at glTF again.
 #pragma once
 #include <cstdint>
+#include <glm/glm.hpp>
 #include <string>
 #include <vector>
-
-#include <glm/glm.hpp>
 
 namespace baker {
 
@@ -65,7 +64,7 @@ struct Camera {
   std::string name;
   bool perspective = true;
   double yfov = 0.8, aspect = 0.0, znear = 0.01, zfar = 0.0;  // aspect 0: from the image
-  double xmag = 1.0, ymag = 1.0;                               // orthographic
+  double xmag = 1.0, ymag = 1.0;                              // orthographic
   glm::dvec3 position{0.0}, forward{0.0, 0.0, -1.0}, up{0.0, 1.0, 0.0};
   NodeId node = kInvalidId;
 };

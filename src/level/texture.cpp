@@ -9,13 +9,15 @@ namespace {
 
 int wrapIndex(int i, int n, Wrap mode) {
   switch (mode) {
-    case Wrap::Clamp: return i < 0 ? 0 : (i >= n ? n - 1 : i);
+    case Wrap::Clamp:
+      return i < 0 ? 0 : (i >= n ? n - 1 : i);
     case Wrap::Mirror: {
       int period = 2 * n;
       int m = ((i % period) + period) % period;
       return m < n ? m : period - 1 - m;
     }
-    default: return ((i % n) + n) % n;
+    default:
+      return ((i % n) + n) % n;
   }
 }
 
@@ -33,7 +35,8 @@ glm::dvec3 sampleTexture(const Texture& t, glm::dvec2 uv) {
   // Keep the coordinate in a range where floor() is exact; repeat wrapping makes this lossless.
   const double x = uv.x * t.width - 0.5, y = uv.y * t.height - 0.5;
   if (!std::isfinite(x) || !std::isfinite(y)) return texel(t, 0, 0);
-  if (t.nearest) return texel(t, int(std::floor(x + 0.5)) % (1 << 30), int(std::floor(y + 0.5)) % (1 << 30));
+  if (t.nearest)
+    return texel(t, int(std::floor(x + 0.5)) % (1 << 30), int(std::floor(y + 0.5)) % (1 << 30));
   const double fx = std::floor(x), fy = std::floor(y);
   const int x0 = int(std::fmod(fx, double(1 << 30))), y0 = int(std::fmod(fy, double(1 << 30)));
   const double tx = x - fx, ty = y - fy;

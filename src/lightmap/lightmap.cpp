@@ -13,11 +13,11 @@
 // Atlas: skyline rectangle packing from Debian's stb_rect_pack.
 #include "lightmap/lightmap.h"
 
+#include <fmt/format.h>
+
 #include <algorithm>
 #include <cmath>
 #include <numeric>
-
-#include <fmt/format.h>
 
 #define STB_RECT_PACK_IMPLEMENTATION
 #include <stb/stb_rect_pack.h>
@@ -55,11 +55,11 @@ struct TexelEmitter {
 
 // One sample point per covered sub-texel (or the inside part's centroid), in the surface frame.
 struct Coverage {
-  std::vector<double> area;        // covered area per texel
-  std::vector<uint64_t> mask;      // covered sub-samples (N x N <= 64)
+  std::vector<double> area;          // covered area per texel
+  std::vector<uint64_t> mask;        // covered sub-samples (N x N <= 64)
   std::vector<glm::dvec2> centroid;  // of the largest covered piece
-  std::vector<double> bestPiece;   // its area
-  std::vector<uint32_t> triangle;  // the surface triangle of that piece (texture lookups)
+  std::vector<double> bestPiece;     // its area
+  std::vector<uint32_t> triangle;    // the surface triangle of that piece (texture lookups)
 };
 
 bool insideConvex(const Polygon2& poly, glm::dvec2 q) {
@@ -80,8 +80,8 @@ bool insideConvex(const Polygon2& poly, glm::dvec2 q) {
   return true;
 }
 
-void computeCoverage(const Level& level, const Surfaces& surfaces, const Surface& s, const SurfaceLightmap& m, int N,
-                     Coverage* c) {
+void computeCoverage(const Level& level, const Surfaces& surfaces, const Surface& s,
+                     const SurfaceLightmap& m, int N, Coverage* c) {
   const size_t count = size_t(m.width) * m.height;
   c->area.assign(count, 0.0);
   c->mask.assign(count, 0);
@@ -92,7 +92,8 @@ void computeCoverage(const Level& level, const Surfaces& surfaces, const Surface
   Polygon2 poly, scratch, tri(3);
   for (uint32_t t = s.firstTriangle; t < s.firstTriangle + s.triangleCount; ++t) {
     for (int k = 0; k < 3; ++k) tri[k] = s.toPlane(surfaces.corner(level, t, k));
-    const glm::dvec2 lo = glm::min(tri[0], glm::min(tri[1], tri[2])), hi = glm::max(tri[0], glm::max(tri[1], tri[2]));
+    const glm::dvec2 lo = glm::min(tri[0], glm::min(tri[1], tri[2])),
+                     hi = glm::max(tri[0], glm::max(tri[1], tri[2]));
     const int i0 = std::clamp(int(std::floor((lo.x - m.origin.x) / ts)), 0, m.width - 1);
     const int i1 = std::clamp(int(std::floor((hi.x - m.origin.x) / ts)), 0, m.width - 1);
     const int j0 = std::clamp(int(std::floor((lo.y - m.origin.y) / ts)), 0, m.height - 1);
@@ -124,8 +125,8 @@ void computeCoverage(const Level& level, const Surfaces& surfaces, const Surface
 }
 
 // Material value at a point of surface triangle t: factor times texture (glTF UVs by barycentrics).
-glm::dvec3 materialAt(const Level& level, const Surfaces& surfaces, const Surface& s, uint32_t t, glm::dvec2 q,
-                      const glm::dvec3& factor, const TextureRef& ref) {
+glm::dvec3 materialAt(const Level& level, const Surfaces& surfaces, const Surface& s, uint32_t t,
+                      glm::dvec2 q, const glm::dvec3& factor, const TextureRef& ref) {
   if (ref.texture == kInvalidId) return factor;
   const TriangleUVMap map = surfaces.uvMap(level, s, t, ref.texCoord);
   if (map.det == 0.0) return factor;
@@ -134,11 +135,13 @@ glm::dvec3 materialAt(const Level& level, const Surfaces& surfaces, const Surfac
 
 // Can emitting patch j light any point of surface s? Some vertex of j in front of s's plane,
 // and some corner of s in front of j. Conservative (visibility is left to the rays).
-bool canLight(const Level& level, const Surfaces& surfaces, const Patches& P, SurfaceId sid, PatchId j) {
+bool canLight(const Level& level, const Surfaces& surfaces, const Patches& P, SurfaceId sid,
+              PatchId j) {
   const Surface& s = surfaces.surfaces[sid];
   if (P.surface[j] == sid) return false;
   bool front = false;
-  for (uint32_t v = P.vertexOffsets[P.pieceOffsets[j]]; v < P.vertexOffsets[P.pieceOffsets[j + 1]] && !front; ++v)
+  for (uint32_t v = P.vertexOffsets[P.pieceOffsets[j]];
+       v < P.vertexOffsets[P.pieceOffsets[j + 1]] && !front; ++v)
     front = glm::dot(s.normal, P.vertices[v]) - s.offset > 0.0;
   if (!front) return false;
   for (uint32_t t = s.firstTriangle; t < s.firstTriangle + s.triangleCount; ++t)
@@ -176,14 +179,16 @@ LightmapSplit chooseLightmapSplit(const Level& level, const Surfaces& surfaces, 
     const int k = emitterGrid(P, s, settings.emitterPoints);
     for (PatchId p = P.surfacePatchOffsets[s]; p < P.surfacePatchOffsets[s + 1]; ++p) {
       flux += P.area[p] * sum3(P.emission[p]);
-      perTexel += k * k + (P.vertexOffsets[P.pieceOffsets[p + 1]] - P.vertexOffsets[P.pieceOffsets[p]]);
+      perTexel +=
+          k * k + (P.vertexOffsets[P.pieceOffsets[p + 1]] - P.vertexOffsets[P.pieceOffsets[p]]);
     }
     if (!(flux > 0.0)) continue;
     // Only texels of surfaces it can light pay for an emitter: its cost is weighted by their
     // share of the level's area (its first patch stands for the surface's orientation).
     double reach = 0.0;
     for (SurfaceId r = 0; r < surfaces.surfaces.size(); ++r)
-      if (canLight(level, surfaces, P, r, P.surfacePatchOffsets[s])) reach += surfaces.surfaces[r].area;
+      if (canLight(level, surfaces, P, r, P.surfacePatchOffsets[s]))
+        reach += surfaces.surfaces[r].area;
     emitters.push_back({s, flux, perTexel * reach / std::max(totalArea, 1e-300)});
   }
   std::sort(emitters.begin(), emitters.end(), [](const Emitter& a, const Emitter& b) {
@@ -199,35 +204,44 @@ LightmapSplit chooseLightmapSplit(const Level& level, const Surfaces& surfaces, 
     cost += e.cost;
     fluxIn += e.flux;
     ++split.texelEmitterSurfaces;
-    for (PatchId p = P.surfacePatchOffsets[e.surface]; p < P.surfacePatchOffsets[e.surface + 1]; ++p)
+    for (PatchId p = P.surfacePatchOffsets[e.surface]; p < P.surfacePatchOffsets[e.surface + 1];
+         ++p)
       split.texelEmitter[p] = P.emission[p] != glm::dvec3(0.0);
   }
   if (emitters.empty())
     split.reason = "no emitting surfaces";
   else if (split.texelEmitterSurfaces == 0)
-    split.reason = fmt::format("no emitting surface fits the budget of {:.0f} rays and edges per texel on average, so all {} "
-                               "stay in the patch solution (large emitters give smooth light; --simulate-all lights them per texel)",
-                               settings.texelEmitterBudget, split.patchEmitterSurfaces);
+    split.reason = fmt::format(
+        "no emitting surface fits the budget of {:.0f} rays and edges per texel on average, so all "
+        "{} "
+        "stay in the patch solution (large emitters give smooth light; --simulate-all lights them "
+        "per texel)",
+        settings.texelEmitterBudget, split.patchEmitterSurfaces);
   else if (split.patchEmitterSurfaces == 0)
-    split.reason = fmt::format("all {} emitting surfaces are lit per texel (cost {:.0f} of {:.0f} rays and edges per texel on average)",
-                               split.texelEmitterSurfaces, cost, settings.texelEmitterBudget);
+    split.reason = fmt::format(
+        "all {} emitting surfaces are lit per texel (cost {:.0f} of {:.0f} rays and edges per "
+        "texel on average)",
+        split.texelEmitterSurfaces, cost, settings.texelEmitterBudget);
   else
     split.reason = fmt::format(
-        "the {} brightest emitting surfaces ({:.1f}% of the emitted flux) are lit per texel; the other {} stay in the "
+        "the {} brightest emitting surfaces ({:.1f}% of the emitted flux) are lit per texel; the "
+        "other {} stay in the "
         "patch solution (budget {:.0f} rays and edges per texel on average)",
-        split.texelEmitterSurfaces, 100.0 * fluxIn / fluxAll, split.patchEmitterSurfaces, settings.texelEmitterBudget);
+        split.texelEmitterSurfaces, 100.0 * fluxIn / fluxAll, split.patchEmitterSurfaces,
+        settings.texelEmitterBudget);
   return split;
 }
 
-Lightmaps bakeLightmaps(const Level& level, const Surfaces& surfaces, const Patches& P, const Radiosity& r,
-                        const Occluder& occluder, const LightmapSplit& split, const LightmapSettings& settings,
-                        const ProgressFn& progress) {
+Lightmaps bakeLightmaps(const Level& level, const Surfaces& surfaces, const Patches& P,
+                        const Radiosity& r, const Occluder& occluder, const LightmapSplit& split,
+                        const LightmapSettings& settings, const ProgressFn& progress) {
   if (settings.supersample < 1 || settings.supersample > 8)
     throw UsageError(fmt::format("--supersample {} is outside 1..8", settings.supersample));
   BAKER_CHECK_EQ(r.Hdirect.size(), P.size());
   BAKER_CHECK_EQ(P.gridSize.size(), surfaces.surfaces.size());
   Lightmaps out;
-  out.texelSize = settings.texelSize > 0.0 ? settings.texelSize : defaultTexelSize(surfaces, settings.texelsPerLevel);
+  out.texelSize = settings.texelSize > 0.0 ? settings.texelSize
+                                           : defaultTexelSize(surfaces, settings.texelsPerLevel);
   const int pad = std::max(0, settings.padding), N = settings.supersample;
 
   // Layout, refusing absurd sizes before allocating (exit 4, like the patch grid).
@@ -242,10 +256,10 @@ Lightmaps bakeLightmaps(const Level& level, const Surfaces& surfaces, const Patc
     if (std::max(ext.x, ext.y) / m.texelSize > settings.maxSize) {
       m.texelSize = std::max(ext.x, ext.y) / settings.maxSize;
       if (capped++ < 8)
-        out.warnings.push_back(fmt::format("node '{}': a surface {:.4g} x {:.4g} units needs more than --max-lightmap-size "
-                                           "{} texels at texel size {:.4g}; its texels are {:.4g} instead",
-                                           level.nodes[s.node].name, ext.x, ext.y, settings.maxSize, out.texelSize,
-                                           m.texelSize));
+        out.warnings.push_back(fmt::format(
+            "node '{}': a surface {:.4g} x {:.4g} units needs more than --max-lightmap-size "
+            "{} texels at texel size {:.4g}; its texels are {:.4g} instead",
+            level.nodes[s.node].name, ext.x, ext.y, settings.maxSize, out.texelSize, m.texelSize));
     }
     const int nu = std::max(1, int(std::ceil(ext.x / m.texelSize - eps::kGridCountSlack)));
     const int nv = std::max(1, int(std::ceil(ext.y / m.texelSize - eps::kGridCountSlack)));
@@ -254,11 +268,15 @@ Lightmaps bakeLightmaps(const Level& level, const Surfaces& surfaces, const Patc
     m.origin = s.boundsMin - double(pad) * m.texelSize;
     texels += double(m.width) * m.height;
   }
-  if (capped > 8) out.warnings.push_back(fmt::format("{} more surfaces had their texels enlarged the same way", capped - 8));
+  if (capped > 8)
+    out.warnings.push_back(
+        fmt::format("{} more surfaces had their texels enlarged the same way", capped - 8));
   if (!(texels <= 2e8))
-    throw ComputeError(level.path, fmt::format("texel size {} would need {:.3g} lightmap texels (the limit is 2e8); use a "
-                                               "larger --texel-size",
-                                               out.texelSize, texels));
+    throw ComputeError(
+        level.path,
+        fmt::format("texel size {} would need {:.3g} lightmap texels (the limit is 2e8); use a "
+                    "larger --texel-size",
+                    out.texelSize, texels));
   uint64_t next = 0;
   for (SurfaceLightmap& m : out.surfaces) {
     m.firstTexel = next;
@@ -292,7 +310,8 @@ Lightmaps bakeLightmaps(const Level& level, const Surfaces& surfaces, const Patc
   // patch, leaving a jagged edge where the coarse set switched to the fine one too late).
   std::vector<uint32_t> outlineOffset(surfaces.surfaces.size() + 1, 0);
   std::vector<glm::dvec3> outline;
-  std::vector<double> outlineRadius(surfaces.surfaces.size(), 0.0);  // largest corner distance from the origin
+  std::vector<double> outlineRadius(surfaces.surfaces.size(),
+                                    0.0);  // largest corner distance from the origin
   // Uniform texel emitters (one emission over the whole surface) and their triangles: where every
   // coarse point agrees, the sum of the patches' form factors is the surface's, computed from its
   // few triangles instead of all its patches (7 x 7 patches on a lamp: 2 integrals, not 49).
@@ -301,7 +320,8 @@ Lightmaps bakeLightmaps(const Level& level, const Surfaces& surfaces, const Patc
   std::vector<glm::dvec3> emitterTri;
   for (SurfaceId s = 0; s < surfaces.surfaces.size(); ++s) {
     bool texelEmitter = false;
-    for (PatchId p = P.surfacePatchOffsets[s]; p < P.surfacePatchOffsets[s + 1] && !texelEmitter; ++p)
+    for (PatchId p = P.surfacePatchOffsets[s]; p < P.surfacePatchOffsets[s + 1] && !texelEmitter;
+         ++p)
       texelEmitter = !split.texelEmitter.empty() && split.texelEmitter[p];
     if (texelEmitter) {
       const Surface& f = surfaces.surfaces[s];
@@ -311,14 +331,18 @@ Lightmaps bakeLightmaps(const Level& level, const Surfaces& surfaces, const Patc
           const glm::dvec3 c = surfaces.corner(level, t, k);
           if (std::find(corners.begin(), corners.end(), c) == corners.end()) corners.push_back(c);
         }
-      const size_t keep = std::min<size_t>(corners.size(), 8), stride = corners.size() / std::max<size_t>(keep, 1);
-      for (size_t k = 0; k < keep; ++k) outline.push_back(corners[k * stride] + 1e-3 * (f.origin - corners[k * stride]));
-      for (const glm::dvec3& c : corners) outlineRadius[s] = std::max(outlineRadius[s], glm::length(c - f.origin));
+      const size_t keep = std::min<size_t>(corners.size(), 8),
+                   stride = corners.size() / std::max<size_t>(keep, 1);
+      for (size_t k = 0; k < keep; ++k)
+        outline.push_back(corners[k * stride] + 1e-3 * (f.origin - corners[k * stride]));
+      for (const glm::dvec3& c : corners)
+        outlineRadius[s] = std::max(outlineRadius[s], glm::length(c - f.origin));
       bool uniform = level.materials[f.material].emissionTexture.texture == kInvalidId;
       for (PatchId p = P.surfacePatchOffsets[s]; p < P.surfacePatchOffsets[s + 1] && uniform; ++p)
         // Equal up to the rounding of each patch's area average (E a / a need not give E back).
-        uniform = glm::all(glm::lessThanEqual(glm::abs(P.emission[p] - P.emission[P.surfacePatchOffsets[s]]),
-                                              1e-12 * glm::abs(P.emission[P.surfacePatchOffsets[s]]))) &&
+        uniform = glm::all(glm::lessThanEqual(
+                      glm::abs(P.emission[p] - P.emission[P.surfacePatchOffsets[s]]),
+                      1e-12 * glm::abs(P.emission[P.surfacePatchOffsets[s]]))) &&
                   split.texelEmitter[p];
       uniformEmitter[s] = uniform;
       if (uniform)
@@ -351,297 +375,324 @@ Lightmaps bakeLightmaps(const Level& level, const Surfaces& surfaces, const Patc
 
   const double far = 2.0 * level.size() + 1.0;
   const bool clear = dynamic_cast<const NoOccluder*>(&occluder) != nullptr;
-  std::vector<uint64_t> raysPerSurface(surfaces.surfaces.size(), 0), samplesPerSurface(surfaces.surfaces.size(), 0);
+  std::vector<uint64_t> raysPerSurface(surfaces.surfaces.size(), 0),
+      samplesPerSurface(surfaces.surfaces.size(), 0);
   // Largest surfaces first, so the dynamic schedule ends with small ones.
   std::vector<SurfaceId> order(surfaces.surfaces.size());
   std::iota(order.begin(), order.end(), 0);
   std::stable_sort(order.begin(), order.end(), [&](SurfaceId a, SurfaceId b) {
-    return uint64_t(out.surfaces[a].width) * out.surfaces[a].height > uint64_t(out.surfaces[b].width) * out.surfaces[b].height;
+    return uint64_t(out.surfaces[a].width) * out.surfaces[a].height >
+           uint64_t(out.surfaces[b].width) * out.surfaces[b].height;
   });
   std::vector<Coverage> coverage(resolveThreads(settings.threads));
-  parallelFor(order.size(), settings.threads, [&](size_t oi, unsigned worker) {
-    const SurfaceId sid = order[oi];
-    const Surface& s = surfaces.surfaces[sid];
-    const SurfaceLightmap& m = out.surfaces[sid];
-    const Material& mat = level.materials[s.material];
-    Coverage& c = coverage[worker];
-    computeCoverage(level, surfaces, s, m, N, &c);
+  parallelFor(
+      order.size(), settings.threads,
+      [&](size_t oi, unsigned worker) {
+        const SurfaceId sid = order[oi];
+        const Surface& s = surfaces.surfaces[sid];
+        const SurfaceLightmap& m = out.surfaces[sid];
+        const Material& mat = level.materials[s.material];
+        Coverage& c = coverage[worker];
+        computeCoverage(level, surfaces, s, m, N, &c);
 
-    // Emitters that can light this surface: some vertex in front of its plane, and some corner of
-    // the surface in front of the emitter.
-    static const std::vector<uint32_t> kUnknown;
-    const std::vector<uint32_t>& myRegions = split.surfaceRegions.empty() ? kUnknown : split.surfaceRegions[sid];
-    auto sourceRegions = [](const std::vector<std::vector<uint32_t>>& all, size_t k) -> const std::vector<uint32_t>& {
-      return all.empty() ? kUnknown : all[k];
-    };
-    std::vector<uint32_t> mine;
-    for (uint32_t e = 0; e < emitters.size(); ++e)
-      if (canLight(level, surfaces, P, sid, emitters[e].patch) &&
-          mayShareRegion(myRegions, sourceRegions(split.patchRegions, emitters[e].patch)))
-        mine.push_back(e);
-    std::vector<uint8_t> lightSeen(level.lights.size(), 0);
-    for (size_t k = 0; k < level.lights.size(); ++k)
-      lightSeen[k] = mayShareRegion(myRegions, sourceRegions(split.lightRegions, k));
+        // Emitters that can light this surface: some vertex in front of its plane, and some corner
+        // of the surface in front of the emitter.
+        static const std::vector<uint32_t> kUnknown;
+        const std::vector<uint32_t>& myRegions =
+            split.surfaceRegions.empty() ? kUnknown : split.surfaceRegions[sid];
+        auto sourceRegions = [](const std::vector<std::vector<uint32_t>>& all,
+                                size_t k) -> const std::vector<uint32_t>& {
+          return all.empty() ? kUnknown : all[k];
+        };
+        std::vector<uint32_t> mine;
+        for (uint32_t e = 0; e < emitters.size(); ++e)
+          if (canLight(level, surfaces, P, sid, emitters[e].patch) &&
+              mayShareRegion(myRegions, sourceRegions(split.patchRegions, emitters[e].patch)))
+            mine.push_back(e);
+        std::vector<uint8_t> lightSeen(level.lights.size(), 0);
+        for (size_t k = 0; k < level.lights.size(); ++k)
+          lightSeen[k] = mayShareRegion(myRegions, sourceRegions(split.lightRegions, k));
 
-    // Indirect light on the patch-grid vertices: the mean of the non-empty cells around each.
-    // A patch that received nothing at all (H exactly 0) on a surface that is lit elsewhere is
-    // hidden (the floor under a block, which no hemicube sees): it is left out, so its zero does
-    // not darken the visible texels beside it; texels over it get the neighbours' light, unseen.
-    bool surfaceLit = false;
-    for (PatchId p = P.surfacePatchOffsets[sid]; p < P.surfacePatchOffsets[sid + 1] && !surfaceLit; ++p)
-      surfaceLit = r.H[p] != glm::dvec3(0.0);
-    auto usable = [&](PatchId p) {
-      return p != kInvalidPatch && exposedAny[p] && (!surfaceLit || r.H[p] != glm::dvec3(0.0));
-    };
-    const glm::ivec2 g = P.gridSize[sid];
-    const glm::dvec2 ext = s.boundsMax - s.boundsMin;
-    const glm::dvec2 cell(ext.x / g.x, ext.y / g.y);
-    std::vector<glm::dvec3> vtx(size_t(g.x + 1) * (g.y + 1), glm::dvec3(0.0));
-    std::vector<uint8_t> vtxValid(vtx.size(), 0);
-    const PatchId* cellPatch = &P.cellPatch[P.cellOffsets[sid]];
-    for (int b = 0; b <= g.y; ++b)
-      for (int a = 0; a <= g.x; ++a) {
-        glm::dvec3 sum(0.0);
-        int n = 0;
-        for (int cb = b - 1; cb <= b; ++cb)
-          for (int ca = a - 1; ca <= a; ++ca) {
-            if (ca < 0 || cb < 0 || ca >= g.x || cb >= g.y) continue;
-            const PatchId p = cellPatch[size_t(cb) * g.x + ca];
-            if (!usable(p)) continue;
-            sum += indirect[p];
-            ++n;
-          }
-        if (!n) continue;
-        glm::dvec3 value = sum / double(n);
-        if (n < 4) {
-          // At the surface's edge the mean of the cells around a vertex is their centre value,
-          // not the vertex's: a falloff towards the edge (a room's corner) would be flattened by
-          // half a cell. Instead a plane is fitted by least squares to the cells within two
-          // cells of the vertex and evaluated there (linear extrapolation), kept within
-          // [0, 2 x the largest of those cells] so a noisy fit cannot invent light.
-          glm::dmat3 M(0.0);
-          glm::dmat3 rhs(0.0);  // columns: channel; rows: (1, x, y) moments
-          glm::dvec3 hi(0.0);
-          int fitted = 0;
-          for (int cb = b - 2; cb <= b + 1; ++cb)
-            for (int ca = a - 2; ca <= a + 1; ++ca) {
-              if (ca < 0 || cb < 0 || ca >= g.x || cb >= g.y) continue;
-              const PatchId p = cellPatch[size_t(cb) * g.x + ca];
-              if (!usable(p)) continue;
-              const glm::dvec3 basis(1.0, ca + 0.5 - a, cb + 0.5 - b);
-              M += glm::outerProduct(basis, basis);
-              for (int ch = 0; ch < 3; ++ch) rhs[ch] += indirect[p][ch] * basis;
-              hi = glm::max(hi, indirect[p]);
-              ++fitted;
+        // Indirect light on the patch-grid vertices: the mean of the non-empty cells around each.
+        // A patch that received nothing at all (H exactly 0) on a surface that is lit elsewhere is
+        // hidden (the floor under a block, which no hemicube sees): it is left out, so its zero
+        // does not darken the visible texels beside it; texels over it get the neighbours' light,
+        // unseen.
+        bool surfaceLit = false;
+        for (PatchId p = P.surfacePatchOffsets[sid];
+             p < P.surfacePatchOffsets[sid + 1] && !surfaceLit; ++p)
+          surfaceLit = r.H[p] != glm::dvec3(0.0);
+        auto usable = [&](PatchId p) {
+          return p != kInvalidPatch && exposedAny[p] && (!surfaceLit || r.H[p] != glm::dvec3(0.0));
+        };
+        const glm::ivec2 g = P.gridSize[sid];
+        const glm::dvec2 ext = s.boundsMax - s.boundsMin;
+        const glm::dvec2 cell(ext.x / g.x, ext.y / g.y);
+        std::vector<glm::dvec3> vtx(size_t(g.x + 1) * (g.y + 1), glm::dvec3(0.0));
+        std::vector<uint8_t> vtxValid(vtx.size(), 0);
+        const PatchId* cellPatch = &P.cellPatch[P.cellOffsets[sid]];
+        for (int b = 0; b <= g.y; ++b)
+          for (int a = 0; a <= g.x; ++a) {
+            glm::dvec3 sum(0.0);
+            int n = 0;
+            for (int cb = b - 1; cb <= b; ++cb)
+              for (int ca = a - 1; ca <= a; ++ca) {
+                if (ca < 0 || cb < 0 || ca >= g.x || cb >= g.y) continue;
+                const PatchId p = cellPatch[size_t(cb) * g.x + ca];
+                if (!usable(p)) continue;
+                sum += indirect[p];
+                ++n;
+              }
+            if (!n) continue;
+            glm::dvec3 value = sum / double(n);
+            if (n < 4) {
+              // At the surface's edge the mean of the cells around a vertex is their centre value,
+              // not the vertex's: a falloff towards the edge (a room's corner) would be flattened
+              // by half a cell. Instead a plane is fitted by least squares to the cells within two
+              // cells of the vertex and evaluated there (linear extrapolation), kept within
+              // [0, 2 x the largest of those cells] so a noisy fit cannot invent light.
+              glm::dmat3 M(0.0);
+              glm::dmat3 rhs(0.0);  // columns: channel; rows: (1, x, y) moments
+              glm::dvec3 hi(0.0);
+              int fitted = 0;
+              for (int cb = b - 2; cb <= b + 1; ++cb)
+                for (int ca = a - 2; ca <= a + 1; ++ca) {
+                  if (ca < 0 || cb < 0 || ca >= g.x || cb >= g.y) continue;
+                  const PatchId p = cellPatch[size_t(cb) * g.x + ca];
+                  if (!usable(p)) continue;
+                  const glm::dvec3 basis(1.0, ca + 0.5 - a, cb + 0.5 - b);
+                  M += glm::outerProduct(basis, basis);
+                  for (int ch = 0; ch < 3; ++ch) rhs[ch] += indirect[p][ch] * basis;
+                  hi = glm::max(hi, indirect[p]);
+                  ++fitted;
+                }
+              if (fitted >= 3 && std::abs(glm::determinant(M)) > 1e-9) {
+                const glm::dmat3 inv = glm::inverse(M);
+                for (int ch = 0; ch < 3; ++ch)
+                  value[ch] = std::clamp((inv * rhs[ch]).x, 0.0, 2.0 * hi[ch]);
+              }
             }
-          if (fitted >= 3 && std::abs(glm::determinant(M)) > 1e-9) {
-            const glm::dmat3 inv = glm::inverse(M);
-            for (int ch = 0; ch < 3; ++ch) value[ch] = std::clamp((inv * rhs[ch]).x, 0.0, 2.0 * hi[ch]);
+            vtx[size_t(b) * (g.x + 1) + a] = value;
+            vtxValid[size_t(b) * (g.x + 1) + a] = 1;
           }
-        }
-        vtx[size_t(b) * (g.x + 1) + a] = value;
-        vtxValid[size_t(b) * (g.x + 1) + a] = 1;
-      }
-    auto indirectAt = [&](glm::dvec2 q) {
-      const double gx = std::clamp((q.x - s.boundsMin.x) / cell.x, 0.0, double(g.x));
-      const double gy = std::clamp((q.y - s.boundsMin.y) / cell.y, 0.0, double(g.y));
-      const int a = std::min(int(gx), g.x - 1), b = std::min(int(gy), g.y - 1);
-      const double tx = gx - a, ty = gy - b;
-      glm::dvec3 sum(0.0);
-      double w = 0.0;
-      const double wts[4] = {(1 - tx) * (1 - ty), tx * (1 - ty), (1 - tx) * ty, tx * ty};
-      const size_t ids[4] = {size_t(b) * (g.x + 1) + a, size_t(b) * (g.x + 1) + a + 1, size_t(b + 1) * (g.x + 1) + a,
-                             size_t(b + 1) * (g.x + 1) + a + 1};
-      for (int k = 0; k < 4; ++k)
-        if (vtxValid[ids[k]]) {
-          sum += wts[k] * vtx[ids[k]];
-          w += wts[k];
-        }
-      if (w > 0.0) return sum / w;
-      // No vertex of this cell touches a patch (a texel outside every cell's reach): its own cell.
-      const PatchId p = cellPatch[size_t(b) * g.x + a];
-      return p == kInvalidPatch ? glm::dvec3(0.0) : indirect[p];
-    };
+        auto indirectAt = [&](glm::dvec2 q) {
+          const double gx = std::clamp((q.x - s.boundsMin.x) / cell.x, 0.0, double(g.x));
+          const double gy = std::clamp((q.y - s.boundsMin.y) / cell.y, 0.0, double(g.y));
+          const int a = std::min(int(gx), g.x - 1), b = std::min(int(gy), g.y - 1);
+          const double tx = gx - a, ty = gy - b;
+          glm::dvec3 sum(0.0);
+          double w = 0.0;
+          const double wts[4] = {(1 - tx) * (1 - ty), tx * (1 - ty), (1 - tx) * ty, tx * ty};
+          const size_t ids[4] = {size_t(b) * (g.x + 1) + a, size_t(b) * (g.x + 1) + a + 1,
+                                 size_t(b + 1) * (g.x + 1) + a, size_t(b + 1) * (g.x + 1) + a + 1};
+          for (int k = 0; k < 4; ++k)
+            if (vtxValid[ids[k]]) {
+              sum += wts[k] * vtx[ids[k]];
+              w += wts[k];
+            }
+          if (w > 0.0) return sum / w;
+          // No vertex of this cell touches a patch (a texel outside every cell's reach): its own
+          // cell.
+          const PatchId p = cellPatch[size_t(b) * g.x + a];
+          return p == kInvalidPatch ? glm::dvec3(0.0) : indirect[p];
+        };
 
-    uint64_t rays = 0, samples = 0;
-    std::vector<glm::dvec2> pts;
-    std::vector<double> ff(mine.size()), vis(mine.size());
-    std::vector<glm::dvec3> ends;
-    std::vector<uint8_t> blocked;
-    for (int j = 0; j < m.height; ++j)
-      for (int i = 0; i < m.width; ++i) {
-        const size_t idx = size_t(j) * m.width + i;
-        if (!(c.area[idx] > 0.0)) continue;
-        pts.clear();
-        const glm::dvec2 a = m.origin + m.texelSize * glm::dvec2(i, j);
-        for (int q = 0; q < N * N; ++q)
-          if (c.mask[idx] & (uint64_t(1) << q))
-            pts.push_back(a + m.texelSize * glm::dvec2((q % N + 0.5) / N, (q / N + 0.5) / N));
-        if (pts.empty()) pts.push_back(c.centroid[idx]);  // a texel the surface only grazes
-        glm::dvec3 H(0.0);
-        for (const glm::dvec2& q : pts) {
-          const glm::dvec3 x = s.fromPlane(q);
-          glm::dvec3 h = indirectAt(q);
-          // Per emitting surface: coarse visibility for all its patches; where they disagree or
-          // any is partly visible (a penumbra), the fine points of every patch decide.
-          for (size_t ea = 0; ea < mine.size();) {
-            const SurfaceId es = P.surface[emitters[mine[ea]].patch];
-            size_t eb = ea;
-            while (eb < mine.size() && P.surface[emitters[mine[eb]].patch] == es) ++eb;
-            bool lit = false, shadowed = false;
-            // Visible share of each patch from a set of its points (coarse or fine), traced together.
-            auto visibility = [&](bool fine) {
-              if (clear) {  // nothing can block: every patch fully visible, no ray traced
-                for (size_t k = ea; k < eb; ++k) vis[k - ea] = ff[k - ea] > 0.0 ? 1.0 : 0.0;
-                return;
-              }
-              ends.clear();
-              for (size_t k = ea; k < eb; ++k) {
-                const TexelEmitter& te = emitters[mine[k]];
-                if (!(ff[k - ea] > 0.0)) continue;
-                const uint32_t first = fine ? te.firstFine : te.firstPoint, count = fine ? te.fineCount : te.pointCount;
-                for (uint32_t pt = first; pt < first + count; ++pt) ends.push_back(points[pt].point);
-              }
-              blocked.resize(ends.size());
-              occluder.occludedMany(x, ends.data(), ends.size(), blocked.data());
-              rays += ends.size();
-              size_t at = 0;
-              for (size_t k = ea; k < eb; ++k) {
-                const TexelEmitter& te = emitters[mine[k]];
-                vis[k - ea] = 0.0;
-                if (!(ff[k - ea] > 0.0)) continue;
-                const uint32_t first = fine ? te.firstFine : te.firstPoint, count = fine ? te.fineCount : te.pointCount;
-                for (uint32_t pt = first; pt < first + count; ++pt, ++at)
-                  if (!blocked[at]) vis[k - ea] += points[pt].weight;
-                lit = lit || vis[k - ea] > 0.0;
-                shadowed = shadowed || vis[k - ea] < 1.0 - 1e-12;
-              }
-            };
-            auto exactFormFactors = [&] {
-              for (size_t k = ea; k < eb; ++k) {
-                const TexelEmitter& te = emitters[mine[k]];
-                double f = 0.0;
-                for (uint32_t piece = P.pieceOffsets[te.patch]; piece < P.pieceOffsets[te.patch + 1]; ++piece)
-                  f += pointToPolygonFormFactor(x, s.normal, &P.vertices[P.vertexOffsets[piece]],
-                                                P.vertexOffsets[piece + 1] - P.vertexOffsets[piece]);
-                ff[k - ea] = f;
-              }
-            };
-            bool uniform = uniformEmitter[es] && eb - ea == P.surfacePatchOffsets[es + 1] - P.surfacePatchOffsets[es];
-            double surfaceF = 0.0;
-            if (uniform) {
-              for (uint32_t t = emitterTriOffset[es]; t < emitterTriOffset[es + 1]; t += 3)
-                surfaceF += pointToPolygonFormFactor(x, s.normal, &emitterTri[t], 3);
-              if (!(surfaceF > 0.0)) {
+        uint64_t rays = 0, samples = 0;
+        std::vector<glm::dvec2> pts;
+        std::vector<double> ff(mine.size()), vis(mine.size());
+        std::vector<glm::dvec3> ends;
+        std::vector<uint8_t> blocked;
+        for (int j = 0; j < m.height; ++j)
+          for (int i = 0; i < m.width; ++i) {
+            const size_t idx = size_t(j) * m.width + i;
+            if (!(c.area[idx] > 0.0)) continue;
+            pts.clear();
+            const glm::dvec2 a = m.origin + m.texelSize * glm::dvec2(i, j);
+            for (int q = 0; q < N * N; ++q)
+              if (c.mask[idx] & (uint64_t(1) << q))
+                pts.push_back(a + m.texelSize * glm::dvec2((q % N + 0.5) / N, (q / N + 0.5) / N));
+            if (pts.empty()) pts.push_back(c.centroid[idx]);  // a texel the surface only grazes
+            glm::dvec3 H(0.0);
+            for (const glm::dvec2& q : pts) {
+              const glm::dvec3 x = s.fromPlane(q);
+              glm::dvec3 h = indirectAt(q);
+              // Per emitting surface: coarse visibility for all its patches; where they disagree or
+              // any is partly visible (a penumbra), the fine points of every patch decide.
+              for (size_t ea = 0; ea < mine.size();) {
+                const SurfaceId es = P.surface[emitters[mine[ea]].patch];
+                size_t eb = ea;
+                while (eb < mine.size() && P.surface[emitters[mine[eb]].patch] == es) ++eb;
+                bool lit = false, shadowed = false;
+                // Visible share of each patch from a set of its points (coarse or fine), traced
+                // together.
+                auto visibility = [&](bool fine) {
+                  if (clear) {  // nothing can block: every patch fully visible, no ray traced
+                    for (size_t k = ea; k < eb; ++k) vis[k - ea] = ff[k - ea] > 0.0 ? 1.0 : 0.0;
+                    return;
+                  }
+                  ends.clear();
+                  for (size_t k = ea; k < eb; ++k) {
+                    const TexelEmitter& te = emitters[mine[k]];
+                    if (!(ff[k - ea] > 0.0)) continue;
+                    const uint32_t first = fine ? te.firstFine : te.firstPoint,
+                                   count = fine ? te.fineCount : te.pointCount;
+                    for (uint32_t pt = first; pt < first + count; ++pt)
+                      ends.push_back(points[pt].point);
+                  }
+                  blocked.resize(ends.size());
+                  occluder.occludedMany(x, ends.data(), ends.size(), blocked.data());
+                  rays += ends.size();
+                  size_t at = 0;
+                  for (size_t k = ea; k < eb; ++k) {
+                    const TexelEmitter& te = emitters[mine[k]];
+                    vis[k - ea] = 0.0;
+                    if (!(ff[k - ea] > 0.0)) continue;
+                    const uint32_t first = fine ? te.firstFine : te.firstPoint,
+                                   count = fine ? te.fineCount : te.pointCount;
+                    for (uint32_t pt = first; pt < first + count; ++pt, ++at)
+                      if (!blocked[at]) vis[k - ea] += points[pt].weight;
+                    lit = lit || vis[k - ea] > 0.0;
+                    shadowed = shadowed || vis[k - ea] < 1.0 - 1e-12;
+                  }
+                };
+                auto exactFormFactors = [&] {
+                  for (size_t k = ea; k < eb; ++k) {
+                    const TexelEmitter& te = emitters[mine[k]];
+                    double f = 0.0;
+                    for (uint32_t piece = P.pieceOffsets[te.patch];
+                         piece < P.pieceOffsets[te.patch + 1]; ++piece)
+                      f += pointToPolygonFormFactor(
+                          x, s.normal, &P.vertices[P.vertexOffsets[piece]],
+                          P.vertexOffsets[piece + 1] - P.vertexOffsets[piece]);
+                    ff[k - ea] = f;
+                  }
+                };
+                bool uniform = uniformEmitter[es] &&
+                               eb - ea == P.surfacePatchOffsets[es + 1] - P.surfacePatchOffsets[es];
+                double surfaceF = 0.0;
+                if (uniform) {
+                  for (uint32_t t = emitterTriOffset[es]; t < emitterTriOffset[es + 1]; t += 3)
+                    surfaceF += pointToPolygonFormFactor(x, s.normal, &emitterTri[t], 3);
+                  if (!(surfaceF > 0.0)) {
+                    ea = eb;
+                    continue;  // wholly behind this point's horizon
+                  }
+                  // Coarse points of the patches whose centre is above the horizon (a patch cut by
+                  // the horizon contributes at grazing cosine only).
+                  bool any = false;
+                  for (size_t k = ea; k < eb; ++k) {
+                    ff[k - ea] = glm::dot(s.normal, P.centroid[emitters[mine[k]].patch] - x) > 0.0
+                                     ? 1.0
+                                     : 0.0;
+                    any = any || ff[k - ea] > 0.0;
+                  }
+                  if (!any) {  // above the horizon only in part of a patch: the exact path below
+                    uniform = false;
+                    exactFormFactors();
+                  }
+                } else {
+                  exactFormFactors();
+                }
+                visibility(false);
+                // All coarse points agree: the outline may still show the start of a penumbra. Only
+                // for an emitter seen wider than kOutlineAngle: a smaller one's penumbra is
+                // narrower than 1/20 of the blocker's distance, and its coarse points already
+                // bracket it.
+                constexpr double kOutlineAngle = 0.05;
+                const double seen = outlineRadius[es] /
+                                    std::max(glm::length(surfaces.surfaces[es].origin - x), 1e-300);
+                if (!clear && !(lit && shadowed) && outlineOffset[es + 1] > outlineOffset[es] &&
+                    seen > kOutlineAngle) {
+                  const uint32_t o0 = outlineOffset[es], on = outlineOffset[es + 1] - o0;
+                  blocked.resize(on);
+                  occluder.occludedMany(x, &outline[o0], on, blocked.data());
+                  rays += on;
+                  for (uint32_t k = 0; k < on; ++k) {
+                    lit = lit || !blocked[k];
+                    shadowed = shadowed || blocked[k];
+                  }
+                }
+                if (uniform && !(lit && shadowed)) {
+                  // Every point agrees: the whole emitter is visible (or none of it is).
+                  if (lit || clear) h += P.emission[emitters[mine[ea]].patch] * surfaceF;
+                  ea = eb;
+                  continue;
+                }
+                if (uniform) exactFormFactors();  // a penumbra: per patch, as below
+                if (lit && shadowed) visibility(true);
+                for (size_t k = ea; k < eb; ++k)
+                  if (ff[k - ea] > 0.0)
+                    h += P.emission[emitters[mine[k]].patch] * (ff[k - ea] * vis[k - ea]);
                 ea = eb;
-                continue;  // wholly behind this point's horizon
               }
-              // Coarse points of the patches whose centre is above the horizon (a patch cut by
-              // the horizon contributes at grazing cosine only).
-              bool any = false;
-              for (size_t k = ea; k < eb; ++k) {
-                ff[k - ea] = glm::dot(s.normal, P.centroid[emitters[mine[k]].patch] - x) > 0.0 ? 1.0 : 0.0;
-                any = any || ff[k - ea] > 0.0;
+              for (size_t k = 0; k < level.lights.size(); ++k) {
+                if (!lightSeen[k]) continue;
+                const PunctualLight& l = level.lights[k];
+                glm::dvec3 dir(0.0);
+                double dist = 0.0;
+                const glm::dvec3 e = punctualIrradiance(l, x, s.normal, &dir, &dist);
+                if (e == glm::dvec3(0.0)) continue;
+                if (clear) {
+                  h += e;
+                  continue;
+                }
+                ++rays;
+                if (!occluder.occludedRay(x, dir, std::isfinite(dist) ? dist : far)) h += e;
               }
-              if (!any) {  // above the horizon only in part of a patch: the exact path below
-                uniform = false;
-                exactFormFactors();
-              }
-            } else {
-              exactFormFactors();
+              H += h;
             }
-            visibility(false);
-            // All coarse points agree: the outline may still show the start of a penumbra. Only
-            // for an emitter seen wider than kOutlineAngle: a smaller one's penumbra is narrower
-            // than 1/20 of the blocker's distance, and its coarse points already bracket it.
-            constexpr double kOutlineAngle = 0.05;
-            const double seen = outlineRadius[es] / std::max(glm::length(surfaces.surfaces[es].origin - x), 1e-300);
-            if (!clear && !(lit && shadowed) && outlineOffset[es + 1] > outlineOffset[es] && seen > kOutlineAngle) {
-              const uint32_t o0 = outlineOffset[es], on = outlineOffset[es + 1] - o0;
-              blocked.resize(on);
-              occluder.occludedMany(x, &outline[o0], on, blocked.data());
-              rays += on;
-              for (uint32_t k = 0; k < on; ++k) {
-                lit = lit || !blocked[k];
-                shadowed = shadowed || blocked[k];
-              }
-            }
-            if (uniform && !(lit && shadowed)) {
-              // Every point agrees: the whole emitter is visible (or none of it is).
-              if (lit || clear) h += P.emission[emitters[mine[ea]].patch] * surfaceF;
-              ea = eb;
-              continue;
-            }
-            if (uniform) exactFormFactors();  // a penumbra: per patch, as below
-            if (lit && shadowed) visibility(true);
-            for (size_t k = ea; k < eb; ++k)
-              if (ff[k - ea] > 0.0) h += P.emission[emitters[mine[k]].patch] * (ff[k - ea] * vis[k - ea]);
-            ea = eb;
+            H /= double(pts.size());
+            samples += pts.size();
+            const glm::dvec2 centre = c.centroid[idx];
+            glm::dvec3 rho = materialAt(level, surfaces, s, c.triangle[idx], centre,
+                                        mat.reflectance, mat.reflectanceTexture);
+            rho = glm::min(rho, glm::dvec3(settings.maxReflectance));
+            const glm::dvec3 E = materialAt(level, surfaces, s, c.triangle[idx], centre,
+                                            mat.emission, mat.emissionTexture);
+            const size_t t = m.firstTexel + idx;
+            out.H[t] = glm::vec3(H);
+            out.B[t] = glm::vec3(E + rho * H);
+            out.coverage[t] = float(std::min(1.0, c.area[idx] / (m.texelSize * m.texelSize)));
           }
-          for (size_t k = 0; k < level.lights.size(); ++k) {
-            if (!lightSeen[k]) continue;
-            const PunctualLight& l = level.lights[k];
-            glm::dvec3 dir(0.0);
-            double dist = 0.0;
-            const glm::dvec3 e = punctualIrradiance(l, x, s.normal, &dir, &dist);
-            if (e == glm::dvec3(0.0)) continue;
-            if (clear) {
-              h += e;
-              continue;
-            }
-            ++rays;
-            if (!occluder.occludedRay(x, dir, std::isfinite(dist) ? dist : far)) h += e;
-          }
-          H += h;
-        }
-        H /= double(pts.size());
-        samples += pts.size();
-        const glm::dvec2 centre = c.centroid[idx];
-        glm::dvec3 rho = materialAt(level, surfaces, s, c.triangle[idx], centre, mat.reflectance, mat.reflectanceTexture);
-        rho = glm::min(rho, glm::dvec3(settings.maxReflectance));
-        const glm::dvec3 E = materialAt(level, surfaces, s, c.triangle[idx], centre, mat.emission, mat.emissionTexture);
-        const size_t t = m.firstTexel + idx;
-        out.H[t] = glm::vec3(H);
-        out.B[t] = glm::vec3(E + rho * H);
-        out.coverage[t] = float(std::min(1.0, c.area[idx] / (m.texelSize * m.texelSize)));
-      }
-    raysPerSurface[sid] = rays;
-    samplesPerSurface[sid] = samples;
+        raysPerSurface[sid] = rays;
+        samplesPerSurface[sid] = samples;
 
-    // Dilation: each pass gives every empty texel with filled 8-neighbours their mean, so the
-    // border (and holes of concave surfaces) carries the nearest lit values and bilinear
-    // filtering across the edge of the covered area never blends in black.
-    std::vector<uint8_t> filled(size_t(m.width) * m.height);
-    for (size_t k = 0; k < filled.size(); ++k) filled[k] = out.coverage[m.firstTexel + k] > 0.0f;
-    std::vector<uint8_t> nextFilled;
-    for (bool changed = true; changed;) {
-      changed = false;
-      nextFilled = filled;
-      for (int j = 0; j < m.height; ++j)
-        for (int i = 0; i < m.width; ++i) {
-          const size_t idx = size_t(j) * m.width + i;
-          if (filled[idx]) continue;
-          glm::vec3 h(0.0f), b(0.0f);
-          int n = 0;
-          for (int dj = -1; dj <= 1; ++dj)
-            for (int di = -1; di <= 1; ++di) {
-              const int ni = i + di, nj = j + dj;
-              if (ni < 0 || nj < 0 || ni >= m.width || nj >= m.height) continue;
-              const size_t nidx = size_t(nj) * m.width + ni;
-              if (!filled[nidx]) continue;
-              h += out.H[m.firstTexel + nidx];
-              b += out.B[m.firstTexel + nidx];
-              ++n;
+        // Dilation: each pass gives every empty texel with filled 8-neighbours their mean, so the
+        // border (and holes of concave surfaces) carries the nearest lit values and bilinear
+        // filtering across the edge of the covered area never blends in black.
+        std::vector<uint8_t> filled(size_t(m.width) * m.height);
+        for (size_t k = 0; k < filled.size(); ++k)
+          filled[k] = out.coverage[m.firstTexel + k] > 0.0f;
+        std::vector<uint8_t> nextFilled;
+        for (bool changed = true; changed;) {
+          changed = false;
+          nextFilled = filled;
+          for (int j = 0; j < m.height; ++j)
+            for (int i = 0; i < m.width; ++i) {
+              const size_t idx = size_t(j) * m.width + i;
+              if (filled[idx]) continue;
+              glm::vec3 h(0.0f), b(0.0f);
+              int n = 0;
+              for (int dj = -1; dj <= 1; ++dj)
+                for (int di = -1; di <= 1; ++di) {
+                  const int ni = i + di, nj = j + dj;
+                  if (ni < 0 || nj < 0 || ni >= m.width || nj >= m.height) continue;
+                  const size_t nidx = size_t(nj) * m.width + ni;
+                  if (!filled[nidx]) continue;
+                  h += out.H[m.firstTexel + nidx];
+                  b += out.B[m.firstTexel + nidx];
+                  ++n;
+                }
+              if (!n) continue;
+              out.H[m.firstTexel + idx] = h / float(n);
+              out.B[m.firstTexel + idx] = b / float(n);
+              nextFilled[idx] = 1;
+              changed = true;
             }
-          if (!n) continue;
-          out.H[m.firstTexel + idx] = h / float(n);
-          out.B[m.firstTexel + idx] = b / float(n);
-          nextFilled[idx] = 1;
-          changed = true;
+          filled.swap(nextFilled);
         }
-      filled.swap(nextFilled);
-    }
-  }, progress, 1);
+      },
+      progress, 1);
   for (SurfaceId s = 0; s < surfaces.surfaces.size(); ++s) {
     out.shadowRays += raysPerSurface[s];
     out.samples += samplesPerSurface[s];
@@ -655,12 +706,14 @@ Lightmaps bakeLightmaps(const Level& level, const Surfaces& surfaces, const Patc
   int size = settings.atlasSize;
   if (size <= 0) {
     size = kMinAtlasSize;
-    while (size < kMaxAtlasSize && (double(size) * size * 0.8 < texels || size < maxSide)) size *= 2;
+    while (size < kMaxAtlasSize && (double(size) * size * 0.8 < texels || size < maxSide))
+      size *= 2;
   }
   if (size < maxSide)
-    throw UsageError(fmt::format("--atlas-size {} is smaller than the largest surface lightmap ({} texels with padding); "
-                                 "raise it or lower --max-lightmap-size",
-                                 size, maxSide));
+    throw UsageError(fmt::format(
+        "--atlas-size {} is smaller than the largest surface lightmap ({} texels with padding); "
+        "raise it or lower --max-lightmap-size",
+        size, maxSide));
   out.atlasSize = size;
   std::vector<stbrp_rect> rects;
   for (SurfaceId s = 0; s < out.surfaces.size(); ++s)
@@ -727,7 +780,8 @@ double autoExposure(const Lightmaps& maps, const Patches& P, const Surfaces& sur
     if (emits) continue;
     const SurfaceLightmap& m = maps.surfaces[s];
     for (uint64_t t = m.firstTexel; t < m.firstTexel + uint64_t(m.width) * m.height; ++t)
-      if (maps.coverage[t] > 0.0f) lum.push_back(0.2126f * maps.B[t].x + 0.7152f * maps.B[t].y + 0.0722f * maps.B[t].z);
+      if (maps.coverage[t] > 0.0f)
+        lum.push_back(0.2126f * maps.B[t].x + 0.7152f * maps.B[t].y + 0.0722f * maps.B[t].z);
   }
   if (lum.empty()) return 1.0;
   const size_t k = std::min(lum.size() - 1, size_t(0.99 * double(lum.size())));

@@ -14,10 +14,9 @@
 // Gives: Lightmaps (texel arrays per surface, atlas placement), and files on request.
 #pragma once
 #include <cstdint>
+#include <glm/glm.hpp>
 #include <string>
 #include <vector>
-
-#include <glm/glm.hpp>
 
 #include "bspray/occluder.h"
 #include "bspray/portals.h"
@@ -30,18 +29,18 @@
 namespace baker {
 
 struct LightmapSettings {
-  double texelSize = 0.0;   // texel edge, level units; 0 = defaultTexelSize()
+  double texelSize = 0.0;          // texel edge, level units; 0 = defaultTexelSize()
   double texelsPerLevel = 131072;  // the default's target: texelSize = sqrt(area / this)
-  int supersample = 1;      // N x N sample points per texel (against jagged shadow edges)
-  int padding = 1;          // texels of border around each surface's lightmap, filled by dilation
-  int maxSize = 1024;       // longest side of one surface's lightmap, padding excluded
-  int atlasSize = 0;        // atlas page side in texels; 0 = the smallest power of two that fits
+  int supersample = 1;             // N x N sample points per texel (against jagged shadow edges)
+  int padding = 1;     // texels of border around each surface's lightmap, filled by dilation
+  int maxSize = 1024;  // longest side of one surface's lightmap, padding excluded
+  int atlasSize = 0;   // atlas page side in texels; 0 = the smallest power of two that fits
   // Average per-texel cost (rays + polygon edges) allowed for the texel emitters; emitters
   // beyond it stay in the patch solution. 512: a quarter of a million texels cost about 1.3e8
   // operations, seconds on two cores. Infinite (--simulate-all) lights every emitter per texel.
   double texelEmitterBudget = 512.0;
-  int emitterPoints = 4;    // visibility points spread over each texel emitter surface (4x as
-                            // many where they disagree: the penumbra)
+  int emitterPoints = 4;  // visibility points spread over each texel emitter surface (4x as
+                          // many where they disagree: the penumbra)
   double maxReflectance = 0.99;
   unsigned threads = 0;
 };
@@ -62,8 +61,8 @@ struct LightmapSplit {
 // per-texel cost (visibility points and polygon edges, weighted by the share of the level each
 // emitter can light) stays within a budget; the dimmer emitters beyond it stay in the patch
 // solution, which carries their light at patch resolution.
-LightmapSplit chooseLightmapSplit(const Level& level, const Surfaces& surfaces, const Patches& patches,
-                                  const LightmapSettings& settings);
+LightmapSplit chooseLightmapSplit(const Level& level, const Surfaces& surfaces,
+                                  const Patches& patches, const LightmapSettings& settings);
 
 struct SurfaceLightmap {
   int width = 0, height = 0;  // texels, padding included
@@ -87,7 +86,7 @@ struct Lightmaps {
   int atlasSize = 0;                      // page width (packing square); each page is cropped
   std::vector<int> pageHeight;            // to the rows it uses (a multiple of 4)
   uint32_t pages = 0;
-  double fill = 0.0;                      // covered texels / page texels
+  double fill = 0.0;  // covered texels / page texels
   uint64_t coveredTexels = 0, samples = 0, shadowRays = 0;
   std::vector<std::string> warnings;
 };
@@ -97,8 +96,9 @@ struct Lightmaps {
 double defaultTexelSize(const Surfaces& surfaces, double texelsPerLevel = 131072);
 
 Lightmaps bakeLightmaps(const Level& level, const Surfaces& surfaces, const Patches& patches,
-                        const Radiosity& solution, const Occluder& occluder, const LightmapSplit& split,
-                        const LightmapSettings& settings, const ProgressFn& progress = {});
+                        const Radiosity& solution, const Occluder& occluder,
+                        const LightmapSplit& split, const LightmapSettings& settings,
+                        const ProgressFn& progress = {});
 
 // An atlas page as linear float RGB, atlasSize x pageHeight[page], row 0 at the top (image order).
 // `which`: the H or the B texels. Texels no surface uses are black.
@@ -118,20 +118,21 @@ struct OutputSettings {
 struct WrittenFiles {
   std::vector<std::string> files;  // relative to outDir
   double exposure = 1.0;
-  std::string previewView;         // "camera '<name>'" or how the default view was chosen
+  std::string previewView;  // "camera '<name>'" or how the default view was chosen
   double imageSeconds = 0.0, glbSeconds = 0.0, previewSeconds = 0.0;
 };
 
 // Writes lightmap_<page>.exr (H), lightmap_<page>.png (H tone-mapped), baked_<page>.png (B
 // tone-mapped), baked.glb, preview.png and, with perSurface, surfaces/<node>_<surface>.{exr,png}.
 // Each file goes to a temporary name first and is renamed.
-WrittenFiles writeLightmapOutputs(const Level& level, const Surfaces& surfaces, const Patches& patches,
-                                  const Lightmaps& maps, const OutputSettings& settings);
+WrittenFiles writeLightmapOutputs(const Level& level, const Surfaces& surfaces,
+                                  const Patches& patches, const Lightmaps& maps,
+                                  const OutputSettings& settings);
 
 // Renders the baked level (B tone-mapped as textures) with OSMesa into `rgb` (8-bit sRGB,
 // width x height x 3, row 0 at the top) from the level's first camera or a default view.
 std::string renderPreview(const Level& level, const Surfaces& surfaces, const Lightmaps& maps,
-                          const std::vector<std::vector<uint8_t>>& bakedPages, int width, int height,
-                          std::vector<uint8_t>* rgb);
+                          const std::vector<std::vector<uint8_t>>& bakedPages, int width,
+                          int height, std::vector<uint8_t>* rgb);
 
 }  // namespace baker

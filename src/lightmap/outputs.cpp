@@ -4,17 +4,17 @@
 // extension made for baked lighting ("a material that is not affected by lights"), with the
 // B atlas as base colour on TEXCOORD_1, so any viewer shows the bake as baked; viewers without
 // the extension fall back to lit base colour, which still shows the light pattern.
+#include <OpenImageIO/imageio.h>
+#include <fmt/format.h>
+#include <tiny_gltf.h>
+
 #include <chrono>
 #include <filesystem>
 #include <fstream>
+#include <glm/gtc/quaternion.hpp>
 #include <map>
 #include <sstream>
 #include <tuple>
-
-#include <fmt/format.h>
-#include <glm/gtc/quaternion.hpp>
-#include <OpenImageIO/imageio.h>
-#include <tiny_gltf.h>
 
 #include "common/atomic_file.h"
 #include "common/error.h"
@@ -48,7 +48,8 @@ std::vector<uint8_t> toneMap(const std::vector<float>& rgb, double exposure) {
 void writeImage(const std::string& path, int w, int h, const void* pixels, bool isFloat) {
   writeFileAtomicVia(path, [&](const std::string& tmp) {
     auto out = OIIO::ImageOutput::create(tmp);
-    if (!out) throw ComputeError(path, "OpenImageIO has no writer for this format: " + OIIO::geterror());
+    if (!out)
+      throw ComputeError(path, "OpenImageIO has no writer for this format: " + OIIO::geterror());
     OIIO::ImageSpec spec(w, h, 3, isFloat ? OIIO::TypeDesc::FLOAT : OIIO::TypeDesc::UINT8);
     if (isFloat) {
       spec.attribute("compression", "zip");
@@ -56,7 +57,8 @@ void writeImage(const std::string& path, int w, int h, const void* pixels, bool 
     } else {
       spec.attribute("oiio:ColorSpace", "sRGB");
     }
-    if (!out->open(tmp, spec) || !out->write_image(isFloat ? OIIO::TypeDesc::FLOAT : OIIO::TypeDesc::UINT8, pixels) ||
+    if (!out->open(tmp, spec) ||
+        !out->write_image(isFloat ? OIIO::TypeDesc::FLOAT : OIIO::TypeDesc::UINT8, pixels) ||
         !out->close())
       throw ComputeError(path, "could not be written: " + out->geterror());
   });
@@ -109,7 +111,8 @@ struct PrimitiveData {
 };
 
 std::string bakedGlb(const Level& level, const Surfaces& surfaces, const Lightmaps& maps,
-                     const std::vector<std::string>& pagePngs, const std::vector<std::string>& exrNames, double exposure) {
+                     const std::vector<std::string>& pagePngs,
+                     const std::vector<std::string>& exrNames, double exposure) {
   tinygltf::Model m;
   m.asset.version = "2.0";
   m.asset.generator = "baker";
@@ -214,7 +217,8 @@ std::string bakedGlb(const Level& level, const Surfaces& surfaces, const Lightma
     }
     m.cameras.push_back(gc);
     // glTF cameras look down their local -Z with +Y up.
-    const glm::dvec3 z = -glm::normalize(c.forward), x = glm::normalize(glm::cross(c.up, z)), y = glm::cross(z, x);
+    const glm::dvec3 z = -glm::normalize(c.forward), x = glm::normalize(glm::cross(c.up, z)),
+                     y = glm::cross(z, x);
     const glm::dquat q = glm::quat_cast(glm::dmat3(x, y, z));
     tinygltf::Node n;
     n.name = c.name;
@@ -231,7 +235,8 @@ std::string bakedGlb(const Level& level, const Surfaces& surfaces, const Lightma
   tinygltf::Value::Object bakerInfo{
       {"irradiance_atlas", tinygltf::Value(exr)},
       {"irradiance_texcoord", tinygltf::Value(1)},
-      {"irradiance_units", tinygltf::Value(std::string("linear irradiance H per channel (SPEC.md); B = E + albedo * H"))},
+      {"irradiance_units", tinygltf::Value(std::string(
+                               "linear irradiance H per channel (SPEC.md); B = E + albedo * H"))},
       {"base_color", tinygltf::Value(std::string("B = E + rho H, sRGB, times the exposure"))},
       {"exposure", tinygltf::Value(exposure)},
       {"texel_size", tinygltf::Value(maps.texelSize)}};
@@ -239,23 +244,28 @@ std::string bakedGlb(const Level& level, const Surfaces& surfaces, const Lightma
 
   tinygltf::TinyGLTF writer;
   std::ostringstream os;
-  if (!writer.WriteGltfSceneToStream(&m, os, false, true)) throw ComputeError("baked.glb", "tinygltf could not serialise the baked level");
+  if (!writer.WriteGltfSceneToStream(&m, os, false, true))
+    throw ComputeError("baked.glb", "tinygltf could not serialise the baked level");
   return os.str();
 }
 
 std::string safeName(const std::string& s) {
   std::string out;
-  for (char c : s) out += (std::isalnum(static_cast<unsigned char>(c)) || c == '-' || c == '_') ? c : '_';
+  for (char c : s)
+    out += (std::isalnum(static_cast<unsigned char>(c)) || c == '-' || c == '_') ? c : '_';
   return out.empty() ? "node" : out;
 }
 
 }  // namespace
 
-WrittenFiles writeLightmapOutputs(const Level& level, const Surfaces& surfaces, const Patches& patches,
-                                  const Lightmaps& maps, const OutputSettings& s) {
+WrittenFiles writeLightmapOutputs(const Level& level, const Surfaces& surfaces,
+                                  const Patches& patches, const Lightmaps& maps,
+                                  const OutputSettings& s) {
   WrittenFiles w;
   using Clock = std::chrono::steady_clock;
-  auto since = [](Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); };
+  auto since = [](Clock::time_point t) {
+    return std::chrono::duration<double>(Clock::now() - t).count();
+  };
   const auto tStart = Clock::now();
   auto t0 = tStart;
   w.exposure = s.exposure > 0.0 ? s.exposure : autoExposure(maps, patches, surfaces);
@@ -267,31 +277,36 @@ WrittenFiles writeLightmapOutputs(const Level& level, const Surfaces& surfaces, 
   for (uint32_t p = 0; p < maps.pages; ++p) {
     bakedPages.push_back(toneMap(atlasPage(maps, p, true), w.exposure));
     exrNames.push_back(fmt::format("lightmap_{}.exr", p));
-    w.files.insert(w.files.end(), {exrNames.back(), fmt::format("lightmap_{}.png", p), fmt::format("baked_{}.png", p)});
+    w.files.insert(w.files.end(), {exrNames.back(), fmt::format("lightmap_{}.png", p),
+                                   fmt::format("baked_{}.png", p)});
   }
   // The preview (OSMesa, mostly waiting on llvmpipe's start-up) runs beside the page writers.
   int height = s.previewHeight;  // the camera's aspect ratio when it states one
   if (!level.cameras.empty() && level.cameras[0].perspective && level.cameras[0].aspect > 0.0)
     height = std::max(1, int(std::lround(s.previewWidth / level.cameras[0].aspect)));
   std::vector<uint8_t> preview;
-  parallelFor(maps.pages + 1, 0, [&](size_t task, unsigned) {
-    const auto t = Clock::now();
-    if (task == maps.pages) {
-      w.previewView = renderPreview(level, surfaces, maps, bakedPages, s.previewWidth, height, &preview);
-      writeImage((dir / "preview.png").string(), s.previewWidth, height, preview.data(), false);
-      w.previewSeconds = since(t);
-      return;
-    }
-    const uint32_t p = uint32_t(task);
-    const std::vector<float> H = atlasPage(maps, p, false);
-    const int h = maps.pageHeight[p];
-    writeImage((dir / exrNames[p]).string(), size, h, H.data(), true);
-    const std::vector<uint8_t> h8 = toneMap(H, w.exposure);
-    writeImage((dir / fmt::format("lightmap_{}.png", p)).string(), size, h, h8.data(), false);
-    const std::string baked = (dir / fmt::format("baked_{}.png", p)).string();
-    writeImage(baked, size, h, bakedPages[p].data(), false);
-    pngBytes[p] = readBytes(baked);
-  }, {}, 1);
+  parallelFor(
+      maps.pages + 1, 0,
+      [&](size_t task, unsigned) {
+        const auto t = Clock::now();
+        if (task == maps.pages) {
+          w.previewView =
+              renderPreview(level, surfaces, maps, bakedPages, s.previewWidth, height, &preview);
+          writeImage((dir / "preview.png").string(), s.previewWidth, height, preview.data(), false);
+          w.previewSeconds = since(t);
+          return;
+        }
+        const uint32_t p = uint32_t(task);
+        const std::vector<float> H = atlasPage(maps, p, false);
+        const int h = maps.pageHeight[p];
+        writeImage((dir / exrNames[p]).string(), size, h, H.data(), true);
+        const std::vector<uint8_t> h8 = toneMap(H, w.exposure);
+        writeImage((dir / fmt::format("lightmap_{}.png", p)).string(), size, h, h8.data(), false);
+        const std::string baked = (dir / fmt::format("baked_{}.png", p)).string();
+        writeImage(baked, size, h, bakedPages[p].data(), false);
+        pngBytes[p] = readBytes(baked);
+      },
+      {}, 1);
   w.files.push_back("preview.png");
   if (s.perSurface) {
     makeDirectories((dir / "surfaces").string());
@@ -302,9 +317,10 @@ WrittenFiles writeLightmapOutputs(const Level& level, const Surfaces& surfaces, 
       for (int j = 0; j < m.height; ++j)
         for (int i = 0; i < m.width; ++i)
           for (int c = 0; c < 3; ++c)
-            H[(size_t(m.height - 1 - j) * m.width + i) * 3 + c] = maps.H[m.firstTexel + size_t(j) * m.width + i][c];
-      const std::string stem =
-          fmt::format("surfaces/{}_{}", safeName(level.nodes[surfaces.surfaces[sid].node].name), sid);
+            H[(size_t(m.height - 1 - j) * m.width + i) * 3 + c] =
+                maps.H[m.firstTexel + size_t(j) * m.width + i][c];
+      const std::string stem = fmt::format(
+          "surfaces/{}_{}", safeName(level.nodes[surfaces.surfaces[sid].node].name), sid);
       writeImage((dir / (stem + ".exr")).string(), m.width, m.height, H.data(), true);
       const std::vector<uint8_t> h8 = toneMap(H, w.exposure);
       writeImage((dir / (stem + ".png")).string(), m.width, m.height, h8.data(), false);
@@ -312,7 +328,8 @@ WrittenFiles writeLightmapOutputs(const Level& level, const Surfaces& surfaces, 
     }
   }
   t0 = Clock::now();
-  writeFileAtomic((dir / "baked.glb").string(), bakedGlb(level, surfaces, maps, pngBytes, exrNames, w.exposure));
+  writeFileAtomic((dir / "baked.glb").string(),
+                  bakedGlb(level, surfaces, maps, pngBytes, exrNames, w.exposure));
   w.files.push_back("baked.glb");
   w.glbSeconds = since(t0);
   w.imageSeconds = since(tStart) - w.glbSeconds;  // wall time of pages and preview together

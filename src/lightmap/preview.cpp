@@ -4,8 +4,8 @@
 // closed room sees in. Drawn at twice the size and averaged 2 x 2 down (supersampling).
 #include <GL/gl.h>
 #include <GL/osmesa.h>
-
 #include <fmt/format.h>
+
 #include <glm/gtc/matrix_transform.hpp>
 #include <glm/gtc/type_ptr.hpp>
 
@@ -15,8 +15,8 @@
 namespace baker {
 
 std::string renderPreview(const Level& level, const Surfaces& surfaces, const Lightmaps& maps,
-                          const std::vector<std::vector<uint8_t>>& bakedPages, int width, int height,
-                          std::vector<uint8_t>* rgb) {
+                          const std::vector<std::vector<uint8_t>>& bakedPages, int width,
+                          int height, std::vector<uint8_t>* rgb) {
   const int W = 2 * width, H = 2 * height;
   const glm::dvec3 centre = 0.5 * (level.boundsMin + level.boundsMax);
   const double L = std::max(level.size(), 1e-30);
@@ -36,8 +36,9 @@ std::string renderPreview(const Level& level, const Surfaces& surfaces, const Li
     const glm::dvec3 ext = level.boundsMax - level.boundsMin;
     forward = ext.x >= ext.z ? glm::dvec3(-1, 0, 0) : glm::dvec3(0, 0, -1);
     eye = centre;
-    view = fmt::format("no perspective camera in the level: from the centre of its bounds looking along {}",
-                       ext.x >= ext.z ? "-X" : "-Z");
+    view = fmt::format(
+        "no perspective camera in the level: from the centre of its bounds looking along {}",
+        ext.x >= ext.z ? "-X" : "-Z");
   }
 
   OSMesaContext ctx = OSMesaCreateContextExt(OSMESA_RGBA, 24, 0, 0, nullptr);
@@ -82,8 +83,8 @@ std::string renderPreview(const Level& level, const Surfaces& surfaces, const Li
     glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, GL_LINEAR);
     glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_S, GL_CLAMP_TO_EDGE);
     glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_T, GL_CLAMP_TO_EDGE);
-    glTexImage2D(GL_TEXTURE_2D, 0, GL_RGB, maps.atlasSize, maps.pageHeight[p], 0, GL_RGB, GL_UNSIGNED_BYTE,
-                 bakedPages[p].data());
+    glTexImage2D(GL_TEXTURE_2D, 0, GL_RGB, maps.atlasSize, maps.pageHeight[p], 0, GL_RGB,
+                 GL_UNSIGNED_BYTE, bakedPages[p].data());
   }
   for (uint32_t page = 0; page < maps.pages; ++page) {
     glBindTexture(GL_TEXTURE_2D, tex[page]);
@@ -106,7 +107,8 @@ std::string renderPreview(const Level& level, const Surfaces& surfaces, const Li
   glFinish();
   const GLenum err = glGetError();
   glDeleteTextures(GLsizei(tex.size()), tex.data());
-  if (err != GL_NO_ERROR) throw ComputeError("preview.png", fmt::format("OpenGL error {:#x} while drawing", err));
+  if (err != GL_NO_ERROR)
+    throw ComputeError("preview.png", fmt::format("OpenGL error {:#x} while drawing", err));
 
   rgb->assign(size_t(width) * height * 3, 0);
   for (int y = 0; y < height; ++y)
@@ -114,7 +116,8 @@ std::string renderPreview(const Level& level, const Surfaces& surfaces, const Li
       for (int c = 0; c < 3; ++c) {
         int sum = 0;
         for (int dy = 0; dy < 2; ++dy)
-          for (int dx = 0; dx < 2; ++dx) sum += pixels[(size_t(2 * y + dy) * W + size_t(2 * x + dx)) * 4 + c];
+          for (int dx = 0; dx < 2; ++dx)
+            sum += pixels[(size_t(2 * y + dy) * W + size_t(2 * x + dx)) * 4 + c];
         (*rgb)[(size_t(y) * width + x) * 3 + c] = uint8_t((sum + 2) / 4);
       }
   return view;

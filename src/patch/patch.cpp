@@ -7,11 +7,11 @@
 // piece with a stratified barycentric rule whose density follows the piece's texel footprint.
 #include "patch/patch.h"
 
+#include <fmt/format.h>
+
 #include <algorithm>
 #include <cmath>
 #include <numeric>
-
-#include <fmt/format.h>
 
 #include "common/check.h"
 #include "common/numeric.h"
@@ -31,14 +31,14 @@ constexpr double kSliverCellsPerArea = 16.0;
 constexpr double kSliverCellsFloor = 64.0;
 
 struct Piece {
-  Poly2 poly;       // in the surface frame
-  uint32_t tri;     // surface triangle it was cut from
+  Poly2 poly;    // in the surface frame
+  uint32_t tri;  // surface triangle it was cut from
 };
 
 struct Cell {
   std::vector<Piece> pieces;
   double area = 0.0;
-  glm::dvec2 centroidSum{0.0};  // area-weighted
+  glm::dvec2 centroidSum{0.0};           // area-weighted
   glm::dvec3 rhoSum{0.0}, emitSum{0.0};  // area-weighted material averages
   int mergedInto = -1;
 };
@@ -61,7 +61,8 @@ glm::dvec3 textureAverage(const Level& level, const Surfaces& surfaces, const Su
     const double area = 0.5 * std::abs((b.x - a.x) * (c.y - a.y) - (c.x - a.x) * (b.y - a.y));
     if (area <= 0.0) continue;
     const glm::dvec2 ua = map.at(a), ub = map.at(b), uc = map.at(c);
-    const double texels = 0.5 * std::abs((ub.x - ua.x) * (uc.y - ua.y) - (uc.x - ua.x) * (ub.y - ua.y)) *
+    const double texels = 0.5 *
+                          std::abs((ub.x - ua.x) * (uc.y - ua.y) - (uc.x - ua.x) * (ub.y - ua.y)) *
                           tex.width * tex.height;
     const int k = std::clamp(int(std::ceil(2.0 * std::sqrt(std::max(texels, 0.0)))), 16, 32);
     glm::dvec3 local(0.0);
@@ -91,7 +92,9 @@ glm::dvec3 textureAverage(const Level& level, const Surfaces& surfaces, const Su
 // the edges neighbouring patches share are untouched. Two ends match within `tol` (their copies
 // come from clipping the same triangle edge from either side and may differ by an ulp).
 void mergeConvexPieces(std::vector<Poly2>& polys, double tol) {
-  auto same = [tol](glm::dvec2 a, glm::dvec2 b) { return std::abs(a.x - b.x) <= tol && std::abs(a.y - b.y) <= tol; };
+  auto same = [tol](glm::dvec2 a, glm::dvec2 b) {
+    return std::abs(a.x - b.x) <= tol && std::abs(a.y - b.y) <= tol;
+  };
   auto convex = [](const Poly2& q, double sign) {
     const size_t n = q.size();
     double scale = 0.0;
@@ -145,7 +148,8 @@ double defaultPatchSize(const Surfaces& surfaces, double patchesPerLevel) {
 
 Patches buildPatches(const Level& level, const Surfaces& surfaces, const PatchSettings& settings) {
   Patches out;
-  out.patchSize = settings.patchSize > 0.0 ? settings.patchSize : defaultPatchSize(surfaces, settings.patchesPerLevel);
+  out.patchSize = settings.patchSize > 0.0 ? settings.patchSize
+                                           : defaultPatchSize(surfaces, settings.patchesPerLevel);
   const double ps = out.patchSize;
 
   // Clamp reflectance once per material, warning by name (SPEC.md).
@@ -167,12 +171,14 @@ Patches buildPatches(const Level& level, const Surfaces& surfaces, const PatchSe
   for (const Surface& s : surfaces.surfaces) {
     const glm::dvec2 ext = s.boundsMax - s.boundsMin;
     const double raw = std::max(1.0, std::ceil(ext.x / ps)) * std::max(1.0, std::ceil(ext.y / ps));
-    cellsTotal += std::min(raw, std::max(kSliverCellsFloor, kSliverCellsPerArea * s.area / (ps * ps)));
+    cellsTotal +=
+        std::min(raw, std::max(kSliverCellsFloor, kSliverCellsPerArea * s.area / (ps * ps)));
   }
   if (!(cellsTotal <= kMaxCells))
-    throw ComputeError(level.path, fmt::format("patch size {} would cut the level into {:.3g} grid "
-                                               "cells (the limit is {:.0g}); use a larger --patch-size",
-                                               ps, cellsTotal, kMaxCells));
+    throw ComputeError(level.path,
+                       fmt::format("patch size {} would cut the level into {:.3g} grid "
+                                   "cells (the limit is {:.0g}); use a larger --patch-size",
+                                   ps, cellsTotal, kMaxCells));
 
   Poly2 bufA, bufB;
   for (SurfaceId sid = 0; sid < surfaces.surfaces.size(); ++sid) {
@@ -188,7 +194,8 @@ Patches buildPatches(const Level& level, const Surfaces& surfaces, const PatchSe
     if (double(nu) * nv > cellBudget) {
       const double shrink = std::sqrt(double(nu) * nv / cellBudget);
       // Both axes shrink alike; one that reaches a single cell leaves the budget to the other.
-      int nu2 = std::max(1, int(std::ceil(nu / shrink))), nv2 = std::max(1, int(std::ceil(nv / shrink)));
+      int nu2 = std::max(1, int(std::ceil(nu / shrink))),
+          nv2 = std::max(1, int(std::ceil(nv / shrink)));
       nu2 = std::max(1, std::min(nu2, int(cellBudget / nv2)));
       nv2 = std::max(1, std::min(nv2, int(cellBudget / nu2)));
       out.warnings.push_back(fmt::format(
@@ -231,10 +238,12 @@ Patches buildPatches(const Level& level, const Surfaces& surfaces, const PatchSe
           if (mat.emissionTexture.texture != kInvalidId)
             emit *= textureAverage(level, surfaces, s, piece, mat.emissionTexture);
           const glm::dvec3 clamped = glm::min(rho, glm::dvec3(settings.maxReflectance));
-          if (clamped != rho && !warnedTextureClamp && mat.reflectanceTexture.texture != kInvalidId) {
+          if (clamped != rho && !warnedTextureClamp &&
+              mat.reflectanceTexture.texture != kInvalidId) {
             warnedTextureClamp = true;
-            out.warnings.push_back(fmt::format("material '{}': textured reflectance above {} is clamped",
-                                               mat.name, settings.maxReflectance));
+            out.warnings.push_back(
+                fmt::format("material '{}': textured reflectance above {} is clamped", mat.name,
+                            settings.maxReflectance));
           }
           cell.area += a;
           cell.centroidSum += a * polygonCentroid(bufA, a);
@@ -286,8 +295,8 @@ Patches buildPatches(const Level& level, const Surfaces& surfaces, const PatchSe
       // (they cannot overlap: a surface's triangles tile it; a cell that took in a sliver has
       // more area than a cell and fails the test).
       const int ci_i = int(ci % size_t(nu)), ci_j = int(ci / size_t(nu));
-      const bool full = c.mergedInto < 0 && std::abs(c.area - cellArea) <= 1e-9 * cellArea &&
-                        c.pieces.size() > 1;
+      const bool full =
+          c.mergedInto < 0 && std::abs(c.area - cellArea) <= 1e-9 * cellArea && c.pieces.size() > 1;
       out.surface.push_back(sid);
       out.node.push_back(s.node);
       out.area.push_back(c.area);
@@ -296,9 +305,12 @@ Patches buildPatches(const Level& level, const Surfaces& surfaces, const PatchSe
       out.reflectance.push_back(c.rhoSum / c.area);
       out.emission.push_back(c.emitSum / c.area);
       if (full) {
-        const double x0 = s.boundsMin.x + ci_i * cu, x1 = ci_i == nu - 1 ? s.boundsMax.x : s.boundsMin.x + (ci_i + 1) * cu;
-        const double y0 = s.boundsMin.y + ci_j * cv, y1 = ci_j == nv - 1 ? s.boundsMax.y : s.boundsMin.y + (ci_j + 1) * cv;
-        for (glm::dvec2 q : {glm::dvec2(x0, y0), glm::dvec2(x1, y0), glm::dvec2(x1, y1), glm::dvec2(x0, y1)})
+        const double x0 = s.boundsMin.x + ci_i * cu,
+                     x1 = ci_i == nu - 1 ? s.boundsMax.x : s.boundsMin.x + (ci_i + 1) * cu;
+        const double y0 = s.boundsMin.y + ci_j * cv,
+                     y1 = ci_j == nv - 1 ? s.boundsMax.y : s.boundsMin.y + (ci_j + 1) * cv;
+        for (glm::dvec2 q :
+             {glm::dvec2(x0, y0), glm::dvec2(x1, y0), glm::dvec2(x1, y1), glm::dvec2(x0, y1)})
           out.vertices.push_back(s.fromPlane(q));
         out.vertexOffsets.push_back(uint32_t(out.vertices.size()));
       } else {
@@ -327,7 +339,8 @@ Patches buildPatches(const Level& level, const Surfaces& surfaces, const PatchSe
   return out;
 }
 
-Patches subsetPatches(const Patches& from, const std::vector<uint8_t>& keep, std::vector<PatchId>* oldOf) {
+Patches subsetPatches(const Patches& from, const std::vector<uint8_t>& keep,
+                      std::vector<PatchId>* oldOf) {
   BAKER_CHECK_EQ(keep.size(), from.size());
   Patches to;
   std::vector<PatchId> newOf(from.size(), kInvalidPatch);
@@ -354,13 +367,15 @@ Patches subsetPatches(const Patches& from, const std::vector<uint8_t>& keep, std
   const size_t surfaces = from.surfacePatchOffsets.size() - 1;
   for (size_t s = 0; s < surfaces; ++s) {
     uint32_t end = to.surfacePatchOffsets.back();
-    for (PatchId p = from.surfacePatchOffsets[s]; p < from.surfacePatchOffsets[s + 1]; ++p) end += keep[p] ? 1 : 0;
+    for (PatchId p = from.surfacePatchOffsets[s]; p < from.surfacePatchOffsets[s + 1]; ++p)
+      end += keep[p] ? 1 : 0;
     to.surfacePatchOffsets.push_back(end);
   }
   to.gridSize = from.gridSize;
   to.cellOffsets = from.cellOffsets;
   to.cellPatch.reserve(from.cellPatch.size());
-  for (PatchId c : from.cellPatch) to.cellPatch.push_back(c == kInvalidPatch ? kInvalidPatch : newOf[c]);
+  for (PatchId c : from.cellPatch)
+    to.cellPatch.push_back(c == kInvalidPatch ? kInvalidPatch : newOf[c]);
   to.patchSize = from.patchSize;
   to.mergedSlivers = from.mergedSlivers;
   to.mergedPieces = from.mergedPieces;

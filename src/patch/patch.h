@@ -6,10 +6,9 @@
 // Needs: Level, Surfaces. Gives: Patches as parallel arrays indexed by PatchId.
 #pragma once
 #include <cstdint>
+#include <glm/glm.hpp>
 #include <string>
 #include <vector>
-
-#include <glm/glm.hpp>
 
 #include "surface/surface.h"
 
@@ -19,9 +18,9 @@ using PatchId = uint32_t;
 inline constexpr PatchId kInvalidPatch = ~0u;
 
 struct PatchSettings {
-  double patchSize = 0.0;       // largest cell edge, level units; 0 = defaultPatchSize()
+  double patchSize = 0.0;         // largest cell edge, level units; 0 = defaultPatchSize()
   double patchesPerLevel = 1000;  // the default's target: patchSize = sqrt(area / this)
-  double maxReflectance = 0.99;  // SPEC.md: reflectance above this is clamped, with a warning
+  double maxReflectance = 0.99;   // SPEC.md: reflectance above this is clamped, with a warning
 };
 
 struct Patches {
@@ -49,16 +48,16 @@ struct Patches {
   std::vector<uint64_t> cellOffsets{0};
   std::vector<PatchId> cellPatch;
 
-  double patchSize = 0.0;        // as used
-  uint64_t mergedSlivers = 0;    // cells merged into a neighbour
-  uint64_t mergedPieces = 0;     // clipped pieces joined into a convex neighbour of the same patch
+  double patchSize = 0.0;      // as used
+  uint64_t mergedSlivers = 0;  // cells merged into a neighbour
+  uint64_t mergedPieces = 0;   // clipped pieces joined into a convex neighbour of the same patch
   std::vector<std::string> warnings;
 
   size_t size() const { return area.size(); }
 };
 
-// sqrt(total area / 1000) (or another count), two significant digits: about a thousand patches on any
-// level, whatever its units, before every surface's minimum of one. Patches carry the indirect
+// sqrt(total area / 1000) (or another count), two significant digits: about a thousand patches on
+// any level, whatever its units, before every surface's minimum of one. Patches carry the indirect
 // light only (lightmaps recompute direct light per texel), which is smooth, so a coarse solve
 // is enough by default; sweeps over --patch-size show what finer costs (docs/measurements.md).
 double defaultPatchSize(const Surfaces& surfaces, double patchesPerLevel = 1000);
@@ -68,6 +67,7 @@ Patches buildPatches(const Level& level, const Surfaces& surfaces, const PatchSe
 // The patches with keep[p] set, in their order, with their pieces; surfaces keep their ids (a
 // surface may keep no patch) and grid cells of dropped patches become kInvalidPatch. oldOf[q] is
 // new patch q's index in `from`. For solving only the patches light can reach (issue 7).
-Patches subsetPatches(const Patches& from, const std::vector<uint8_t>& keep, std::vector<PatchId>* oldOf);
+Patches subsetPatches(const Patches& from, const std::vector<uint8_t>& keep,
+                      std::vector<PatchId>* oldOf);
 
 }  // namespace baker

@@ -45,8 +45,9 @@ glm::dvec3 punctualIrradiance(const PunctualLight& l, const glm::dvec3& x, const
   return l.intensity * l.color * (c * att);
 }
 
-std::vector<glm::dvec3> directPunctualIrradiance(const Level& level, const Patches& P, const Occluder& occ,
-                                                 int samples, unsigned threads) {
+std::vector<glm::dvec3> directPunctualIrradiance(const Level& level, const Patches& P,
+                                                 const Occluder& occ, int samples,
+                                                 unsigned threads) {
   if (level.lights.empty()) return {};
   std::vector<glm::dvec3> H(P.size(), glm::dvec3(0.0));
   const int k = subSampleGrid(samples);

@@ -3,9 +3,8 @@
 // directional: I c cos(theta). A light with a range fades by glTF's recommended window
 // clamp(1 - (d / range)^4, 0, 1)^2. Visibility by one shadow ray per sample point.
 #pragma once
-#include <vector>
-
 #include <glm/glm.hpp>
+#include <vector>
 
 #include "bspray/occluder.h"
 #include "level/level.h"
@@ -21,6 +20,7 @@ glm::dvec3 punctualIrradiance(const PunctualLight& light, const glm::dvec3& x, c
 // H0 per patch: the average over `samples` sub-patch points (a k x k grid) of the visible
 // punctual irradiance. Empty when the level has no lights.
 std::vector<glm::dvec3> directPunctualIrradiance(const Level& level, const Patches& patches,
-                                                 const Occluder& occluder, int samples, unsigned threads);
+                                                 const Occluder& occluder, int samples,
+                                                 unsigned threads);
 
 }  // namespace baker

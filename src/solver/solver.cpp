@@ -5,8 +5,9 @@
 // receiver j gets dH_j = dB_i F_ij A_i / A_j (reciprocity, A_i F_ij = A_j F_ji), adding rho_j dH_j
 // to B_j and dB_j. With overshooting (successive over-relaxation of the Southwell iteration
 // that shooting is, cf. Gortler, Cohen & Slusallek 1994) the shooter sends w dB_i and keeps
-// (1 - w) dB_i, which may be negative; shooters are then chosen by |dB| A. The ambient term (sec. 4) estimates the light not yet shot, spread evenly:
-// ambient = R * sum(dB A) / sum(A) with R = 1 / (1 - rho_avg), and adds rho_j ambient to B_j.
+// (1 - w) dB_i, which may be negative; shooters are then chosen by |dB| A. The ambient term (sec.
+// 4) estimates the light not yet shot, spread evenly: ambient = R * sum(dB A) / sum(A) with R = 1 /
+// (1 - rho_avg), and adds rho_j ambient to B_j.
 //
 // Gauss-Seidel: B_i <- E_i + rho_i (H0_i + sum_j F_ij B_j), in place, in patch order; the
 // residual is the largest change of B in a sweep over the largest B. The gathering coefficients
@@ -19,13 +20,12 @@
 // in the area-weighted 1-norm.
 #include "solver/solver.h"
 
+#include <fmt/format.h>
 #include <unistd.h>
 
 #include <algorithm>
 #include <chrono>
 #include <cmath>
-
-#include <fmt/format.h>
 
 #include "common/error.h"
 #include "common/parallel.h"
@@ -41,7 +41,9 @@ double abs3(const glm::dvec3& v) { return std::abs(v.x) + std::abs(v.y) + std::a
 
 }  // namespace
 
-const char* toString(SolverMethod m) { return m == SolverMethod::Progressive ? "progressive" : "gauss-seidel"; }
+const char* toString(SolverMethod m) {
+  return m == SolverMethod::Progressive ? "progressive" : "gauss-seidel";
+}
 
 SolverMethod parseSolverMethod(const std::string& s) {
   if (s == "progressive") return SolverMethod::Progressive;
@@ -50,7 +52,9 @@ SolverMethod parseSolverMethod(const std::string& s) {
 }
 
 // The hemicube rows and their transpose, 12 bytes an entry each, dense in the worst case.
-double matrixBytesUpperBound(size_t n) { return 2.0 * (double(n) * double(n) * 12.0 + double(n) * 8.0); }
+double matrixBytesUpperBound(size_t n) {
+  return 2.0 * (double(n) * double(n) * 12.0 + double(n) * 8.0);
+}
 
 double defaultMatrixMemoryLimit() {
   const double pages = double(sysconf(_SC_PHYS_PAGES)), size = double(sysconf(_SC_PAGE_SIZE));
@@ -61,7 +65,8 @@ namespace {
 
 // Emission and front-face absorption from the solution; back-face and unshot terms are added
 // by each solver, escaped is what remains.
-Energy frontBalance(const Patches& P, const std::vector<glm::dvec3>& directH, const std::vector<glm::dvec3>& H) {
+Energy frontBalance(const Patches& P, const std::vector<glm::dvec3>& directH,
+                    const std::vector<glm::dvec3>& H) {
   Energy e;
   for (PatchId i = 0; i < P.size(); ++i) {
     e.emitted += P.area[i] * (P.emission[i] + (directH.empty() ? glm::dvec3(0.0) : directH[i]));
@@ -72,8 +77,9 @@ Energy frontBalance(const Patches& P, const std::vector<glm::dvec3>& directH, co
 
 }  // namespace
 
-Radiosity solveProgressive(const Patches& P, FormFactorEngine& engine, const std::vector<glm::dvec3>& directH,
-                           const SolverSettings& s, const ProgressFn& progress) {
+Radiosity solveProgressive(const Patches& P, FormFactorEngine& engine,
+                           const std::vector<glm::dvec3>& directH, const SolverSettings& s,
+                           const ProgressFn& progress) {
   const auto t0 = std::chrono::steady_clock::now();
   const size_t n = P.size();
   Radiosity r;
@@ -93,7 +99,8 @@ Radiosity solveProgressive(const Patches& P, FormFactorEngine& engine, const std
     totalArea += P.area[i];
     rhoArea += P.area[i] * P.reflectance[i];
   }
-  const uint64_t maxIter = s.maxIterations ? s.maxIterations : 100 * uint64_t(std::max<size_t>(n, 1));
+  const uint64_t maxIter =
+      s.maxIterations ? s.maxIterations : 100 * uint64_t(std::max<size_t>(n, 1));
   std::vector<FormFactorRow> cache(n);
   std::vector<double> cachedBack(n, 0.0);
   // Share of a patch's shot that lands on some surface (front or back): its row sum plus its
@@ -111,11 +118,14 @@ Radiosity solveProgressive(const Patches& P, FormFactorEngine& engine, const std
   // The stopping measure: the unshot flux, or with absorbableTolerance the part that can land.
   auto measure = [&](bool absorbable) {
     double m = 0.0;
-    for (PatchId i = 0; i < n; ++i) m += abs3(unshot[i]) * P.area[i] * (absorbable ? lands[i] : 1.0);
+    for (PatchId i = 0; i < n; ++i)
+      m += abs3(unshot[i]) * P.area[i] * (absorbable ? lands[i] : 1.0);
     return m;
   };
   double landing = emitted;
-  auto record = [&](uint64_t it) { r.history.push_back({it, seconds(t0), emitted > 0 ? unshotFlux / emitted : 0.0}); };
+  auto record = [&](uint64_t it) {
+    r.history.push_back({it, seconds(t0), emitted > 0 ? unshotFlux / emitted : 0.0});
+  };
   record(0);
   if (emitted > 0.0) {
     uint64_t it = 1;  // the number of the next shot
@@ -167,48 +177,52 @@ Radiosity solveProgressive(const Patches& P, FormFactorEngine& engine, const std
         }
       }
       for (size_t bi = 0; bi < batch.size() && it <= maxIter; ++bi) {
-      const PatchId best = batch[bi].second;
-      const FormFactorRow* row = nullptr;
-      double back = 0.0;
-      if (cached[best]) {
-        row = &cache[best];
-        back = cachedBack[best];
-      } else {
-        const size_t k = size_t(std::find(missing.begin(), missing.end(), best) - missing.begin());
-        row = &batchRows[k];
-        back = batchBack[k];
-      }
-      const glm::dvec3 shoot = s.overshoot * unshot[best] * P.area[best];
-      // The emission's share of this shot (all of it at the first shot when w = 1; with
-      // overshooting the geometric series of later shots adds up to it).
-      const glm::dvec3 shootEmission = s.overshoot * unshotEmission[best] * P.area[best];
-      unshotEmission[best] *= 1.0 - s.overshoot;
-      backFlux += shoot * back;
-      const double before = abs3(unshot[best]) * P.area[best];
-      unshot[best] *= 1.0 - s.overshoot;
-      const bool direct = shootEmission != glm::dvec3(0.0);
-      for (const auto& [j, f] : *row) {
-        const glm::dvec3 dH = shoot * (f / P.area[j]);
-        r.H[j] += dH;
-        if (direct) r.Hdirect[j] += shootEmission * (f / P.area[j]);
-        const glm::dvec3 dB = P.reflectance[j] * dH;
-        r.B[j] += dB;
-        unshot[j] += dB;
-      }
-      // Running |unshot| flux: exact for the shooter, an upper bound for receivers (their signs
-      // may differ); the exact value is recomputed after every batch.
-      unshotFlux += abs3(unshot[best]) * P.area[best] - before;
-      for (const auto& [j, f] : *row) unshotFlux += abs3(P.reflectance[j] * shoot * f);
-      r.iterations = it;
-      if (it < 64 || it % 16 == 0) record(it);
-      ++it;
-      if (unshotFlux <= s.tolerance * emitted) break;
+        const PatchId best = batch[bi].second;
+        const FormFactorRow* row = nullptr;
+        double back = 0.0;
+        if (cached[best]) {
+          row = &cache[best];
+          back = cachedBack[best];
+        } else {
+          const size_t k =
+              size_t(std::find(missing.begin(), missing.end(), best) - missing.begin());
+          row = &batchRows[k];
+          back = batchBack[k];
+        }
+        const glm::dvec3 shoot = s.overshoot * unshot[best] * P.area[best];
+        // The emission's share of this shot (all of it at the first shot when w = 1; with
+        // overshooting the geometric series of later shots adds up to it).
+        const glm::dvec3 shootEmission = s.overshoot * unshotEmission[best] * P.area[best];
+        unshotEmission[best] *= 1.0 - s.overshoot;
+        backFlux += shoot * back;
+        const double before = abs3(unshot[best]) * P.area[best];
+        unshot[best] *= 1.0 - s.overshoot;
+        const bool direct = shootEmission != glm::dvec3(0.0);
+        for (const auto& [j, f] : *row) {
+          const glm::dvec3 dH = shoot * (f / P.area[j]);
+          r.H[j] += dH;
+          if (direct) r.Hdirect[j] += shootEmission * (f / P.area[j]);
+          const glm::dvec3 dB = P.reflectance[j] * dH;
+          r.B[j] += dB;
+          unshot[j] += dB;
+        }
+        // Running |unshot| flux: exact for the shooter, an upper bound for receivers (their signs
+        // may differ); the exact value is recomputed after every batch.
+        unshotFlux += abs3(unshot[best]) * P.area[best] - before;
+        for (const auto& [j, f] : *row) unshotFlux += abs3(P.reflectance[j] * shoot * f);
+        r.iterations = it;
+        if (it < 64 || it % 16 == 0) record(it);
+        ++it;
+        if (unshotFlux <= s.tolerance * emitted) break;
       }
       // Recomputed each batch, not only updated incrementally, so rounding never drifts.
       unshotFlux = 0.0;
       for (PatchId i = 0; i < n; ++i) unshotFlux += abs3(unshot[i]) * P.area[i];
       landing = measure(s.absorbableTolerance);
-      if (progress && !progress(size_t(std::min(1.0, std::log(std::max(landing / emitted, 1e-300)) / std::log(s.tolerance)) * 1000), 1000))
+      if (progress && !progress(size_t(std::min(1.0, std::log(std::max(landing / emitted, 1e-300)) /
+                                                         std::log(s.tolerance)) *
+                                       1000),
+                                1000))
         throw Cancelled();
     }
     r.converged = landing <= s.tolerance * emitted;  // exact: every batch ends with a recount
@@ -241,8 +255,9 @@ Radiosity solveProgressive(const Patches& P, FormFactorEngine& engine, const std
   return r;
 }
 
-Radiosity solveGaussSeidel(const Patches& P, const FormFactorMatrix& F, const std::vector<glm::dvec3>& directH,
-                           const SolverSettings& s, const ProgressFn& progress) {
+Radiosity solveGaussSeidel(const Patches& P, const FormFactorMatrix& F,
+                           const std::vector<glm::dvec3>& directH, const SolverSettings& s,
+                           const ProgressFn& progress) {
   const auto t0 = std::chrono::steady_clock::now();
   const size_t n = P.size();
   Radiosity r;
@@ -294,7 +309,10 @@ Radiosity solveGaussSeidel(const Patches& P, const FormFactorMatrix& F, const st
       r.converged = true;
       break;
     }
-    if (progress && !progress(size_t(std::min(1.0, std::log(std::max(r.finalValue, 1e-300)) / std::log(s.tolerance)) * 1000), 1000))
+    if (progress && !progress(size_t(std::min(1.0, std::log(std::max(r.finalValue, 1e-300)) /
+                                                       std::log(s.tolerance)) *
+                                     1000),
+                              1000))
       throw Cancelled();
   }
   // Flux leaving patch i is A_i B_i; the row's back share of it hits black backs.

@@ -8,10 +8,9 @@
 // direct irradiance H0 of punctual lights. Gives: B and H per patch, the history, and energy.
 #pragma once
 #include <cstdint>
+#include <glm/glm.hpp>
 #include <string>
 #include <vector>
-
-#include <glm/glm.hpp>
 
 #include "hemicube/hemicube.h"
 
@@ -45,11 +44,11 @@ struct HistoryPoint {
 };
 
 struct Energy {
-  glm::dvec3 emitted{0.0};    // sum A E, plus the direct punctual irradiance sum A H0
-  glm::dvec3 absorbed{0.0};   // sum A (1 - rho) H, plus what the backs of surfaces absorbed
+  glm::dvec3 emitted{0.0};            // sum A E, plus the direct punctual irradiance sum A H0
+  glm::dvec3 absorbed{0.0};           // sum A (1 - rho) H, plus what the backs of surfaces absorbed
   glm::dvec3 absorbedBackFaces{0.0};  // the part of `absorbed` that hit single-sided backs
-  glm::dvec3 unshot{0.0};     // progressive: still waiting to be shot (0 for Gauss-Seidel)
-  glm::dvec3 escaped{0.0};    // emitted - absorbed - unshot: left an open scene
+  glm::dvec3 unshot{0.0};             // progressive: still waiting to be shot (0 for Gauss-Seidel)
+  glm::dvec3 escaped{0.0};            // emitted - absorbed - unshot: left an open scene
 };
 
 struct Radiosity {
@@ -61,7 +60,7 @@ struct Radiosity {
   std::vector<glm::dvec3> Hdirect;
   uint64_t iterations = 0;
   bool converged = false;
-  double finalValue = 0.0;  // unshot fraction or residual at the end
+  double finalValue = 0.0;        // unshot fraction or residual at the end
   double absorbableUnshot = 0.0;  // progressive: unshot flux that can still land, / emitted
   std::vector<HistoryPoint> history;
   double seconds = 0.0;
@@ -83,7 +82,5 @@ Radiosity solveGaussSeidel(const Patches& patches, const FormFactorMatrix& F,
 // Bytes the full matrix may take for n patches (dense upper bound), and the default limit.
 double matrixBytesUpperBound(size_t n);
 double defaultMatrixMemoryLimit();
-
-
 
 }  // namespace baker

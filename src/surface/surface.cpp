@@ -34,7 +34,8 @@ struct CellKey {
 // the origin (1000 km at a 10 um weld tolerance is 1e11 cells) overflow a signed product.
 struct CellHash {
   size_t operator()(const CellKey& k) const {
-    return size_t(uint64_t(k.x) * 73856093u) ^ size_t(uint64_t(k.y) * 19349663u) ^ size_t(uint64_t(k.z) * 83492791u);
+    return size_t(uint64_t(k.x) * 73856093u) ^ size_t(uint64_t(k.y) * 19349663u) ^
+           size_t(uint64_t(k.z) * 83492791u);
   }
 };
 
@@ -103,7 +104,8 @@ void countEdges(const Level& level, const std::vector<uint32_t>& vertexOf, uint6
       ++stats->boundaryEdges;
       if (stats->openEdgeSamples.size() < 8) {
         const auto h = mesh.halfedge_handle(e, 0);
-        const size_t a = size_t(mesh.from_vertex_handle(h).idx()), b = size_t(mesh.to_vertex_handle(h).idx());
+        const size_t a = size_t(mesh.from_vertex_handle(h).idx()),
+                     b = size_t(mesh.to_vertex_handle(h).idx());
         stats->openEdgeSamples.push_back(0.5 * (position[a] + position[b]));
       }
     }
@@ -119,7 +121,8 @@ Surfaces buildSurfaces(const Level& level) {
   st.planeTolerance = std::max(eps::kCoplanarDistanceRelative * L, 10.0 * st.weldTolerance);
   st.angleTolerance = eps::kCoplanarAngle;
   st.levelVertices = level.cornerPosition.size();
-  const std::vector<uint32_t> vertexOf = weld(level.cornerPosition, st.weldTolerance, &st.weldedVertices);
+  const std::vector<uint32_t> vertexOf =
+      weld(level.cornerPosition, st.weldTolerance, &st.weldedVertices);
   countEdges(level, vertexOf, st.weldedVertices, &st);
 
   // Surface triangles: each level triangle, plus its reversed copy when doubleSided.
@@ -134,7 +137,8 @@ Surfaces buildSurfaces(const Level& level) {
   std::vector<glm::dvec3> normal(all.size());
   std::vector<double> area(all.size());
   for (size_t i = 0; i < all.size(); ++i) {
-    const glm::dvec3 a = scratch.corner(level, uint32_t(i), 0), b = scratch.corner(level, uint32_t(i), 1),
+    const glm::dvec3 a = scratch.corner(level, uint32_t(i), 0),
+                     b = scratch.corner(level, uint32_t(i), 1),
                      c = scratch.corner(level, uint32_t(i), 2);
     const glm::dvec3 n = glm::cross(b - a, c - a);
     area[i] = 0.5 * glm::length(n);
@@ -176,13 +180,15 @@ Surfaces buildSurfaces(const Level& level) {
           const uint32_t cand = vtList[j];
           if (surfaceOf[cand] != kInvalidId) continue;
           const TriangleId ct = all[cand].levelTriangle;
-          if (all[cand].back != all[seed].back || level.triangleNode[ct] != level.triangleNode[lt] ||
+          if (all[cand].back != all[seed].back ||
+              level.triangleNode[ct] != level.triangleNode[lt] ||
               level.triangleMaterial[ct] != level.triangleMaterial[lt] ||
               glm::dot(normal[cand], n0) < cosTol)
             continue;
           bool onPlane = true;
           for (int q = 0; q < 3 && onPlane; ++q)
-            onPlane = std::abs(glm::dot(n0, scratch.corner(level, cand, q)) - d0) <= st.planeTolerance;
+            onPlane =
+                std::abs(glm::dot(n0, scratch.corner(level, cand, q)) - d0) <= st.planeTolerance;
           if (!onPlane) continue;
           surfaceOf[cand] = sid;
           queue.push_back(cand);
@@ -202,7 +208,8 @@ Surfaces buildSurfaces(const Level& level) {
       out.triangles.push_back(all[m]);
       nsum += area[m] * normal[m];
       const glm::dvec3 cen = (scratch.corner(level, m, 0) + scratch.corner(level, m, 1) +
-                              scratch.corner(level, m, 2)) / 3.0;
+                              scratch.corner(level, m, 2)) /
+                             3.0;
       csum += area[m] * cen;
       s.area += area[m];
     }

@@ -6,9 +6,8 @@
 // triangle, or its reversed copy for the back of a doubleSided material.
 #pragma once
 #include <cstdint>
-#include <vector>
-
 #include <glm/glm.hpp>
+#include <vector>
 
 #include "level/level.h"
 
@@ -46,7 +45,8 @@ struct SurfaceStats {
   uint64_t levelVertices = 0;   // triangle corners in
   uint64_t weldedVertices = 0;  // distinct vertices after welding
   uint64_t boundaryEdges = 0;   // edges with one triangle (open edges, T-junction edges)
-  uint64_t nonManifoldFaces = 0;  // triangles refused by OpenMesh: on an edge with two others already
+  uint64_t nonManifoldFaces =
+      0;  // triangles refused by OpenMesh: on an edge with two others already
   double weldTolerance = 0.0, planeTolerance = 0.0, angleTolerance = 0.0;  // as used
   std::vector<glm::dvec3> openEdgeSamples;  // midpoints of the first 8 open edges (leaks)
 };
