@@ -65,7 +65,14 @@ add_library(baker_core STATIC
   src/hemicube/osmesa.cpp
   src/hemicube/raycast.cpp
   src/solver/solver.cpp
-  src/solver/punctual.cpp
+  src/light/punctual.cpp
+  src/light/emitter.cpp
+  src/light/sources.cpp
+  src/common/contour.cpp
+  src/patch/sampling.cpp
+  src/plan/plan.cpp
+  src/pipeline/pipeline.cpp
+  src/app/report.cpp
   src/bspray/occluder.cpp
   src/bspray/embree_occluder.cpp
   src/bspray/bsp.cpp
@@ -78,6 +85,11 @@ add_library(baker_core STATIC
   src/app/sweep.cpp
   src/common/atomic_file.cpp
   src/lightmap/lightmap.cpp
+  src/lightmap/layout.cpp
+  src/lightmap/field.cpp
+  src/lightmap/texels.cpp
+  src/lightmap/dilate.cpp
+  src/lightmap/atlas.cpp
   src/lightmap/outputs.cpp
   src/lightmap/preview.cpp
 )

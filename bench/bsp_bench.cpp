@@ -9,6 +9,7 @@
 
 #include "bspray/bsp.h"
 #include "bspray/portals.h"
+#include "light/light.h"
 #include "scenes.h"
 
 using namespace baker;
@@ -55,7 +56,7 @@ void run(const char* name, const TestScene& s, int N) {
       lit.lights.push_back(l);
       break;
     }
-    const Reachability r = findReachable(lit, s.patches, bsp);
+    const Reachability r = findReachable(lit, s.patches, bsp, lightPoints(lit));
     std::printf(
         "portals: %lu empty leaves, %lu portals, %lu regions (%lu lit), %lu unreachable patches, "
         "%.4f s (%zu patches)\n",

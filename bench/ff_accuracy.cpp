@@ -25,9 +25,8 @@ struct Case {
 };
 
 void row(const Case& c, FormFactorSettings fs, const char* label) {
-  fs.threads = 1;
   const double t0 = now();
-  auto F = nodeFormFactors(c.scene, fs);
+  auto F = nodeFormFactors(c.scene, fs, 1);  // one thread: ms per hemicube
   const double dt = now() - t0;
   const double perHemicube = dt / double(c.scene.patches.size()) * 1e3;
   std::printf("| %s | %s | %d | %s | %d | %.6f | %+.2e | %.3f | %.3f |\n", c.name, label,
@@ -96,9 +95,8 @@ int main(int argc, char** argv) {
       FormFactorSettings fs;
       fs.resolution = res;
       fs.samples = samples;
-      fs.threads = 1;
       const double t1 = now();
-      auto F = nodeFormFactors(room, fs);
+      auto F = nodeFormFactors(room, fs, 1);
       const double dt = now() - t1;
       double worst = 0;
       for (size_t I = 0; I < F.size(); ++I)

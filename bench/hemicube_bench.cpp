@@ -23,8 +23,7 @@ void hemicube(benchmark::State& state, FormFactorMethod method, double patchSize
   FormFactorSettings fs;
   fs.method = method;
   fs.resolution = int(state.range(0));
-  fs.threads = 1;
-  auto engine = makeFormFactorEngine(s.patches, fs, s.level.size());
+  auto engine = makeFormFactorEngine(s.patches, fs, s.level.size(), 1);
   FormFactorRow row;
   PatchId i = 0;
   for (auto _ : state) {

@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Compares two bakes (or two `--json` reports) for a behaviour-preserving change.
 
-Usage: scripts/diff_bakes.py BEFORE AFTER
+Usage: scripts/diff_bakes.py [--ignore KEY]... BEFORE AFTER
 BEFORE and AFTER are both output directories of `baker bake -o`, or both JSON files (a bake,
 compare, sweep or info report). PNG and .glb files must be byte-identical, EXR pixels identical (idiff -fail 0); JSON must be equal
 in every value except wall-clock times, which no two runs share. Prints one line per file and
@@ -69,9 +69,13 @@ def compare_pixels(a, b, name):
 
 
 def main():
-    if len(sys.argv) != 3:
+    args = sys.argv[1:]
+    while len(args) > 2 and args[0] == "--ignore":
+        TIME_KEYS.add(args[1])  # a top-level or nested key left out, e.g. plan texts
+        args = args[2:]
+    if len(args) != 2:
         sys.exit(__doc__)
-    before, after = sys.argv[1:]
+    before, after = args
     ok = True
     if os.path.isfile(before):
         ok = compare_json(before, after, os.path.basename(before))

@@ -13,7 +13,7 @@
 #include "bspray/portals.h"
 #include "common/error.h"
 #include "ff_util.h"
-#include "solver/punctual.h"
+#include "light/light.h"
 #include "solver/solver.h"
 
 using namespace baker;
@@ -258,7 +258,8 @@ TEST(Portals, OneRoomWithSolidsInsideIsOneRegion) {
   GltfBuilder b = sealedRoom();
   b.addPointLight("lamp", {2.0, 2.0, 2.0}, 10.0);
   const TestScene s = makeScene(b, 0.5);
-  const Reachability r = findReachable(s.level, s.patches, buildSolidBsp(s.level, s.surfaces));
+  const Reachability r =
+      findReachable(s.level, s.patches, buildSolidBsp(s.level, s.surfaces), lightPoints(s.level));
   ASSERT_TRUE(r.decided) << r.reason;
   EXPECT_EQ(r.regions, 1u) << r.reason;
   EXPECT_EQ(r.litRegions, 1u);
@@ -277,7 +278,8 @@ TEST(Portals, SealedRoomsAreSeparateRegionsAndADoorwayJoinsThem) {
     b.addPointLight("lamp", {1.5, 1.5, 1.5}, 10.0);
     const TestScene s = makeScene(b, 0.5);
     ASSERT_TRUE(checkClosed(s.surfaces).closed);
-    const Reachability r = findReachable(s.level, s.patches, buildSolidBsp(s.level, s.surfaces));
+    const Reachability r =
+        findReachable(s.level, s.patches, buildSolidBsp(s.level, s.surfaces), lightPoints(s.level));
     ASSERT_TRUE(r.decided) << r.reason;
     EXPECT_EQ(r.regions, doorway ? 1u : 2u) << r.reason;
     EXPECT_EQ(r.litRegions, 1u);
@@ -296,7 +298,8 @@ TEST(Portals, EveryLightSourceSeedsItsRegionAndDirectionalLightsDecideNothing) {
   two.addPointLight("west", {1.5, 1.5, 1.5}, 10.0);
   two.addPointLight("east", {5.5, 1.5, 1.5}, 10.0);
   TestScene s = makeScene(two, 0.5);
-  Reachability r = findReachable(s.level, s.patches, buildSolidBsp(s.level, s.surfaces));
+  Reachability r =
+      findReachable(s.level, s.patches, buildSolidBsp(s.level, s.surfaces), lightPoints(s.level));
   EXPECT_EQ(r.litRegions, 2u);
   EXPECT_EQ(r.unreachablePatches, 0u);
 
@@ -309,7 +312,7 @@ TEST(Portals, EveryLightSourceSeedsItsRegionAndDirectionalLightsDecideNothing) {
   cube.translation = {5.4, 1.4, 1.0};
   panel.addMesh(cube);
   s = makeScene(panel, 0.5);
-  r = findReachable(s.level, s.patches, buildSolidBsp(s.level, s.surfaces));
+  r = findReachable(s.level, s.patches, buildSolidBsp(s.level, s.surfaces), lightPoints(s.level));
   ASSERT_TRUE(r.decided) << r.reason;
   EXPECT_EQ(r.regions, 2u);
   EXPECT_EQ(r.litRegions, 1u);
@@ -321,7 +324,7 @@ TEST(Portals, EveryLightSourceSeedsItsRegionAndDirectionalLightsDecideNothing) {
   sun.addPointLight("west", {1.5, 1.5, 1.5}, 10.0);
   s = makeScene(sun, 0.5);
   s.level.lights.push_back({"sun", LightType::Directional});
-  r = findReachable(s.level, s.patches, buildSolidBsp(s.level, s.surfaces));
+  r = findReachable(s.level, s.patches, buildSolidBsp(s.level, s.surfaces), lightPoints(s.level));
   EXPECT_FALSE(r.decided);
   EXPECT_NE(r.reason.find("directional"), std::string::npos) << r.reason;
   EXPECT_EQ(std::count(r.reachable.begin(), r.reachable.end(), 1), long(s.patches.size()));
@@ -360,10 +363,11 @@ TEST(Portals, UnreachablePatchesReceiveNothingInTheFullSolution) {
     if (!checkClosed(s.surfaces).closed) continue;
     ++closedLevels;
     EmbreeOccluder occ(s.patches, s.level.size());
-    const Reachability r = findReachable(s.level, s.patches, buildSolidBsp(s.level, s.surfaces));
+    const Reachability r =
+        findReachable(s.level, s.patches, buildSolidBsp(s.level, s.surfaces), lightPoints(s.level));
     ASSERT_TRUE(r.decided) << r.reason;
     withDark += r.unreachablePatches > 0;
-    const auto H0 = directPunctualIrradiance(s.level, s.patches, occ, 1, 0);
+    const auto H0 = patchDirectIrradiance(s.level, s.patches, occ, 1, 0);
     auto engine = makeFormFactorEngine(s.patches, FormFactorSettings{}, s.level.size());
     SolverSettings ss;
     ss.tolerance = 1e-9;
@@ -395,7 +399,8 @@ TEST(Portals, RegionsDoNotDependOnScaleOrPosition) {
         "lamp", glm::dvec3(1.5, 1.5, 1.5) * double(cell) + glm::dvec3(shift, shift, -shift), 10.0);
     const TestScene s = makeScene(b, 0.5 * cell);
     ASSERT_TRUE(checkClosed(s.surfaces).closed);
-    const Reachability r = findReachable(s.level, s.patches, buildSolidBsp(s.level, s.surfaces));
+    const Reachability r =
+        findReachable(s.level, s.patches, buildSolidBsp(s.level, s.surfaces), lightPoints(s.level));
     ASSERT_TRUE(r.decided) << r.reason;
     EXPECT_EQ(r.regions, 2u);
     EXPECT_EQ(r.litRegions, 1u);

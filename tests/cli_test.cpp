@@ -85,6 +85,11 @@ TEST(Cli, ExitCodesAndErrorFormat) {
 
   CliRun absurd = run({"info", cornell(), "--patch-size", "1e-8"});
   EXPECT_EQ(absurd.code, 4) << absurd.err;
+  // Library messages name settings; the CLI names the flag that sets each.
+  EXPECT_NE(absurd.err.find("use a larger --patch-size"), std::string::npos) << absurd.err;
+  CliRun samples = run({"bake", cornell(), "--samples", "3", "--quiet"});
+  EXPECT_EQ(samples.code, 2);
+  EXPECT_EQ(samples.err.rfind("baker: error: --samples 3 must be a square", 0), 0u) << samples.err;
 
   CliRun help = run({"info", "--help"});
   EXPECT_EQ(help.code, 0);

@@ -101,8 +101,9 @@ inline TestScene makeScene(const GltfBuilder& b, double patchSize, double maxRef
 }
 
 inline std::vector<std::vector<double>> nodeFormFactors(const TestScene& s,
-                                                        const FormFactorSettings& fs) {
-  FormFactorMatrix m = computeFormFactorMatrix(s.patches, fs, s.level.size());
+                                                        const FormFactorSettings& fs,
+                                                        unsigned threads = 0) {
+  FormFactorMatrix m = computeFormFactorMatrix(s.patches, fs, s.level.size(), threads);
   return nodeMatrix(s.patches, m, s.level.nodes.size());
 }
 

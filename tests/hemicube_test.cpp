@@ -14,6 +14,7 @@
 
 #include <cmath>
 
+#include "common/contour.h"
 #include "common/error.h"
 #include "ff_util.h"
 
@@ -334,11 +335,9 @@ TEST(Hemicube, ResultsDoNotDependOnThreadsOrPlacement) {
   b.addMesh(quadXY("shelf", {0.3f, 0.3f}, {1.1f, 0.8f}, 0.6f, true, -1));
   TestScene s = makeScene(b, 0.2);
   FormFactorSettings one = hemicube(64), two = hemicube(64);
-  one.threads = 1;
-  two.threads = 2;
   one.rotate = two.rotate = true;
-  FormFactorMatrix a = computeFormFactorMatrix(s.patches, one, s.level.size());
-  FormFactorMatrix c = computeFormFactorMatrix(s.patches, two, s.level.size());
+  FormFactorMatrix a = computeFormFactorMatrix(s.patches, one, s.level.size(), 1);
+  FormFactorMatrix c = computeFormFactorMatrix(s.patches, two, s.level.size(), 2);
   EXPECT_EQ(a.columns, c.columns);
   EXPECT_EQ(a.values, c.values);  // bitwise: rows are computed independently per patch
 }

@@ -14,7 +14,7 @@
 #include "bspray/occluder.h"
 #include "bspray/portals.h"
 #include "ff_util.h"
-#include "solver/punctual.h"
+#include "light/light.h"
 #include "solver/solver.h"
 
 using namespace baker;
@@ -25,7 +25,7 @@ namespace {
 struct Baked {
   TestScene scene;
   Radiosity solution;
-  LightmapSplit split;
+  DirectSplit split;
   Lightmaps maps;
 };
 
@@ -35,15 +35,16 @@ Baked bake(TestScene scene, LightmapSettings ls) {
   Baked b{std::move(scene), {}, {}, {}};
   const TestScene& s = b.scene;
   EmbreeOccluder occ(s.patches, s.level.size());
-  const auto H0 = directPunctualIrradiance(s.level, s.patches, occ, 1, 0);
-  b.split = chooseLightmapSplit(s.level, s.surfaces, s.patches, ls);
+  const auto H0 = patchDirectIrradiance(s.level, s.patches, occ, 1, 0);
+  b.split =
+      chooseDirectSplit(s.level, s.surfaces, s.patches, ls.texelEmitterBudget, ls.emitterPoints);
   FormFactorSettings fs;
   auto engine = makeFormFactorEngine(s.patches, fs, s.level.size());
   SolverSettings ss;
   ss.tolerance = 1e-6;
   ss.directEmitters = b.split.texelEmitter;
   b.solution = solveProgressive(s.patches, *engine, H0, ss);
-  b.maps = bakeLightmaps(s.level, s.surfaces, s.patches, b.solution, occ, b.split, ls);
+  b.maps = bakeLightmaps(s.level, s.surfaces, s.patches, b.solution, occ, b.split, {}, ls);
   return b;
 }
 
@@ -422,7 +423,7 @@ TEST(Lightmaps, NoLightLeaksThroughAWallWithEitherShadowMethod) {
       occ = std::make_unique<EmbreeOccluder>(r.scene.patches, r.scene.level.size());
     }
     const Lightmaps maps = bakeLightmaps(r.scene.level, r.scene.surfaces, r.scene.patches,
-                                         r.solution, *occ, r.split, ls);
+                                         r.solution, *occ, r.split, {}, ls);
     double litA = 0.0;
     for (SurfaceId s = 0; s < maps.surfaces.size(); ++s) {
       const std::string& node = r.scene.level.nodes[r.scene.surfaces.surfaces[s].node].name;
@@ -451,19 +452,20 @@ TEST(Lightmaps, SourcesInOtherSealedRegionsAreNotTracedAndChangeNoTexel) {
   ls.texelSize = 0.02;
   Baked r = bake(scene, ls);
   BspOccluder occ(buildSolidBsp(r.scene.level, r.scene.surfaces));
-  const Reachability reach = findReachable(r.scene.level, r.scene.patches, occ.tree());
+  const Reachability reach =
+      findReachable(r.scene.level, r.scene.patches, occ.tree(), lightPoints(r.scene.level));
   ASSERT_TRUE(reach.decided) << reach.reason;
   EXPECT_EQ(reach.regions, 2u);
   EXPECT_EQ(reach.litRegions, 2u);
   EXPECT_EQ(reach.unreachablePatches, 0u);
-  const Lightmaps all =
-      bakeLightmaps(r.scene.level, r.scene.surfaces, r.scene.patches, r.solution, occ, r.split, ls);
-  LightmapSplit bounded = r.split;
-  bounded.surfaceRegions = surfaceRegions(r.scene.patches, reach);
-  bounded.patchRegions = reach.patchRegions;
-  bounded.lightRegions = reach.lightRegions;
-  const Lightmaps fewer =
-      bakeLightmaps(r.scene.level, r.scene.surfaces, r.scene.patches, r.solution, occ, bounded, ls);
+  const Lightmaps all = bakeLightmaps(r.scene.level, r.scene.surfaces, r.scene.patches, r.solution,
+                                      occ, r.split, {}, ls);
+  SourceRegions bounded;
+  bounded.surface = surfaceRegions(r.scene.patches, reach);
+  bounded.patch = reach.patchRegions;
+  bounded.light = reach.lightRegions;
+  const Lightmaps fewer = bakeLightmaps(r.scene.level, r.scene.surfaces, r.scene.patches,
+                                        r.solution, occ, r.split, bounded, ls);
   ASSERT_EQ(all.H.size(), fewer.H.size());
   for (size_t t = 0; t < all.H.size(); ++t) ASSERT_EQ(all.H[t], fewer.H[t]) << "texel " << t;
   EXPECT_LT(fewer.shadowRays, all.shadowRays);
@@ -549,12 +551,12 @@ TEST(Lightmaps, ConvexRoomNeedsNoShadowRaysAndGivesTheSameTexels) {
   inward("east", {{X, 0, 0}, {X, Y, 0}, {X, Y, Z}, {X, 0, Z}}, grey);
   b.addPointLight("bulb", {0.7, 0.4, 0.6}, 3.0);
   TestScene scene = makeScene(b, 0.25);
-  ASSERT_TRUE(nothingCanShadow(scene.level, scene.surfaces, 1e-9));
+  ASSERT_TRUE(nothingCanShadow(scene.level, scene.surfaces, lightPoints(scene.level), 1e-9));
   LightmapSettings ls;
   ls.texelSize = 0.05;
   Baked r = bake(scene, ls);  // traced with Embree
   const Lightmaps clear = bakeLightmaps(r.scene.level, r.scene.surfaces, r.scene.patches,
-                                        r.solution, NoOccluder(), r.split, ls);
+                                        r.solution, NoOccluder(), r.split, {}, ls);
   EXPECT_GT(r.maps.shadowRays, 100000u);
   EXPECT_EQ(clear.shadowRays, 0u);
   ASSERT_EQ(clear.H.size(), r.maps.H.size());
@@ -563,7 +565,8 @@ TEST(Lightmaps, ConvexRoomNeedsNoShadowRaysAndGivesTheSameTexels) {
   MeshSpec box = boxMesh("box", 0.2f, 0.0f, 0.3f, grey);
   box.translation = {1.0, 0.75, 0.0};
   b.addMesh(box);
-  EXPECT_FALSE(nothingCanShadow(makeScene(b, 0.25).level, makeScene(b, 0.25).surfaces, 1e-9));
+  const TestScene blocked = makeScene(b, 0.25);
+  EXPECT_FALSE(nothingCanShadow(blocked.level, blocked.surfaces, lightPoints(blocked.level), 1e-9));
 }
 
 TEST(Lightmaps, EmittersLeftToThePatchSolutionGiveTheSameLightOnAverage) {

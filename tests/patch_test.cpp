@@ -210,7 +210,8 @@ TEST(Patches, AbsurdPatchSizeIsRefusedBeforeAllocating) {
     FAIL() << "no error";
   } catch (const ComputeError& e) {
     EXPECT_EQ(e.code(), ExitCode::CannotCompute);
-    EXPECT_NE(std::string(e.what()).find("--patch-size"), std::string::npos);
+    // The library names the setting; the CLI turns it into --patch-size (cli_test ExitCodes...).
+    EXPECT_NE(std::string(e.what()).find(settingName("patch_size")), std::string::npos);
   }
 }
 

@@ -5,56 +5,67 @@
 #include <fmt/format.h>
 
 #include <CLI/CLI.hpp>
+#include <algorithm>
 #include <cmath>
 #include <iostream>
+#include <set>
 
 #include "app/bake.h"
+#include "app/info.h"
 #include "app/progress.h"
-#include "app/scene.h"
 #include "common/error.h"
 #include "hemicube/hemicube.h"
+#include "pipeline/pipeline.h"
 
 namespace baker {
 namespace {
 
+// Defaults are the library's own (its settings structs); the CLI restates none of them.
+const PatchSettings kPatch;
+const FormFactorSettings kFormFactors;
+const SolverSettings kSolver;
+const LightmapSettings kLightmap;
+const OutputSettings kOutput;
+
 struct Options {
   std::string level;
-  double patchSize = 0.0;
-  double maxReflectance = 0.99;
+  double patchSize = kPatch.patchSize;
+  double maxReflectance = kPatch.maxReflectance;
   bool json = false;
   bool quiet = false;
-  std::string method = "hemicube";
-  int hemicubeRes = 128;
+  std::string method = toString(kFormFactors.method);
+  int hemicubeRes = kFormFactors.resolution;
   int samples = 0;  // 0: the method's default (1 hemicube; 4 = 2 x 2 points for raycast)
-  bool rotate = false;
-  uint64_t seed = 1;
+  bool rotate = kFormFactors.rotate;
+  uint64_t seed = kFormFactors.seed;
   unsigned threads = 0;
-  std::string solver = "progressive";
-  double tolerance = 1e-3;
-  uint64_t maxIterations = 0;
-  bool noAmbient = false;
-  double overshoot = 1.0;
-  std::string shadows = "auto";
+  std::string solver = toString(kSolver.method);
+  double tolerance = kSolver.tolerance;
+  uint64_t maxIterations = kSolver.maxIterations;
+  bool noAmbient = !kSolver.ambient;
+  double overshoot = kSolver.overshoot;
+  std::string shadows = toString(ShadowMethod::Auto);
   std::string saveBsp, loadBsp;
   bool simulateAll = false;
   double maxMatrixMemoryGB = 0.0;
   std::string outDir;
-  double texelSize = 0.0;
-  int supersample = 1;
-  int padding = 1;
-  int maxLightmapSize = 1024;
-  int atlasSize = 0;
-  int emitterPoints = 4;
-  double exposure = 0.0;
-  bool perSurface = false;
+  double texelSize = kLightmap.texelSize;
+  int supersample = kLightmap.supersample;
+  int padding = kLightmap.padding;
+  int maxLightmapSize = kLightmap.maxSize;
+  int atlasSize = kLightmap.atlasSize;
+  int emitterPoints = kLightmap.emitterPoints;
+  double exposure = kOutput.exposure;
+  bool perSurface = kOutput.perSurface;
   bool noLightmaps = false;
   std::vector<std::string> vary;
   std::string quality = "production";
-  double patchesPerLevel = 1000, texelsPerLevel = 131072;
+  double patchesPerLevel = kPatch.patchesPerLevel, texelsPerLevel = kLightmap.texelsPerLevel;
 };
 
 // --quality presets (docs/measurements.md, "Presets", shows the sweeps they come from). A
-// preset sets the defaults; an option given on the command line still wins.
+// preset sets the defaults; an option given on the command line still wins. "production" is the
+// library's defaults.
 struct Preset {
   const char* name;
   double patchesPerLevel;
@@ -62,9 +73,11 @@ struct Preset {
   double tolerance, texelsPerLevel;
   int supersample, emitterPoints;
 };
-constexpr Preset kPresets[] = {{"preview", 250, 64, 1e-2, 32768, 1, 4},
-                               {"production", 1000, 128, 1e-3, 131072, 1, 4},
-                               {"reference", 8000, 256, 1e-5, 524288, 2, 16}};
+const Preset kPresets[] = {
+    {"preview", 250, 64, 1e-2, 32768, 1, 4},
+    {"production", kPatch.patchesPerLevel, kFormFactors.resolution, kSolver.tolerance,
+     kLightmap.texelsPerLevel, kLightmap.supersample, kLightmap.emitterPoints},
+    {"reference", 8000, 256, 1e-5, 524288, 2, 16}};
 
 void applyQuality(Options& o, const CLI::App* cmd) {
   const Preset* p = nullptr;
@@ -144,13 +157,12 @@ FormFactorSettings formFactorSettings(const Options& o) {
   FormFactorSettings fs;
   fs.method = parseFormFactorMethod(o.method);
   if (o.hemicubeRes % 2 != 0)
-    throw UsageError(fmt::format("--hemicube-res {} must be even", o.hemicubeRes));
+    throw SettingError("hemicube_res", fmt::format("{} must be even", o.hemicubeRes));
   fs.resolution = o.hemicubeRes;
   fs.samples = o.samples > 0 ? o.samples : (fs.method == FormFactorMethod::Raycast ? 4 : 1);
   subSampleGrid(fs.samples);
   fs.rotate = o.rotate;
   fs.seed = o.seed;
-  fs.threads = o.threads;
   return fs;
 }
 
@@ -253,12 +265,11 @@ BakeSettings bakeSettings(const Options& o) {
   b.solver.maxIterations = o.maxIterations;
   b.solver.ambient = !o.noAmbient;
   b.solver.overshoot = o.overshoot;
-  b.shadows = o.shadows;
+  b.shadows = parseShadowMethod(o.shadows);
   b.saveBsp = o.saveBsp;
   b.simulateAll = o.simulateAll;
   b.loadBsp = o.loadBsp;
   b.solver.maxMatrixBytes = o.maxMatrixMemoryGB * 1e9;
-  b.quiet = o.quiet;
   b.lightmaps = !o.noLightmaps;
   b.lightmap.texelSize = o.texelSize;
   b.lightmap.texelsPerLevel = o.texelsPerLevel;
@@ -267,73 +278,163 @@ BakeSettings bakeSettings(const Options& o) {
   b.lightmap.maxSize = o.maxLightmapSize;
   b.lightmap.atlasSize = o.atlasSize;
   b.lightmap.emitterPoints = o.emitterPoints;
-  b.exposure = o.exposure;
-  b.perSurface = o.perSurface;
+  b.output.exposure = o.exposure;
+  b.output.perSurface = o.perSurface;
   b.quality = o.quality;
   return b;
 }
 
-void printWarnings(const Scene& scene, const Options& o, std::ostream& err) {
-  if (o.quiet) return;
-  for (const std::string& w : scene.warnings)
-    err << "baker: warning: " << scene.level.path << ": " << w << "\n";
-}
+// Library text names settings by their report keys in backticks (error.h settingName); the
+// user sees the flag that sets each: `texel_size` -> --texel-size, where baker has that flag.
+struct FlagNames {
+  std::set<std::string> flags;  // every long option of every command, "--texel-size"
+  std::string operator()(const std::string& text) const {
+    std::string out;
+    size_t at = 0;
+    for (size_t open; (open = text.find('`', at)) != std::string::npos;) {
+      const size_t close = text.find('`', open + 1);
+      if (close == std::string::npos) break;
+      std::string flag = "--" + text.substr(open + 1, close - open - 1);
+      std::replace(flag.begin(), flag.end(), '_', '-');
+      out += text.substr(at, open - at);
+      out += flags.count(flag) ? flag : text.substr(open + 1, close - open - 1);
+      at = close + 1;
+    }
+    return out + text.substr(at);
+  }
+};
 
-int runInfo(const Options& o, std::ostream& out, std::ostream& err) {
+// Everything a command's run needs from the terminal: progress bars, warnings with flags.
+struct Terminal {
+  std::ostream& err;
+  const FlagNames& names;
+  bool quiet;
+  std::string level;
+  PhaseBars bars{err, !quiet};
+  RunContext context(unsigned threads) {
+    RunContext ctx;
+    ctx.threads = threads;
+    ctx.progress = [this](const char* phase, size_t done, size_t total) {
+      return bars.update(phase, done, total);
+    };
+    ctx.warn = [this](const std::string& w) {
+      if (!quiet) err << "baker: warning: " << level << ": " << names(w) << "\n";
+    };
+    return ctx;
+  }
+};
+
+int runInfo(const Options& o, Terminal& term, std::ostream& out) {
   Scene scene = prepareScene(o.level, patchSettings(o));
-  printWarnings(scene, o, err);
+  const RunContext ctx = term.context(o.threads);
+  for (const std::string& w : scene.warnings) ctx.warning(w);
   printInfo(scene, o.json, out);
   return 0;
 }
 
-int runFormFactors(const Options& o, std::ostream& out, std::ostream& err) {
+int runFormFactors(const Options& o, Terminal& term, std::ostream& out) {
   const FormFactorSettings fs = formFactorSettings(o);  // usage errors before any work
   Scene scene = prepareScene(o.level, patchSettings(o));
-  printWarnings(scene, o, err);
-  ProgressBar bar(err, "form factors", !o.quiet);
-  FormFactorMatrix m =
-      computeFormFactorMatrix(scene.patches, fs, scene.level.size(), bar.callback());
-  bar.finish();
+  const RunContext ctx = term.context(o.threads);
+  for (const std::string& w : scene.warnings) ctx.warning(w);
+  FormFactorMatrix m = computeFormFactorMatrix(scene.patches, fs, scene.level.size(), ctx.threads,
+                                               ctx.phase("form factors"));
+  term.bars.finish();
   printFormFactors(scene, fs, m, o.json, out);
   return 0;
 }
 
-int runBakeCmd(const Options& o, std::ostream& out, std::ostream& err) {
-  const nlohmann::json report = runBake(bakeSettings(o), err);
-  if (o.json)
+// A report as JSON, or its summary and what was written.
+void printReport(const Options& o, const nlohmann::json& report, bool isBake, std::ostream& out) {
+  if (o.json) {
     out << report.dump(2) << "\n";
-  else {
-    printBakeSummary(report, out);
-    if (o.outDir.empty())
-      out << "nothing written: give -o OUTDIR for the lightmaps, baked.glb, preview.png and "
-             "report.json\n";
-    else if (report.contains("lightmaps") && report["lightmaps"].contains("files"))
-      out << "wrote " << o.outDir
-          << "/: preview.png (look here first), baked.glb (open in any glTF viewer), "
-          << report["lightmaps"]["pages"].get<int>()
-          << " atlas page(s) lightmap_N.exr/.png, report.json\n";
-    else
-      out << "wrote " << o.outDir << "/report.json\n";
+    return;
   }
-  return 0;
-}
-
-int runCompareCmd(const Options& o, std::ostream& out, std::ostream& err) {
-  const nlohmann::json report = runCompare(bakeSettings(o), err);
-  if (o.json)
-    out << report.dump(2) << "\n";
-  else {
+  if (!isBake) {
     printCompareSummary(report, out);
     if (!o.outDir.empty())
       out << "wrote " << o.outDir << "/report.json and " << o.outDir << "/convergence.svg\n";
+    return;
   }
+  printBakeSummary(report, out);
+  if (o.outDir.empty())
+    out << "nothing written: give -o OUTDIR for the lightmaps, baked.glb, preview.png and "
+           "report.json\n";
+  else if (report.contains("lightmaps") && report["lightmaps"].contains("files"))
+    out << "wrote " << o.outDir
+        << "/: preview.png (look here first), baked.glb (open in any glTF viewer), "
+        << report["lightmaps"]["pages"].get<int>()
+        << " atlas page(s) lightmap_N.exr/.png, report.json\n";
+  else
+    out << "wrote " << o.outDir << "/report.json\n";
+}
+
+int runBakeCmd(const Options& o, Terminal& term, std::ostream& out, bool isBake) {
+  const BakeSettings settings = bakeSettings(o);
+  const RunContext ctx = term.context(o.threads);
+  const nlohmann::json report = isBake ? runBake(settings, ctx) : runCompare(settings, ctx);
+  term.bars.finish();
+  printReport(o, report, isBake, out);
   return 0;
 }
 
-int runSweepCmd(const Options& o, std::ostream& out, std::ostream& err) {
+// The settings `baker sweep` can vary, by option name, and how each is copied.
+struct SweepField {
+  const char* name;
+  void (*copy)(BakeSettings& to, const BakeSettings& from);
+};
+const SweepField kSweepFields[] = {
+    {"hemicube-res",
+     [](BakeSettings& t, const BakeSettings& f) {
+       t.formFactors.resolution = f.formFactors.resolution;
+     }},
+    {"samples",
+     [](BakeSettings& t, const BakeSettings& f) { t.formFactors.samples = f.formFactors.samples; }},
+    {"patch-size",
+     [](BakeSettings& t, const BakeSettings& f) { t.patch.patchSize = f.patch.patchSize; }},
+    {"tolerance",
+     [](BakeSettings& t, const BakeSettings& f) { t.solver.tolerance = f.solver.tolerance; }},
+    {"texel-size",
+     [](BakeSettings& t, const BakeSettings& f) { t.lightmap.texelSize = f.lightmap.texelSize; }},
+    {"supersample", [](BakeSettings& t,
+                       const BakeSettings& f) { t.lightmap.supersample = f.lightmap.supersample; }},
+    {"emitter-points",
+     [](BakeSettings& t, const BakeSettings& f) {
+       t.lightmap.emitterPoints = f.lightmap.emitterPoints;
+     }},
+};
+
+// One sweep value, checked exactly as the same option on the command line: parsed by the bake
+// command's own declarations (range validators) and turned into settings by bakeSettings (even
+// hemicube resolutions, square sample counts), then copied into `s`.
+void applySweepValue(BakeSettings& s, const std::string& name, double v) {
+  Options o;
+  CLI::App app;
+  addBakeOptions(&app, o);
+  std::vector<std::string> args = {"--" + name + "=" + fmt::format("{}", v), "LEVEL"};
+  std::reverse(args.begin(), args.end());  // CLI11 parses a reversed vector
+  try {
+    app.parse(args);
+  } catch (const CLI::ParseError& e) {
+    throw UsageError(fmt::format("--vary {}={:g}: {}", name, v, e.what()));
+  }
+  BakeSettings b;
+  try {
+    b = bakeSettings(o);
+  } catch (const UsageError& e) {
+    throw UsageError(fmt::format("--vary {}={:g}: {}", name, v, e.what()));
+  }
+  for (const SweepField& f : kSweepFields)
+    if (name == f.name) return f.copy(s, b);
+  throw UsageError("--vary: '" + name + "' cannot be varied");
+}
+
+int runSweepCmd(const Options& o, Terminal& term, std::ostream& out) {
   std::vector<SweepAxis> axes;
   for (const std::string& v : o.vary) axes.push_back(parseSweepAxis(v));
-  const nlohmann::json report = runSweep(bakeSettings(o), axes, err);
+  const RunContext ctx = term.context(o.threads);
+  const nlohmann::json report =
+      runSweep(bakeSettings(o), axes, applySweepValue, ctx, o.quiet, term.err);
   if (o.json)
     out << report.dump(2) << "\n";
   else {
@@ -410,16 +511,22 @@ int runCli(int argc, char** argv, std::ostream& out, std::ostream& err) {
     return int(ExitCode::Usage);
   }
 
+  FlagNames names;
+  for (CLI::App* cmd : {info, ff, bake, compare, sweep})
+    for (const CLI::Option* opt : cmd->get_options())
+      for (const std::string& n : opt->get_lnames()) names.flags.insert("--" + n);
+  Terminal term{err, names, o.quiet, o.level};
   try {
     for (CLI::App* cmd : {info, ff, bake, compare, sweep})
       if (cmd->parsed()) applyQuality(o, cmd);
-    if (info->parsed()) return runInfo(o, out, err);
-    if (ff->parsed()) return runFormFactors(o, out, err);
-    if (bake->parsed()) return runBakeCmd(o, out, err);
-    if (compare->parsed()) return runCompareCmd(o, out, err);
-    if (sweep->parsed()) return runSweepCmd(o, out, err);
+    if (info->parsed()) return runInfo(o, term, out);
+    if (ff->parsed()) return runFormFactors(o, term, out);
+    if (bake->parsed()) return runBakeCmd(o, term, out, true);
+    if (compare->parsed()) return runBakeCmd(o, term, out, false);
+    if (sweep->parsed()) return runSweepCmd(o, term, out);
   } catch (const BakerError& e) {
-    err << e.formatted() << "\n";
+    term.bars.finish();
+    err << names(e.formatted()) << "\n";
     return int(e.code());
   } catch (const std::bad_alloc&) {
     err << "baker: error: " << o.level << ": out of memory\n";

@@ -2,9 +2,11 @@
 // area-weighted average over I's patches of the sum of their form factors to J's patches.
 #include <fmt/format.h>
 
+#include <nlohmann/json.hpp>
 #include <ostream>
 
-#include "app/scene.h"
+#include "app/info.h"
+#include "app/report.h"
 #include "hemicube/hemicube.h"
 
 namespace baker {

@@ -33,4 +33,20 @@ void ProgressBar::finish() {
   drawn_ = false;
 }
 
+bool PhaseBars::update(const char* phase, size_t done, size_t total) {
+  if (!bar_ || phase_ != phase) {
+    finish();
+    phase_ = phase;
+    bar_ = std::make_unique<ProgressBar>(err_, phase_, enabled_);
+    callback_ = bar_->callback();
+  }
+  return callback_ ? callback_(done, total) : true;
+}
+
+void PhaseBars::finish() {
+  if (bar_) bar_->finish();
+  bar_.reset();
+  callback_ = {};
+}
+
 }  // namespace baker

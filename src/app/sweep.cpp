@@ -11,8 +11,10 @@
 
 #include "app/bake.h"
 #include "app/plot.h"
+#include "app/report.h"
 #include "common/atomic_file.h"
 #include "common/error.h"
+#include "common/numeric.h"
 
 namespace baker {
 namespace {
@@ -25,41 +27,14 @@ constexpr AxisInfo kAxes[] = {{"hemicube-res", true},  {"patch-size", false}, {"
                               {"texel-size", false},   {"supersample", true}, {"samples", true},
                               {"emitter-points", true}};
 
+// Error floors, relative to the reference's brightest non-emitting node (node B) or mean probe
+// (texels): below a thousandth of what the level shows, a relative error measures rounding.
+constexpr double kNodeErrorFloor = 1e-3;
+
 const AxisInfo* findAxis(const std::string& name) {
   for (const AxisInfo& a : kAxes)
     if (name == a.name) return &a;
   return nullptr;
-}
-
-bool isInteger(double v) { return std::floor(v) == v; }
-
-// Applies one axis value, with the same ranges the CLI options enforce.
-void apply(BakeSettings& s, const std::string& name, double v) {
-  auto bad = [&](const char* why) {
-    throw UsageError(fmt::format("--vary {}={:g}: {}", name, v, why));
-  };
-  if (!std::isfinite(v) || v <= 0.0) bad("must be a finite number above 0");
-  if (name == "hemicube-res") {
-    if (!isInteger(v) || int(v) % 2 || v > 8192) bad("must be an even integer up to 8192");
-    s.formFactors.resolution = int(v);
-  } else if (name == "patch-size") {
-    s.patch.patchSize = v;
-  } else if (name == "tolerance") {
-    if (v > 1.0) bad("must be at most 1");
-    s.solver.tolerance = v;
-  } else if (name == "texel-size") {
-    s.lightmap.texelSize = v;
-  } else if (name == "supersample") {
-    if (!isInteger(v) || v > 8) bad("must be an integer 1..8");
-    s.lightmap.supersample = int(v);
-  } else if (name == "samples") {
-    const int k = int(std::lround(std::sqrt(v)));
-    if (!isInteger(v) || k * k != int(v) || v > 256) bad("must be a square: 1, 4, 9, ... 256");
-    s.formFactors.samples = int(v);
-  } else if (name == "emitter-points") {
-    if (!isInteger(v) || v > 1024) bad("must be an integer 1..1024");
-    s.lightmap.emitterPoints = int(v);
-  }
 }
 
 // H at surface point q (surface frame) by bilinear lookup between texel centres, as a GPU samples
@@ -83,10 +58,10 @@ struct Probe {
 
 // 5 x 5 points over each surface's bounds, kept where the reference texel under them is wholly
 // inside the surface (a probe at a surface's edge would measure the border, not the light).
-std::vector<Probe> makeProbes(const BakeArtifacts& ref) {
+std::vector<Probe> makeProbes(const BakeResult& ref) {
   std::vector<Probe> probes;
-  for (SurfaceId s = 0; s < ref.surfaces.surfaces.size(); ++s) {
-    const Surface& f = ref.surfaces.surfaces[s];
+  for (SurfaceId s = 0; s < ref.scene.surfaces.surfaces.size(); ++s) {
+    const Surface& f = ref.scene.surfaces.surfaces[s];
     const SurfaceLightmap& l = ref.maps.surfaces[s];
     for (int a = 0; a < 5; ++a)
       for (int b = 0; b < 5; ++b) {
@@ -99,6 +74,118 @@ std::vector<Probe> makeProbes(const BakeArtifacts& ref) {
       }
   }
   return probes;
+}
+
+// Node B error of one run against the reference: relative, with a floor of 1e-3 of the
+// brightest non-emitting node's B, so a node that is all but black (pandora has some at 1e-7)
+// does not turn rounding into 1e4 %. Returns (max, mean).
+std::pair<double, double> nodeError(const BakeResult& run, const BakeResult& ref) {
+  const std::vector<NodeSolution> a = nodeSolutions(run.scene, run.solution),
+                                  b = nodeSolutions(ref.scene, ref.solution);
+  std::vector<uint8_t> emitting(b.size(), 0);
+  for (PatchId p = 0; p < ref.scene.patches.size(); ++p)
+    if (ref.scene.patches.emission[p] != glm::dvec3(0.0)) emitting[ref.scene.patches.node[p]] = 1;
+  double maxB = 0.0;
+  for (size_t n = 0; n < b.size(); ++n)
+    if (b[n].area > 0 && !emitting[n])
+      for (int c = 0; c < 3; ++c) maxB = std::max(maxB, b[n].radiosity[c]);
+  double nodeMax = 0.0, nodeSum = 0.0;
+  int count = 0;
+  for (size_t n = 0; n < a.size() && n < b.size(); ++n) {
+    if (!(a[n].area > 0) || !(b[n].area > 0)) continue;
+    for (int c = 0; c < 3; ++c) {
+      const double e =
+          std::abs(a[n].radiosity[c] - b[n].radiosity[c]) /
+          std::max(std::abs(b[n].radiosity[c]), kNodeErrorFloor * maxB + eps::kTinyPositive);
+      nodeMax = std::max(nodeMax, e);
+      nodeSum += e;
+      ++count;
+    }
+  }
+  return {nodeMax, count ? nodeSum / count : 0.0};
+}
+
+// Texels: channel sums at the probes, relative with a floor of 1e-3 of the mean (so a probe deep
+// in a shadow does not dominate by dividing by almost nothing). Probes the reference leaves unlit
+// (below that floor) are left out: they lie where nothing can see (the floor under a block), and
+// the patch interpolation puts arbitrary light there.
+void texelError(const Lightmaps& maps, const std::vector<Probe>& probes,
+                const std::vector<double>& refProbe, double probeMean, nlohmann::json* run) {
+  double sq = 0.0, mx = 0.0;
+  size_t used = 0;
+  std::vector<double> errors;
+  for (size_t p = 0; p < probes.size(); ++p) {
+    const glm::dvec3 h = lookup(maps, probes[p].surface, probes[p].q);
+    const double e = std::abs(h.x + h.y + h.z - refProbe[p]) /
+                     std::max(refProbe[p], kNodeErrorFloor * probeMean + eps::kTinyPositive);
+    if (refProbe[p] < kNodeErrorFloor * probeMean) continue;  // unlit in the reference: hidden
+    sq += e * e;
+    mx = std::max(mx, e);
+    errors.push_back(e);
+    ++used;
+  }
+  (*run)["texel_error_rms"] = used ? std::sqrt(sq / double(used)) : 0.0;
+  (*run)["texel_error_max"] = mx;
+  // The median is what most of a lightmap shows; RMS and max are led by the few probes near
+  // contact shadows, where patch-grid interpolation of the indirect light is coarsest.
+  std::nth_element(errors.begin(), errors.begin() + long(errors.size() / 2), errors.end());
+  (*run)["texel_error_median"] = errors.empty() ? 0.0 : errors[errors.size() / 2];
+  (*run)["texels"] = maps.H.size();
+}
+
+// Every combination, first axis slowest; values checked before any work.
+std::vector<std::vector<double>> combinations(const BakeSettings& base,
+                                              const std::vector<SweepAxis>& axes,
+                                              SweepApply apply) {
+  std::vector<std::vector<double>> combos{{}};
+  for (const SweepAxis& ax : axes) {
+    std::vector<std::vector<double>> next;
+    for (const auto& c : combos)
+      for (double v : ax.values) {
+        BakeSettings probe = base;
+        apply(probe, ax.name, v);
+        next.push_back(c);
+        next.back().push_back(v);
+      }
+    combos.swap(next);
+  }
+  if (combos.size() > 256)
+    throw UsageError(
+        fmt::format("--vary makes {} combinations; at most 256 are run", combos.size()));
+  return combos;
+}
+
+void writeSweepFiles(const std::string& outDir, const nlohmann::json& report,
+                     const std::vector<SweepAxis>& axes,
+                     const std::vector<std::vector<double>>& combos, bool texels) {
+  const nlohmann::json& runs = report["sweep"]["runs"];
+  makeDirectories(outDir);
+  writeFileAtomic((std::filesystem::path(outDir) / "sweep.json").string(), report.dump(2) + "\n");
+  // Error against time: one series per value of the first axis (a 1-D sweep is one series),
+  // points along the last axis; the reference itself (error 0) cannot sit on a log scale.
+  std::vector<PlotSeries> series;
+  const char* colours[] = {"#c0392b", "#2471a3", "#27ae60", "#8e44ad",
+                           "#d35400", "#16a085", "#7f8c8d", "#2c3e50"};
+  const std::string measure = texels ? "texel_error_median" : "node_error_max";
+  for (size_t k = 0; k < runs.size(); ++k) {
+    const std::string label = axes.size() == 1 ? "by " + axes[0].name
+                                               : fmt::format("{}={:g}", axes[0].name, combos[k][0]);
+    auto it = std::find_if(series.begin(), series.end(),
+                           [&](const PlotSeries& p) { return p.name == label; });
+    if (it == series.end()) {
+      series.push_back({label, colours[series.size() % 8], {}, {}});
+      it = series.end() - 1;
+    }
+    it->points.push_back(
+        {runs[k]["timings_s"]["total"].get<double>(), runs[k][measure].get<double>()});
+    it->labels.push_back(fmt::format("{:g}", combos[k].back()));
+  }
+  writeFileAtomic(
+      (std::filesystem::path(outDir) / "sweep.svg").string(),
+      svgLogPlot(
+          fmt::format("Accuracy against time: {}", report["scene"]["file"].get<std::string>()),
+          "bake time (s)",
+          texels ? "texel error (median, relative)" : "node B error (max, relative)", series));
 }
 
 }  // namespace
@@ -134,166 +221,72 @@ SweepAxis parseSweepAxis(const std::string& spec) {
 }
 
 nlohmann::json runSweep(const BakeSettings& base, const std::vector<SweepAxis>& axes,
-                        std::ostream& err) {
+                        SweepApply apply, const RunContext& ctx, bool quiet, std::ostream& err) {
   if (axes.empty()) throw UsageError("sweep needs at least one --vary NAME=V1,V2,...");
   for (size_t a = 0; a < axes.size(); ++a)
     for (size_t b = a + 1; b < axes.size(); ++b)
       if (axes[a].name == axes[b].name)
         throw UsageError("--vary " + axes[a].name + " is given twice");
-  // Every combination, first axis slowest; values checked before any work.
-  std::vector<std::vector<double>> combos{{}};
-  for (const SweepAxis& ax : axes) {
-    std::vector<std::vector<double>> next;
-    for (const auto& c : combos)
-      for (double v : ax.values) {
-        BakeSettings probe = base;
-        apply(probe, ax.name, v);
-        next.push_back(c);
-        next.back().push_back(v);
-      }
-    combos.swap(next);
-  }
-  if (combos.size() > 256)
-    throw UsageError(
-        fmt::format("--vary makes {} combinations; at most 256 are run", combos.size()));
+  const std::vector<std::vector<double>> combos = combinations(base, axes, apply);
   std::vector<double> finest;
   for (const SweepAxis& ax : axes)
     finest.push_back(findAxis(ax.name)->finerIsLarger
                          ? *std::max_element(ax.values.begin(), ax.values.end())
                          : *std::min_element(ax.values.begin(), ax.values.end()));
 
-  std::vector<nlohmann::json> reports(combos.size());
-  std::vector<BakeArtifacts> arts(combos.size());
+  std::vector<BakeResult> results(combos.size());
   size_t refIndex = 0;
+  RunContext quietCtx = ctx;
+  quietCtx.progress = {};
+  quietCtx.warn = {};
   for (size_t k = 0; k < combos.size(); ++k) {
     BakeSettings s = base;
     s.outDir.clear();
-    s.quiet = true;
     for (size_t a = 0; a < axes.size(); ++a) apply(s, axes[a].name, combos[k][a]);
-    if (!base.quiet) {
+    if (!quiet) {
       std::string what;
       for (size_t a = 0; a < axes.size(); ++a)
         what += fmt::format(" {}={:g}", axes[a].name, combos[k][a]);
       err << fmt::format("sweep: run {}/{}:{}\n", k + 1, combos.size(), what);
     }
-    reports[k] = runBake(s, err, &arts[k]);
+    results[k] = runBakePipeline(s, quietCtx);
     if (combos[k] == finest) refIndex = k;
   }
 
-  const nlohmann::json& ref = reports[refIndex];
-  const std::vector<Probe> probes =
-      base.lightmaps ? makeProbes(arts[refIndex]) : std::vector<Probe>{};
+  const BakeResult& ref = results[refIndex];
+  const std::vector<Probe> probes = base.lightmaps ? makeProbes(ref) : std::vector<Probe>{};
   std::vector<double> refProbe(probes.size());
   double probeMean = 0.0;
   for (size_t p = 0; p < probes.size(); ++p) {
-    const glm::dvec3 h = lookup(arts[refIndex].maps, probes[p].surface, probes[p].q);
+    const glm::dvec3 h = lookup(ref.maps, probes[p].surface, probes[p].q);
     refProbe[p] = h.x + h.y + h.z;
     probeMean += refProbe[p] / double(probes.size());
   }
-  // Floor of the node error's denominator: 1e-3 of the brightest non-emitting node's B, so a
-  // node that is all but black (pandora has some at 1e-7) does not turn rounding into 1e4 %.
-  double maxB = 0.0;
-  for (const auto& n : ref["nodes"])
-    if (n.contains("radiosity") && n["emission"][0].get<double>() + n["emission"][1].get<double>() +
-                                           n["emission"][2].get<double>() ==
-                                       0.0)
-      for (int c = 0; c < 3; ++c) maxB = std::max(maxB, n["radiosity"][c].get<double>());
-
   nlohmann::json runs = nlohmann::json::array();
   for (size_t k = 0; k < combos.size(); ++k) {
-    const nlohmann::json& r = reports[k];
+    const BakeResult& r = results[k];
     nlohmann::json settings;
     for (size_t a = 0; a < axes.size(); ++a) settings[axes[a].name] = combos[k][a];
-    // Node B: relative to the reference, with the floor above.
-    double nodeMax = 0.0, nodeSum = 0.0;
-    int nodeCount = 0;
-    for (size_t n = 0; n < r["nodes"].size(); ++n) {
-      if (!r["nodes"][n].contains("radiosity") || !ref["nodes"][n].contains("radiosity")) continue;
-      for (int c = 0; c < 3; ++c) {
-        const double b = r["nodes"][n]["radiosity"][c].get<double>(),
-                     b0 = ref["nodes"][n]["radiosity"][c].get<double>();
-        const double e = std::abs(b - b0) / std::max(std::abs(b0), 1e-3 * maxB + 1e-300);
-        nodeMax = std::max(nodeMax, e);
-        nodeSum += e;
-        ++nodeCount;
-      }
-    }
+    const auto [nodeMax, nodeMean] = nodeError(r, ref);
     nlohmann::json run = {{"settings", settings},
-                          {"timings_s", r["timings_s"]},
-                          {"patches", r["scene"]["patches"]},
+                          {"timings_s", timingsJson(r.scene.timings, r.seconds)},
+                          {"patches", r.scene.patches.size()},
                           {"node_error_max", nodeMax},
-                          {"node_error_mean", nodeCount ? nodeSum / nodeCount : 0.0},
+                          {"node_error_mean", nodeMean},
                           {"reference", k == refIndex}};
-    if (!probes.empty()) {
-      // Texels: channel sums at the probes, relative with a floor of 1e-3 of the mean (so a
-      // probe deep in a shadow does not dominate by dividing by almost nothing). Probes the
-      // reference leaves unlit (below that floor) are left out: they lie where nothing can see
-      // (the floor under a block), and the patch interpolation puts arbitrary light there.
-      double sq = 0.0, mx = 0.0;
-      size_t used = 0;
-      std::vector<double> errors;
-      for (size_t p = 0; p < probes.size(); ++p) {
-        const glm::dvec3 h = lookup(arts[k].maps, probes[p].surface, probes[p].q);
-        const double e = std::abs(h.x + h.y + h.z - refProbe[p]) /
-                         std::max(refProbe[p], 1e-3 * probeMean + 1e-300);
-        if (refProbe[p] < 1e-3 * probeMean)
-          continue;  // unlit in the reference: hidden (under a block)
-        sq += e * e;
-        mx = std::max(mx, e);
-        errors.push_back(e);
-        ++used;
-      }
-      run["texel_error_rms"] = used ? std::sqrt(sq / double(used)) : 0.0;
-      run["texel_error_max"] = mx;
-      // The median is what most of a lightmap shows; RMS and max are led by the few probes near
-      // contact shadows, where patch-grid interpolation of the indirect light is coarsest.
-      std::nth_element(errors.begin(), errors.begin() + long(errors.size() / 2), errors.end());
-      run["texel_error_median"] = errors.empty() ? 0.0 : errors[errors.size() / 2];
-      run["texels"] = r["lightmaps"]["texels"];
-    }
+    if (!probes.empty()) texelError(r.maps, probes, refProbe, probeMean, &run);
     runs.push_back(run);
   }
   nlohmann::json vary = nlohmann::json::object();
   for (const SweepAxis& ax : axes) vary[ax.name] = ax.values;
   nlohmann::json report = {
-      {"scene", ref["scene"]},
+      {"scene", sceneJson(ref.scene)},
       {"sweep",
        {{"vary", vary},
         {"reference", "the finest combination: " + runs[refIndex]["settings"].dump()},
         {"probes", probes.size()},
         {"runs", runs}}}};
-  if (!base.outDir.empty()) {
-    makeDirectories(base.outDir);
-    writeFileAtomic((std::filesystem::path(base.outDir) / "sweep.json").string(),
-                    report.dump(2) + "\n");
-    // Error against time: one series per value of the first axis (a 1-D sweep is one series),
-    // points along the last axis; the reference itself (error 0) cannot sit on a log scale.
-    std::vector<PlotSeries> series;
-    const char* colours[] = {"#c0392b", "#2471a3", "#27ae60", "#8e44ad",
-                             "#d35400", "#16a085", "#7f8c8d", "#2c3e50"};
-    const std::string measure = probes.empty() ? "node_error_max" : "texel_error_median";
-    for (size_t k = 0; k < runs.size(); ++k) {
-      const std::string label = axes.size() == 1
-                                    ? "by " + axes[0].name
-                                    : fmt::format("{}={:g}", axes[0].name, combos[k][0]);
-      auto it = std::find_if(series.begin(), series.end(),
-                             [&](const PlotSeries& p) { return p.name == label; });
-      if (it == series.end()) {
-        series.push_back({label, colours[series.size() % 8], {}, {}});
-        it = series.end() - 1;
-      }
-      it->points.push_back(
-          {runs[k]["timings_s"]["total"].get<double>(), runs[k][measure].get<double>()});
-      it->labels.push_back(fmt::format("{:g}", combos[k].back()));
-    }
-    writeFileAtomic((std::filesystem::path(base.outDir) / "sweep.svg").string(),
-                    svgLogPlot(fmt::format("Accuracy against time: {}",
-                                           ref["scene"]["file"].get<std::string>()),
-                               "bake time (s)",
-                               measure == "texel_error_median" ? "texel error (median, relative)"
-                                                               : "node B error (max, relative)",
-                               series));
-  }
+  if (!base.outDir.empty()) writeSweepFiles(base.outDir, report, axes, combos, !probes.empty());
   return report;
 }
 

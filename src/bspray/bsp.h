@@ -85,6 +85,7 @@ class BspOccluder final : public Occluder {
     return bsp_.solidAt(p + 2.0 * bsp_.offset * n);
   }
   const char* name() const override { return "bsp"; }
+  const SolidBsp* solidBsp() const override { return &bsp_; }
   const SolidBsp& tree() const { return bsp_; }
 
  private:

@@ -3,13 +3,14 @@
 
 namespace baker {
 
-bool nothingCanShadow(const Level& level, const Surfaces& surfaces, double tolerance) {
-  for (const PunctualLight& l : level.lights)
-    if (l.type == LightType::Directional) return false;
+bool nothingCanShadow(const Level& level, const Surfaces& surfaces,
+                      const std::vector<LightPoint>& lights, double tolerance) {
+  for (const LightPoint& l : lights)
+    if (l.atInfinity) return false;
   for (const Surface& s : surfaces.surfaces) {
     for (const glm::dvec3& v : level.cornerPosition)
       if (glm::dot(s.normal, v) - s.offset < -tolerance) return false;
-    for (const PunctualLight& l : level.lights)
+    for (const LightPoint& l : lights)
       if (!(glm::dot(s.normal, l.position) - s.offset > tolerance)) return false;
   }
   return true;

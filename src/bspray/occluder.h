@@ -6,12 +6,24 @@
 #include <cstdint>
 #include <glm/glm.hpp>
 #include <memory>
+#include <string>
+#include <vector>
 
 #include "level/level.h"
 #include "patch/patch.h"
 #include "surface/surface.h"
 
 namespace baker {
+
+struct SolidBsp;
+
+// A light source that is not a surface, as occlusion and the portal flood see it: a point, or a
+// direction from outside the level (light/light.h makes these from the level's lights).
+struct LightPoint {
+  std::string name;
+  glm::dvec3 position{0.0};
+  bool atInfinity = false;  // a directional light: it shines in from outside the bounds
+};
 
 // Segment occlusion, whichever structure answers it.
 class Occluder {
@@ -34,6 +46,10 @@ class Occluder {
   // to its other, exposed part (lightmaps). False where unsure.
   virtual bool enclosed(const glm::dvec3& p, const glm::dvec3& n) const = 0;
   virtual const char* name() const = 0;
+  // False when no segment can ever be blocked (NoOccluder): callers may skip the rays.
+  virtual bool canBlock() const { return true; }
+  // The solid BSP behind this occluder, if it is one (its cells give the portal regions).
+  virtual const SolidBsp* solidBsp() const { return nullptr; }
 };
 
 // For levels where nothing can block anything (see nothingCanShadow): every segment is clear.
@@ -49,6 +65,7 @@ class NoOccluder final : public Occluder {
     return false;
   }  // no solid in a convex room
   const char* name() const override { return "none"; }
+  bool canBlock() const override { return false; }
 };
 
 // True when no surface can shadow another: every triangle corner of the level lies on or in
@@ -57,7 +74,8 @@ class NoOccluder final : public Occluder {
 // the geometry bounds one convex region from inside (or lies on one side of each plane), and
 // a segment between two points of it meets no surface between its ends. Stops at the first
 // corner behind a plane, so a non-convex level costs little.
-bool nothingCanShadow(const Level& level, const Surfaces& surfaces, double tolerance);
+bool nothingCanShadow(const Level& level, const Surfaces& surfaces,
+                      const std::vector<LightPoint>& lights, double tolerance);
 
 class EmbreeOccluder final : public Occluder {
  public:

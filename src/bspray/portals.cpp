@@ -134,7 +134,8 @@ void pointLeaves(const SolidBsp& t, const glm::dvec3& x, double tol, std::vector
 
 }  // namespace
 
-Reachability findReachable(const Level& level, const Patches& P, const SolidBsp& t) {
+Reachability findReachable(const Level& level, const Patches& P, const SolidBsp& t,
+                           const std::vector<LightPoint>& lights) {
   const auto t0 = std::chrono::steady_clock::now();
   Reachability r;
   r.reachable.assign(P.size(), 1);
@@ -142,8 +143,8 @@ Reachability findReachable(const Level& level, const Patches& P, const SolidBsp&
     r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     return r;
   };
-  for (const PunctualLight& l : level.lights)
-    if (l.type == LightType::Directional) {
+  for (const LightPoint& l : lights)
+    if (l.atInfinity) {
       r.reason = fmt::format(
           "the directional light '{}' shines from outside the level, where the BSP separates "
           "nothing",
@@ -235,7 +236,7 @@ Reachability findReachable(const Level& level, const Patches& P, const SolidBsp&
     ids.erase(std::unique(ids.begin(), ids.end()), ids.end());
     return ids;
   };
-  for (const PunctualLight& l : level.lights) {
+  for (const LightPoint& l : lights) {
     near.clear();
     pointLeaves(t, l.position, std::max(t.epsilon, t.offset), &near);
     for (uint32_t leaf : near) lit[regions.find(leaf)] = 1;

@@ -19,6 +19,7 @@
 #include <vector>
 
 #include "bspray/bsp.h"
+#include "bspray/occluder.h"
 #include "level/level.h"
 #include "patch/patch.h"
 
@@ -45,7 +46,8 @@ bool mayShareRegion(const std::vector<uint32_t>& a, const std::vector<uint32_t>&
 // around every point or spot light. Not decided (everything reachable) when a directional light
 // shines (it comes from outside the level's bounds, where the BSP does not separate regions) or
 // when an emitting patch faces only solid space (the BSP and the level disagree there).
-Reachability findReachable(const Level& level, const Patches& patches, const SolidBsp& bsp);
+Reachability findReachable(const Level& level, const Patches& patches, const SolidBsp& bsp,
+                           const std::vector<LightPoint>& lights);
 
 // Per surface: 1 when none of its patches is reachable (its texels need no light at all).
 std::vector<uint8_t> darkSurfaces(const Patches& patches, const Reachability& r);

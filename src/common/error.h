@@ -37,6 +37,20 @@ struct UsageError : BakerError {
   explicit UsageError(const std::string& what) : BakerError(ExitCode::Usage, "", what) {}
 };
 
+// How library messages name a setting: its report.json `settings` key in backticks. The CLI
+// writes the flag that sets it instead (`texel_size` -> --texel-size); other callers see the key.
+inline std::string settingName(const char* key) { return std::string("`") + key + "`"; }
+
+// A setting out of range or in conflict with another (exit 2), named by its settings key.
+struct SettingError : UsageError {
+  SettingError(const char* setting, const std::string& what)
+      : UsageError(settingName(setting) + " " + what), setting_(setting) {}
+  const std::string& setting() const { return setting_; }
+
+ private:
+  std::string setting_;
+};
+
 // A broken internal invariant: a bug in baker, never the user's input.
 struct InvariantError : std::logic_error {
   using std::logic_error::logic_error;

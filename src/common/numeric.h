@@ -26,6 +26,8 @@ inline constexpr double kCoplanarAngle = 1.745329251994e-3;  // 0.1 degree
 // ...and each vertex lies within this distance (times L) of the seed triangle's plane. Ten
 // times the weld distance: welded corners may move that much, and a plane through them tilts.
 inline constexpr double kCoplanarDistanceRelative = 1e-5;
+static_assert(kCoplanarDistanceRelative > 9.9 * kWeldRelative,
+              "planes must tolerate welded corners");
 
 // A triangle with area below (this * L)^2 is degenerate and dropped: its edges are at the weld
 // scale, so it cannot carry light or be seen by a hemicube pixel.
@@ -42,6 +44,7 @@ inline constexpr double kSliverCellFraction = 0.1;
 // Clipped polygons with area below this fraction of a full cell are dropped entirely (rounding
 // leftovers of Sutherland-Hodgman on edges that coincide with grid lines).
 inline constexpr double kClipAreaFloor = 1e-12;
+static_assert(kClipAreaFloor < 1e-6 * kSliverCellFraction, "a clip leftover is never a sliver");
 // ceil(w / s) for the grid count is taken after subtracting this, so that 1.0 / 0.25 = 4 cells
 // rather than 5 when the quotient comes out a few ulps above an integer.
 inline constexpr double kGridCountSlack = 1e-9;
@@ -69,6 +72,7 @@ inline constexpr double kMicroEdge = 1e-6;
 // lines into T-junctions) differ by ~1e-13 px: 1e-9 covers that 10^4 times over, and moves
 // coverage by at most a 1e-9 px band.
 inline constexpr double kEdgeTie = 1e-9;
+static_assert(kEdgeTie < 1e-2 * kMicroEdge, "the tie band is far inside the shortest edge used");
 // An edge is horizontal for the tie-break when |dy| <= this times its length.
 inline constexpr double kEdgeDirection = 1e-9;
 // Relative depth handicap of back faces in the hemicube: 16 float ulps of 1/w, so a back face
@@ -81,5 +85,47 @@ inline constexpr double kBackFaceDepthBias = 1e-6;
 // level so they are at most about L): 1e-5 L is over 100 float ulps, and below any gap a level
 // models on purpose except the "plates 1e-4 apart" kind, which the hemicube handles.
 inline constexpr double kRayOffsetRelative = 1e-5;
+
+}  // namespace baker::eps
+
+namespace baker::eps {
+
+// The smallest denominator baker divides by where a quantity may be exactly zero (an area, a
+// flux, a distance): far below any physical value (1e-300 of a unit), far above the smallest
+// double (5e-324), so a ratio with a zero numerator stays 0 and never becomes NaN.
+inline constexpr double kTinyPositive = 1e-300;
+static_assert(kTinyPositive > DBL_MIN, "a normal double, so dividing by it stays finite");
+
+// Relative floor of "largest value" comparisons (compare's per-patch difference): below 1e-9 of
+// the brightest B, a patch is black for the comparison, and rounding (1e-16 relative) cannot
+// turn into a large relative error there.
+inline constexpr double kCompareFloor = 1e-9;
+static_assert(kCompareFloor > 100 * kRelativeCompare, "black is far above equal-within-rounding");
+
+// Texel emitters (light/emitter.cpp):
+// - a visibility share below 1 - this counts as partly hidden (a penumbra). Shares are sums of
+//   point weights that add up to 1 within ~1e-15; 1e-12 keeps rounding from flagging a fully
+//   visible emitter as shadowed.
+inline constexpr double kFullyVisible = 1e-12;
+static_assert(kFullyVisible > 1e3 * DBL_EPSILON, "weights summing to 1 round by ~1e-15");
+// - outline points sit this fraction of the way from a corner to the surface's centre, so they
+//   lie on the surface (a ray to an exact corner may graze the neighbouring wall) while staying
+//   within 1e-3 of the outline they stand for.
+inline constexpr double kOutlineInset = 1e-3;
+// - outline rays are traced only for emitters seen wider than this (radians): a smaller
+//   emitter's penumbra is narrower than 1/20 of the blocker's distance, and its coarse points
+//   already bracket it.
+inline constexpr double kOutlineAngle = 0.05;
+// - an emitting surface is uniform when every patch's emission equals the first's within this
+//   relative difference: patch emissions are area averages of one value (E a / a), equal up to
+//   a few ulps.
+inline constexpr double kUniformEmission = 1e-12;
+static_assert(kUniformEmission > 1e3 * DBL_EPSILON, "area averages of one value round by ulps");
+
+// Lightmap edge vertices: the least-squares plane through nearby patch cells is used when its
+// 3 x 3 normal matrix (sums of (1, x, y) outer products, x and y in cells, entries of order 1 to
+// 16) has a determinant above this; collinear cells give 0 up to rounding (~1e-14), and a
+// usable fit over three cells in an L gives at least 1.
+inline constexpr double kPlaneFitDeterminant = 1e-9;
 
 }  // namespace baker::eps

@@ -4,6 +4,7 @@
 #pragma once
 #include <cstddef>
 #include <functional>
+#include <string>
 
 namespace baker {
 
@@ -23,5 +24,23 @@ void parallelFor(size_t count, unsigned threads, const std::function<void(size_t
 
 // The thread count parallelFor will use for a request of `threads`.
 unsigned resolveThreads(unsigned threads);
+
+// What a run needs from its caller and reports back, passed to every stage that uses it: the
+// worker threads, progress of each named phase, and warnings (text naming settings as
+// error.h's settingName does; the CLI prints them with the flags).
+struct RunContext {
+  unsigned threads = 0;  // 0 = all cores
+  std::function<bool(const char* phase, size_t done, size_t total)> progress;
+  std::function<void(const std::string& warning)> warn;
+
+  // The progress callback of one phase (empty when nobody listens).
+  ProgressFn phase(const char* name) const {
+    if (!progress) return {};
+    return [this, name](size_t done, size_t total) { return progress(name, done, total); };
+  }
+  void warning(const std::string& w) const {
+    if (warn) warn(w);
+  }
+};
 
 }  // namespace baker

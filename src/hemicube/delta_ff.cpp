@@ -17,7 +17,7 @@ namespace baker {
 
 DeltaFormFactors makeDeltaFormFactors(int res) {
   if (res < 2 || res % 2 != 0 || res > 8192)
-    throw UsageError(fmt::format("hemicube resolution {} must be even and in [2, 8192]", res));
+    throw SettingError("hemicube_res", fmt::format("{} must be even and in [2, 8192]", res));
   DeltaFormFactors d;
   d.resolution = res;
   d.top.resize(size_t(res) * res);

@@ -33,10 +33,10 @@ HemicubeFrame hemicubeFrame(const glm::dvec3& n, const FormFactorSettings& setti
 double hashUniform(uint64_t seed, uint64_t a, uint64_t b);
 
 std::unique_ptr<FormFactorEngine> makeSoftwareHemicube(const Patches&, const FormFactorSettings&,
-                                                       double L);
+                                                       double L, unsigned threads);
 std::unique_ptr<FormFactorEngine> makeOsmesaHemicube(const Patches&, const FormFactorSettings&,
                                                      double L);
 std::unique_ptr<FormFactorEngine> makeRaycastEngine(const Patches&, const FormFactorSettings&,
-                                                    double L);
+                                                    double L, unsigned threads);
 
 }  // namespace baker

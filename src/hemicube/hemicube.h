@@ -43,7 +43,6 @@ struct FormFactorSettings {
                          // proximity error of one centre sample); for raycast: points on
                          // the receiver and on each source, each
   uint64_t seed = 1;
-  unsigned threads = 0;  // 0 = all cores
 };
 
 using FormFactorRow = std::vector<std::pair<PatchId, double>>;  // (j, F_ij), j ascending
@@ -63,9 +62,10 @@ class FormFactorEngine {
 };
 
 // `sceneSize` is the level's L (numeric.h): it scales the near-plane and ray offsets.
+// `threads`: the workers rows may be computed on at once (0 = all cores; RunContext::threads).
 std::unique_ptr<FormFactorEngine> makeFormFactorEngine(const Patches& patches,
                                                        const FormFactorSettings& settings,
-                                                       double sceneSize);
+                                                       double sceneSize, unsigned threads = 0);
 
 // All rows, in CSR form, with each row's share that landed on back faces.
 struct FormFactorMatrix {
@@ -82,7 +82,8 @@ struct FormFactorMatrix {
   }
 };
 FormFactorMatrix computeFormFactorMatrix(const Patches& patches, const FormFactorSettings& settings,
-                                         double sceneSize, const ProgressFn& progress = {});
+                                         double sceneSize, unsigned threads = 0,
+                                         const ProgressFn& progress = {});
 
 // Makes the matrix exactly reciprocal (A_i F_ij = A_j F_ji) while keeping every row's sum (its
 // measured share of energy reaching front faces), by symmetric Sinkhorn-Knopp scaling of the
@@ -105,22 +106,5 @@ class MatrixRowEngine final : public FormFactorEngine {
   const FormFactorMatrix& m_;
   double last_ = 0.0;
 };
-
-// Lambert's contour integral (Baum, Rushmeier & Winget 1989, eq. 2): the form factor from a
-// differential area at x with unit normal n to the convex polygon `poly` (any orientation),
-// after clipping the polygon to the half-space in front of x. Exact up to rounding.
-double pointToPolygonFormFactor(const glm::dvec3& x, const glm::dvec3& n, const glm::dvec3* poly,
-                                size_t count);
-
-// Sub-patch sample points: the patch cut by a k x k grid aligned with its longest edge, each
-// non-empty sub-cell giving its centroid and its share of the patch's area (a midpoint rule
-// with area weights, second order in the sub-cell size). k = 1 gives the centroid alone.
-struct SubSample {
-  glm::dvec3 point;
-  double weight;  // sums to 1 over a patch
-};
-void patchSubSamples(const Patches& patches, PatchId p, int k, std::vector<SubSample>* out);
-// k for `samples` hemicubes per patch; samples must be a square (1, 4, 9, 16, ...).
-int subSampleGrid(int samples);
 
 }  // namespace baker

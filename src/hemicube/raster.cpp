@@ -47,9 +47,9 @@ inline glm::dvec3 toFace(int f, const glm::dvec3& q) {
 
 class SoftwareHemicube final : public FormFactorEngine {
  public:
-  SoftwareHemicube(const Patches& patches, const FormFactorSettings& s, double L)
+  SoftwareHemicube(const Patches& patches, const FormFactorSettings& s, double L, unsigned threads)
       : geo_(patches, L), settings_(s), dff_(makeDeltaFormFactors(s.resolution)) {
-    const unsigned n = resolveThreads(s.threads);
+    const unsigned n = resolveThreads(threads);
     scratch_.resize(n);
     const int res = s.resolution;
     near_ = eps::kHemicubeNearRelative * L;
@@ -348,8 +348,9 @@ class SoftwareHemicube final : public FormFactorEngine {
 }  // namespace
 
 std::unique_ptr<FormFactorEngine> makeSoftwareHemicube(const Patches& patches,
-                                                       const FormFactorSettings& s, double L) {
-  return std::make_unique<SoftwareHemicube>(patches, s, L);
+                                                       const FormFactorSettings& s, double L,
+                                                       unsigned threads) {
+  return std::make_unique<SoftwareHemicube>(patches, s, L, threads);
 }
 
 }  // namespace baker

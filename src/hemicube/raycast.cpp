@@ -12,6 +12,7 @@
 #include <cmath>
 
 #include "bspray/occluder.h"
+#include "common/contour.h"
 #include "common/error.h"
 #include "hemicube/engine_common.h"
 
@@ -20,8 +21,8 @@ namespace {
 
 class RaycastEngine final : public FormFactorEngine {
  public:
-  RaycastEngine(const Patches& patches, const FormFactorSettings& s, double L)
-      : geo_(patches, L), occluder_(patches, L), threads_(resolveThreads(s.threads)) {
+  RaycastEngine(const Patches& patches, const FormFactorSettings& s, double L, unsigned threads)
+      : geo_(patches, L), occluder_(patches, L), threads_(resolveThreads(threads)) {
     const int k = subSampleGrid(s.samples);
     std::vector<SubSample> sub;
     sampleOffsets_.push_back(0);
@@ -73,8 +74,9 @@ class RaycastEngine final : public FormFactorEngine {
 }  // namespace
 
 std::unique_ptr<FormFactorEngine> makeRaycastEngine(const Patches& patches,
-                                                    const FormFactorSettings& s, double L) {
-  return std::make_unique<RaycastEngine>(patches, s, L);
+                                                    const FormFactorSettings& s, double L,
+                                                    unsigned threads) {
+  return std::make_unique<RaycastEngine>(patches, s, L, threads);
 }
 
 }  // namespace baker

@@ -2,13 +2,14 @@
 // atlas pages and written out (EXR of linear irradiance H, tone-mapped PNG, a baked .glb whose
 // surfaces show B = E + rho H in any viewer, a preview picture).
 //
-// Per texel: H = direct + indirect. Direct light is recomputed at every sample point: from the
-// "texel emitters" (emitting patches, point-to-polygon form factor times the visible share of
-// points on the emitter, so shadows are soft where the emitter is large) and from punctual
-// lights (one shadow ray each). Indirect light is the solution's H minus the solver's own direct
-// part (Radiosity::Hdirect), averaged onto the patch-grid vertices and interpolated bilinearly,
+// Per texel: H = direct + indirect. Direct light is recomputed at every sample point by the
+// light module (light/light.h: texel emitters and punctual lights, with shadows). Indirect light
+// is the solution's H minus the solver's own direct part (Radiosity::Hdirect), as a PatchField,
 // so it is smooth and never blocky. Emitters left out of the texel set stay in the indirect part
-// at patch resolution (the split is in LightmapSplit).
+// at patch resolution (DirectSplit says which).
+//
+// Steps, one file each: layout.cpp (texel grids), field.cpp (PatchField), texels.cpp (coverage
+// and lighting of one surface), dilate.cpp, atlas.cpp (packing, pages), outputs.cpp (files).
 //
 // Needs: Level, Surfaces, Patches (with their grids), a Radiosity with Hdirect, an Occluder.
 // Gives: Lightmaps (texel arrays per surface, atlas placement), and files on request.
@@ -22,6 +23,7 @@
 #include "bspray/portals.h"
 #include "common/parallel.h"
 #include "level/level.h"
+#include "light/light.h"
 #include "patch/patch.h"
 #include "solver/solver.h"
 #include "surface/surface.h"
@@ -41,28 +43,7 @@ struct LightmapSettings {
   double texelEmitterBudget = 512.0;
   int emitterPoints = 4;  // visibility points spread over each texel emitter surface (4x as
                           // many where they disagree: the penumbra)
-  double maxReflectance = 0.99;
-  unsigned threads = 0;
 };
-
-// Which emitters are lit per texel and which stay at patch resolution, and why.
-struct LightmapSplit {
-  std::vector<uint8_t> texelEmitter;  // per patch: 1 = its emission is recomputed per texel
-  uint32_t texelEmitterSurfaces = 0, patchEmitterSurfaces = 0;
-  std::string reason;
-  // Regions of empty space (bspray/portals.h; all empty = no bound): per surface, per patch (the
-  // emitters'), per punctual light. A source that shares no region with a surface cannot see
-  // it: every ray between them would be blocked, so none is traced. A surface no light can reach
-  // faces only regions without a source, so it traces nothing and its texels are 0.
-  std::vector<std::vector<uint32_t>> surfaceRegions, patchRegions, lightRegions;
-};
-
-// Chooses the texel emitters: every emitting surface, brightest flux first, while the average
-// per-texel cost (visibility points and polygon edges, weighted by the share of the level each
-// emitter can light) stays within a budget; the dimmer emitters beyond it stay in the patch
-// solution, which carries their light at patch resolution.
-LightmapSplit chooseLightmapSplit(const Level& level, const Surfaces& surfaces,
-                                  const Patches& patches, const LightmapSettings& settings);
 
 struct SurfaceLightmap {
   int width = 0, height = 0;  // texels, padding included
@@ -95,10 +76,36 @@ struct Lightmaps {
 // (the Cornell box: 3.8 mm texels, 145 across a wall), baked in well under a second there.
 double defaultTexelSize(const Surfaces& surfaces, double texelsPerLevel = 131072);
 
+// The indirect light of the patch solution as a smooth field over each surface: per patch
+// H - Hdirect (never negative), carried by the patch's exposed part only (a patch half under a
+// block received its flux on its visible half, so its H is divided by its exposed share,
+// Occluder::enclosed at 4 x 4 sub-points), averaged onto the vertices of the patch grid and
+// interpolated bilinearly (Cohen & Wallace 1993, sec. 9.2: "vertex radiosities by averaging the
+// adjacent elements"); at a surface's edge, a least-squares plane through the cells nearby
+// instead, so a falloff towards a corner is not flattened by half a cell.
+class PatchField {
+ public:
+  PatchField(const Surfaces& surfaces, const Patches& patches, const Radiosity& solution,
+             const Occluder& occluder, unsigned threads);
+  // Indirect H at point q (surface frame) of surface s.
+  glm::dvec3 at(SurfaceId s, glm::dvec2 q) const;
+
+ private:
+  const Surfaces& surfaces_;
+  const Patches& P_;
+  std::vector<glm::dvec3> indirect_;        // per patch
+  std::vector<uint64_t> vertexOffsets_{0};  // per surface, into vertex_ / vertexValid_
+  std::vector<glm::dvec3> vertex_;          // (gx + 1) x (gy + 1) per surface, row-major
+  std::vector<uint8_t> vertexValid_;
+};
+
+// Texels of every surface: direct light from `split`'s texel emitters and the level's other
+// light sources (light/light.h, bounded by `regions`) per sample point, plus the PatchField's
+// indirect light; dilated into the padding and packed into atlas pages.
 Lightmaps bakeLightmaps(const Level& level, const Surfaces& surfaces, const Patches& patches,
                         const Radiosity& solution, const Occluder& occluder,
-                        const LightmapSplit& split, const LightmapSettings& settings,
-                        const ProgressFn& progress = {});
+                        const DirectSplit& split, const SourceRegions& regions,
+                        const LightmapSettings& settings, const RunContext& ctx = {});
 
 // An atlas page as linear float RGB, atlasSize x pageHeight[page], row 0 at the top (image order).
 // `which`: the H or the B texels. Texels no surface uses are black.

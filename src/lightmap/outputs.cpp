@@ -336,4 +336,24 @@ WrittenFiles writeLightmapOutputs(const Level& level, const Surfaces& surfaces,
   return w;
 }
 
+// The exposure of tone-mapped images: 0.8 over the 99th percentile of lit non-emitting texels'
+// B luminance (Rec. 709 weights).
+double autoExposure(const Lightmaps& maps, const Patches& P, const Surfaces& surfaces) {
+  std::vector<float> lum;
+  for (SurfaceId s = 0; s < surfaces.surfaces.size(); ++s) {
+    bool emits = false;
+    for (PatchId p = P.surfacePatchOffsets[s]; p < P.surfacePatchOffsets[s + 1] && !emits; ++p)
+      emits = P.emission[p] != glm::dvec3(0.0);
+    if (emits) continue;
+    const SurfaceLightmap& m = maps.surfaces[s];
+    for (uint64_t t = m.firstTexel; t < m.firstTexel + uint64_t(m.width) * m.height; ++t)
+      if (maps.coverage[t] > 0.0f)
+        lum.push_back(0.2126f * maps.B[t].x + 0.7152f * maps.B[t].y + 0.0722f * maps.B[t].z);
+  }
+  if (lum.empty()) return 1.0;
+  const size_t k = std::min(lum.size() - 1, size_t(0.99 * double(lum.size())));
+  std::nth_element(lum.begin(), lum.begin() + long(k), lum.end());
+  return lum[k] > 0.0f ? 0.8 / lum[k] : 1.0;
+}
+
 }  // namespace baker

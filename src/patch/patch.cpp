@@ -146,27 +146,28 @@ double defaultPatchSize(const Surfaces& surfaces, double patchesPerLevel) {
   return std::round(size / mag) * mag;
 }
 
-Patches buildPatches(const Level& level, const Surfaces& surfaces, const PatchSettings& settings) {
-  Patches out;
-  out.patchSize = settings.patchSize > 0.0 ? settings.patchSize
-                                           : defaultPatchSize(surfaces, settings.patchesPerLevel);
-  const double ps = out.patchSize;
+namespace {
 
-  // Clamp reflectance once per material, warning by name (SPEC.md).
+// Clamps reflectance once per material, warning by name (SPEC.md).
+std::vector<glm::dvec3> materialReflectances(const Level& level, const PatchSettings& settings,
+                                             Patches* out) {
   std::vector<glm::dvec3> rhoOf(level.materials.size());
   for (size_t m = 0; m < level.materials.size(); ++m) {
     glm::dvec3 r = level.materials[m].reflectance;
     const glm::dvec3 c = glm::min(r, glm::dvec3(settings.maxReflectance));
     if (c != r)
-      out.warnings.push_back(fmt::format(
-          "material '{}': reflectance [{}, {}, {}] is above --max-reflectance {} and is clamped "
-          "(a closed scene with reflectance 1 has no finite solution)",
-          level.materials[m].name, r.r, r.g, r.b, settings.maxReflectance));
+      out->warnings.push_back(
+          fmt::format("material '{}': reflectance [{}, {}, {}] is above {} {} and is clamped "
+                      "(a closed scene with reflectance 1 has no finite solution)",
+                      level.materials[m].name, r.r, r.g, r.b, settingName("max_reflectance"),
+                      settings.maxReflectance));
     rhoOf[m] = r;
   }
-  bool warnedTextureClamp = false;
+  return rhoOf;
+}
 
-  // Refuse absurd sizes before allocating a single cell (exit 4, SPEC.md).
+// Refuses absurd sizes before allocating a single cell (exit 4, SPEC.md).
+void checkCellBudget(const Level& level, const Surfaces& surfaces, double ps) {
   double cellsTotal = 0.0;
   for (const Surface& s : surfaces.surfaces) {
     const glm::dvec2 ext = s.boundsMax - s.boundsMin;
@@ -177,164 +178,216 @@ Patches buildPatches(const Level& level, const Surfaces& surfaces, const PatchSe
   if (!(cellsTotal <= kMaxCells))
     throw ComputeError(level.path,
                        fmt::format("patch size {} would cut the level into {:.3g} grid "
-                                   "cells (the limit is {:.0g}); use a larger --patch-size",
-                                   ps, cellsTotal, kMaxCells));
+                                   "cells (the limit is {:.0g}); use a larger {}",
+                                   ps, cellsTotal, kMaxCells, settingName("patch_size")));
+}
 
+// The grid of surface s: cells of at most ps on a side. A sliver or sparse surface (a 91 km
+// needle in a 0.5 m room, found by fuzzing) would get millions of near-empty cells: its grid is
+// coarsened until it has at most max(kSliverCellsFloor, kSliverCellsPerArea * area / ps^2)
+// cells, and that is said.
+glm::ivec2 surfaceGrid(const Level& level, const Surface& s, double ps, Patches* out) {
+  const glm::dvec2 ext = s.boundsMax - s.boundsMin;
+  int nu = std::max(1, int(std::ceil(ext.x / ps - eps::kGridCountSlack)));
+  int nv = std::max(1, int(std::ceil(ext.y / ps - eps::kGridCountSlack)));
+  const double cellBudget = std::max(kSliverCellsFloor, kSliverCellsPerArea * s.area / (ps * ps));
+  if (double(nu) * nv <= cellBudget) return {nu, nv};
+  const double shrink = std::sqrt(double(nu) * nv / cellBudget);
+  // Both axes shrink alike; one that reaches a single cell leaves the budget to the other.
+  int nu2 = std::max(1, int(std::ceil(nu / shrink))),
+      nv2 = std::max(1, int(std::ceil(nv / shrink)));
+  nu2 = std::max(1, std::min(nu2, int(cellBudget / nv2)));
+  nv2 = std::max(1, std::min(nv2, int(cellBudget / nu2)));
+  out->warnings.push_back(fmt::format(
+      "node '{}': a surface of area {:.3g} spans {:.3g} x {:.3g} units (a sliver); its grid is "
+      "coarsened from {} x {} to {} x {} cells, so its patches exceed {} {}",
+      level.nodes[s.node].name, s.area, ext.x, ext.y, nu, nv, nu2, nv2, settingName("patch_size"),
+      ps));
+  return {nu2, nv2};
+}
+
+// Each triangle of surface s clipped against the grid's cells, with the material averaged over
+// each piece (textures included) and accumulated per cell.
+struct CellClipper {
+  CellClipper(const Level& l, const Surfaces& s, const PatchSettings& ps,
+              const std::vector<glm::dvec3>& rho)
+      : level(l), surfaces(s), settings(ps), rhoOf(rho) {}
+  const Level& level;
+  const Surfaces& surfaces;
+  const PatchSettings& settings;
+  const std::vector<glm::dvec3>& rhoOf;
+  bool warnedTextureClamp = false;
   Poly2 bufA, bufB;
+
+  void clip(const Surface& s, glm::ivec2 g, std::vector<Cell>* cells, Patches* out);
+};
+
+void CellClipper::clip(const Surface& s, glm::ivec2 g, std::vector<Cell>* cells, Patches* out) {
+  const Material& mat = level.materials[s.material];
+  const int nu = g.x, nv = g.y;
+  const glm::dvec2 ext = s.boundsMax - s.boundsMin;
+  const double cu = ext.x / nu, cv = ext.y / nv;
+  const double cellArea = cu * cv;
+  for (uint32_t t = s.firstTriangle; t < s.firstTriangle + s.triangleCount; ++t) {
+    Poly2 tri(3);
+    for (int k = 0; k < 3; ++k) tri[k] = s.toPlane(surfaces.corner(level, t, k));
+    glm::dvec2 lo = glm::min(tri[0], glm::min(tri[1], tri[2]));
+    glm::dvec2 hi = glm::max(tri[0], glm::max(tri[1], tri[2]));
+    const int i0 = std::clamp(int(std::floor((lo.x - s.boundsMin.x) / cu)), 0, nu - 1);
+    const int i1 = std::clamp(int(std::floor((hi.x - s.boundsMin.x) / cu)), 0, nu - 1);
+    const int j0 = std::clamp(int(std::floor((lo.y - s.boundsMin.y) / cv)), 0, nv - 1);
+    const int j1 = std::clamp(int(std::floor((hi.y - s.boundsMin.y) / cv)), 0, nv - 1);
+    for (int j = j0; j <= j1; ++j)
+      for (int i = i0; i <= i1; ++i) {
+        // Outer cells extend to infinity so nothing is lost to rounding at the bounds.
+        const double x0 = i == 0 ? -INFINITY : s.boundsMin.x + i * cu;
+        const double x1 = i == nu - 1 ? INFINITY : s.boundsMin.x + (i + 1) * cu;
+        const double y0 = j == 0 ? -INFINITY : s.boundsMin.y + j * cv;
+        const double y1 = j == nv - 1 ? INFINITY : s.boundsMin.y + (j + 1) * cv;
+        bufA = tri;
+        clipToRect(bufA, {x0, y0}, {x1, y1}, bufB);
+        if (bufA.size() < 3) continue;
+        const double a = polygonArea(bufA);
+        if (!(a > eps::kClipAreaFloor * cellArea)) continue;
+        Cell& cell = (*cells)[size_t(j) * nu + i];
+        Piece piece{bufA, t};
+        glm::dvec3 rho = rhoOf[s.material], emit = mat.emission;
+        if (mat.reflectanceTexture.texture != kInvalidId)
+          rho *= textureAverage(level, surfaces, s, piece, mat.reflectanceTexture);
+        if (mat.emissionTexture.texture != kInvalidId)
+          emit *= textureAverage(level, surfaces, s, piece, mat.emissionTexture);
+        const glm::dvec3 clamped = glm::min(rho, glm::dvec3(settings.maxReflectance));
+        if (clamped != rho && !warnedTextureClamp && mat.reflectanceTexture.texture != kInvalidId) {
+          warnedTextureClamp = true;
+          out->warnings.push_back(
+              fmt::format("material '{}': textured reflectance above {} is "
+                          "clamped",
+                          mat.name, settings.maxReflectance));
+        }
+        cell.area += a;
+        cell.centroidSum += a * polygonCentroid(bufA, a);
+        cell.rhoSum += a * clamped;
+        cell.emitSum += a * emit;
+        cell.pieces.push_back(std::move(piece));
+      }
+  }
+}
+
+// Sliver merging: each cell below kSliverCellFraction of a full cell goes into its
+// 4-neighbour with the most area (final targets only).
+void mergeSlivers(glm::ivec2 g, double cellArea, std::vector<Cell>* cells, Patches* out) {
+  const int nu = g.x, nv = g.y;
+  auto at = [&](int i, int j) -> Cell& { return (*cells)[size_t(j) * nu + i]; };
+  for (int j = 0; j < nv; ++j)
+    for (int i = 0; i < nu; ++i) {
+      Cell& c = at(i, j);
+      if (c.area <= 0.0 || c.area >= eps::kSliverCellFraction * cellArea) continue;
+      int best = -1;
+      double bestArea = c.area;
+      const int di[4] = {1, -1, 0, 0}, dj[4] = {0, 0, 1, -1};
+      for (int d = 0; d < 4; ++d) {
+        const int ni = i + di[d], nj = j + dj[d];
+        if (ni < 0 || nj < 0 || ni >= nu || nj >= nv) continue;
+        const Cell& n = at(ni, nj);
+        if (n.mergedInto >= 0 || n.area <= bestArea) continue;
+        bestArea = n.area;
+        best = nj * nu + ni;
+      }
+      if (best < 0) continue;  // an isolated sliver: it is the whole local surface
+      Cell& target = (*cells)[best];
+      target.area += c.area;
+      target.centroidSum += c.centroidSum;
+      target.rhoSum += c.rhoSum;
+      target.emitSum += c.emitSum;
+      for (Piece& p : c.pieces) target.pieces.push_back(std::move(p));
+      c.pieces.clear();
+      c.area = 0.0;
+      c.mergedInto = best;
+      ++out->mergedSlivers;
+    }
+}
+
+// One patch per non-empty cell of surface sid, then the cell -> patch map of its grid.
+void appendPatches(SurfaceId sid, const Surface& s, glm::ivec2 g, const std::vector<Cell>& cells,
+                   Patches* outp) {
+  Patches& out = *outp;
+  const int nu = g.x, nv = g.y;
+  const glm::dvec2 ext = s.boundsMax - s.boundsMin;
+  const double cu = ext.x / nu, cv = ext.y / nv;
+  const double cellArea = cu * cv;
+  const size_t cellBase = out.cellPatch.size();
+  out.cellPatch.resize(cellBase + cells.size(), kInvalidPatch);
+  for (size_t ci = 0; ci < cells.size(); ++ci) {
+    const Cell& c = cells[ci];
+    if (c.area <= 0.0) continue;
+    out.cellPatch[cellBase + ci] = PatchId(out.area.size());
+    // A cell the surface covers completely is drawn as its rectangle: one polygon instead of two
+    // or more pieces, with corners computed from the grid alone, so neighbouring cells share
+    // bit-identical corners. "Completely": pieces adding up to the cell's area within 1e-9 (they
+    // cannot overlap: a surface's triangles tile it; a cell that took in a sliver has more area
+    // than a cell and fails the test).
+    const int ci_i = int(ci % size_t(nu)), ci_j = int(ci / size_t(nu));
+    const bool full =
+        c.mergedInto < 0 && std::abs(c.area - cellArea) <= 1e-9 * cellArea && c.pieces.size() > 1;
+    out.surface.push_back(sid);
+    out.node.push_back(s.node);
+    out.area.push_back(c.area);
+    out.centroid.push_back(s.fromPlane(c.centroidSum / c.area));
+    out.normal.push_back(s.normal);
+    out.reflectance.push_back(c.rhoSum / c.area);
+    out.emission.push_back(c.emitSum / c.area);
+    if (full) {
+      const double x0 = s.boundsMin.x + ci_i * cu,
+                   x1 = ci_i == nu - 1 ? s.boundsMax.x : s.boundsMin.x + (ci_i + 1) * cu;
+      const double y0 = s.boundsMin.y + ci_j * cv,
+                   y1 = ci_j == nv - 1 ? s.boundsMax.y : s.boundsMin.y + (ci_j + 1) * cv;
+      for (glm::dvec2 q :
+           {glm::dvec2(x0, y0), glm::dvec2(x1, y0), glm::dvec2(x1, y1), glm::dvec2(x0, y1)})
+        out.vertices.push_back(s.fromPlane(q));
+      out.vertexOffsets.push_back(uint32_t(out.vertices.size()));
+    } else {
+      std::vector<Poly2> polys;
+      for (const Piece& p : c.pieces) polys.push_back(p.poly);
+      mergeConvexPieces(polys, 1e-9 * std::max(cu, cv));
+      out.mergedPieces += c.pieces.size() - polys.size();
+      for (const Poly2& poly : polys) {
+        for (const glm::dvec2& q : poly) out.vertices.push_back(s.fromPlane(q));
+        out.vertexOffsets.push_back(uint32_t(out.vertices.size()));
+      }
+    }
+    out.pieceOffsets.push_back(uint32_t(out.vertexOffsets.size() - 1));
+  }
+  // Sliver cells point at the patch they were merged into (a target may itself have been merged
+  // on later, so the chain is followed; it ends because each link gains area).
+  for (size_t ci = 0; ci < cells.size(); ++ci) {
+    size_t t = ci;
+    while (cells[t].mergedInto >= 0) t = size_t(cells[t].mergedInto);
+    out.cellPatch[cellBase + ci] = out.cellPatch[cellBase + t];
+  }
+  out.gridSize.push_back(g);
+  out.cellOffsets.push_back(out.cellPatch.size());
+  out.surfacePatchOffsets.push_back(uint32_t(out.area.size()));
+}
+
+}  // namespace
+
+Patches buildPatches(const Level& level, const Surfaces& surfaces, const PatchSettings& settings) {
+  Patches out;
+  out.patchSize = settings.patchSize > 0.0 ? settings.patchSize
+                                           : defaultPatchSize(surfaces, settings.patchesPerLevel);
+  const double ps = out.patchSize;
+  out.maxReflectance = settings.maxReflectance;
+  const std::vector<glm::dvec3> rhoOf = materialReflectances(level, settings, &out);
+  checkCellBudget(level, surfaces, ps);
+  CellClipper clipper(level, surfaces, settings, rhoOf);
   for (SurfaceId sid = 0; sid < surfaces.surfaces.size(); ++sid) {
     const Surface& s = surfaces.surfaces[sid];
-    const Material& mat = level.materials[s.material];
+    const glm::ivec2 g = surfaceGrid(level, s, ps, &out);
     const glm::dvec2 ext = s.boundsMax - s.boundsMin;
-    int nu = std::max(1, int(std::ceil(ext.x / ps - eps::kGridCountSlack)));
-    int nv = std::max(1, int(std::ceil(ext.y / ps - eps::kGridCountSlack)));
-    // A sliver or sparse surface (a 91 km needle in a 0.5 m room, found by fuzzing) would get
-    // millions of near-empty cells. Its grid is coarsened until it has at most
-    // max(kSliverCellsFloor, kSliverCellsPerArea * area / ps^2) cells, and that is said.
-    const double cellBudget = std::max(kSliverCellsFloor, kSliverCellsPerArea * s.area / (ps * ps));
-    if (double(nu) * nv > cellBudget) {
-      const double shrink = std::sqrt(double(nu) * nv / cellBudget);
-      // Both axes shrink alike; one that reaches a single cell leaves the budget to the other.
-      int nu2 = std::max(1, int(std::ceil(nu / shrink))),
-          nv2 = std::max(1, int(std::ceil(nv / shrink)));
-      nu2 = std::max(1, std::min(nu2, int(cellBudget / nv2)));
-      nv2 = std::max(1, std::min(nv2, int(cellBudget / nu2)));
-      out.warnings.push_back(fmt::format(
-          "node '{}': a surface of area {:.3g} spans {:.3g} x {:.3g} units (a sliver); its grid is "
-          "coarsened from {} x {} to {} x {} cells, so its patches exceed --patch-size {}",
-          level.nodes[s.node].name, s.area, ext.x, ext.y, nu, nv, nu2, nv2, ps));
-      nu = nu2;
-      nv = nv2;
-    }
-    const double cu = ext.x / nu, cv = ext.y / nv;
-    const double cellArea = cu * cv;
-    std::vector<Cell> cells(size_t(nu) * nv);
-
-    for (uint32_t t = s.firstTriangle; t < s.firstTriangle + s.triangleCount; ++t) {
-      Poly2 tri(3);
-      for (int k = 0; k < 3; ++k) tri[k] = s.toPlane(surfaces.corner(level, t, k));
-      glm::dvec2 lo = glm::min(tri[0], glm::min(tri[1], tri[2]));
-      glm::dvec2 hi = glm::max(tri[0], glm::max(tri[1], tri[2]));
-      const int i0 = std::clamp(int(std::floor((lo.x - s.boundsMin.x) / cu)), 0, nu - 1);
-      const int i1 = std::clamp(int(std::floor((hi.x - s.boundsMin.x) / cu)), 0, nu - 1);
-      const int j0 = std::clamp(int(std::floor((lo.y - s.boundsMin.y) / cv)), 0, nv - 1);
-      const int j1 = std::clamp(int(std::floor((hi.y - s.boundsMin.y) / cv)), 0, nv - 1);
-      for (int j = j0; j <= j1; ++j)
-        for (int i = i0; i <= i1; ++i) {
-          // Outer cells extend to infinity so nothing is lost to rounding at the bounds.
-          const double x0 = i == 0 ? -INFINITY : s.boundsMin.x + i * cu;
-          const double x1 = i == nu - 1 ? INFINITY : s.boundsMin.x + (i + 1) * cu;
-          const double y0 = j == 0 ? -INFINITY : s.boundsMin.y + j * cv;
-          const double y1 = j == nv - 1 ? INFINITY : s.boundsMin.y + (j + 1) * cv;
-          bufA = tri;
-          clipToRect(bufA, {x0, y0}, {x1, y1}, bufB);
-          if (bufA.size() < 3) continue;
-          const double a = polygonArea(bufA);
-          if (!(a > eps::kClipAreaFloor * cellArea)) continue;
-          Cell& cell = cells[size_t(j) * nu + i];
-          Piece piece{bufA, t};
-          glm::dvec3 rho = rhoOf[s.material], emit = mat.emission;
-          if (mat.reflectanceTexture.texture != kInvalidId)
-            rho *= textureAverage(level, surfaces, s, piece, mat.reflectanceTexture);
-          if (mat.emissionTexture.texture != kInvalidId)
-            emit *= textureAverage(level, surfaces, s, piece, mat.emissionTexture);
-          const glm::dvec3 clamped = glm::min(rho, glm::dvec3(settings.maxReflectance));
-          if (clamped != rho && !warnedTextureClamp &&
-              mat.reflectanceTexture.texture != kInvalidId) {
-            warnedTextureClamp = true;
-            out.warnings.push_back(
-                fmt::format("material '{}': textured reflectance above {} is clamped", mat.name,
-                            settings.maxReflectance));
-          }
-          cell.area += a;
-          cell.centroidSum += a * polygonCentroid(bufA, a);
-          cell.rhoSum += a * clamped;
-          cell.emitSum += a * emit;
-          cell.pieces.push_back(std::move(piece));
-        }
-    }
-
-    // Sliver merging: into the 4-neighbour with the most area (final targets only).
-    auto at = [&](int i, int j) -> Cell& { return cells[size_t(j) * nu + i]; };
-    for (int j = 0; j < nv; ++j)
-      for (int i = 0; i < nu; ++i) {
-        Cell& c = at(i, j);
-        if (c.area <= 0.0 || c.area >= eps::kSliverCellFraction * cellArea) continue;
-        int best = -1;
-        double bestArea = c.area;
-        const int di[4] = {1, -1, 0, 0}, dj[4] = {0, 0, 1, -1};
-        for (int d = 0; d < 4; ++d) {
-          const int ni = i + di[d], nj = j + dj[d];
-          if (ni < 0 || nj < 0 || ni >= nu || nj >= nv) continue;
-          const Cell& n = at(ni, nj);
-          if (n.mergedInto >= 0 || n.area <= bestArea) continue;
-          bestArea = n.area;
-          best = nj * nu + ni;
-        }
-        if (best < 0) continue;  // an isolated sliver: it is the whole local surface
-        Cell& target = cells[best];
-        target.area += c.area;
-        target.centroidSum += c.centroidSum;
-        target.rhoSum += c.rhoSum;
-        target.emitSum += c.emitSum;
-        for (Piece& p : c.pieces) target.pieces.push_back(std::move(p));
-        c.pieces.clear();
-        c.area = 0.0;
-        c.mergedInto = best;
-        ++out.mergedSlivers;
-      }
-
-    const size_t cellBase = out.cellPatch.size();
-    out.cellPatch.resize(cellBase + cells.size(), kInvalidPatch);
-    for (size_t ci = 0; ci < cells.size(); ++ci) {
-      const Cell& c = cells[ci];
-      if (c.area <= 0.0) continue;
-      out.cellPatch[cellBase + ci] = PatchId(out.area.size());
-      // A cell the surface covers completely is drawn as its rectangle: one polygon instead of
-      // two or more pieces, with corners computed from the grid alone, so neighbouring cells share
-      // bit-identical corners. "Completely": pieces adding up to the cell's area within 1e-9
-      // (they cannot overlap: a surface's triangles tile it; a cell that took in a sliver has
-      // more area than a cell and fails the test).
-      const int ci_i = int(ci % size_t(nu)), ci_j = int(ci / size_t(nu));
-      const bool full =
-          c.mergedInto < 0 && std::abs(c.area - cellArea) <= 1e-9 * cellArea && c.pieces.size() > 1;
-      out.surface.push_back(sid);
-      out.node.push_back(s.node);
-      out.area.push_back(c.area);
-      out.centroid.push_back(s.fromPlane(c.centroidSum / c.area));
-      out.normal.push_back(s.normal);
-      out.reflectance.push_back(c.rhoSum / c.area);
-      out.emission.push_back(c.emitSum / c.area);
-      if (full) {
-        const double x0 = s.boundsMin.x + ci_i * cu,
-                     x1 = ci_i == nu - 1 ? s.boundsMax.x : s.boundsMin.x + (ci_i + 1) * cu;
-        const double y0 = s.boundsMin.y + ci_j * cv,
-                     y1 = ci_j == nv - 1 ? s.boundsMax.y : s.boundsMin.y + (ci_j + 1) * cv;
-        for (glm::dvec2 q :
-             {glm::dvec2(x0, y0), glm::dvec2(x1, y0), glm::dvec2(x1, y1), glm::dvec2(x0, y1)})
-          out.vertices.push_back(s.fromPlane(q));
-        out.vertexOffsets.push_back(uint32_t(out.vertices.size()));
-      } else {
-        std::vector<Poly2> polys;
-        for (const Piece& p : c.pieces) polys.push_back(p.poly);
-        mergeConvexPieces(polys, 1e-9 * std::max(cu, cv));
-        out.mergedPieces += c.pieces.size() - polys.size();
-        for (const Poly2& poly : polys) {
-          for (const glm::dvec2& q : poly) out.vertices.push_back(s.fromPlane(q));
-          out.vertexOffsets.push_back(uint32_t(out.vertices.size()));
-        }
-      }
-      out.pieceOffsets.push_back(uint32_t(out.vertexOffsets.size() - 1));
-    }
-    // Sliver cells point at the patch they were merged into (a target may itself have been
-    // merged on later, so the chain is followed; it ends because each link gains area).
-    for (size_t ci = 0; ci < cells.size(); ++ci) {
-      size_t t = ci;
-      while (cells[t].mergedInto >= 0) t = size_t(cells[t].mergedInto);
-      out.cellPatch[cellBase + ci] = out.cellPatch[cellBase + t];
-    }
-    out.gridSize.push_back({nu, nv});
-    out.cellOffsets.push_back(out.cellPatch.size());
-    out.surfacePatchOffsets.push_back(uint32_t(out.area.size()));
+    std::vector<Cell> cells(size_t(g.x) * g.y);
+    clipper.clip(s, g, &cells, &out);
+    mergeSlivers(g, (ext.x / g.x) * (ext.y / g.y), &cells, &out);
+    appendPatches(sid, s, g, cells, &out);
   }
   return out;
 }
@@ -377,6 +430,7 @@ Patches subsetPatches(const Patches& from, const std::vector<uint8_t>& keep,
   for (PatchId c : from.cellPatch)
     to.cellPatch.push_back(c == kInvalidPatch ? kInvalidPatch : newOf[c]);
   to.patchSize = from.patchSize;
+  to.maxReflectance = from.maxReflectance;
   to.mergedSlivers = from.mergedSlivers;
   to.mergedPieces = from.mergedPieces;
   to.warnings = from.warnings;

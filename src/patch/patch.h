@@ -48,9 +48,10 @@ struct Patches {
   std::vector<uint64_t> cellOffsets{0};
   std::vector<PatchId> cellPatch;
 
-  double patchSize = 0.0;      // as used
-  uint64_t mergedSlivers = 0;  // cells merged into a neighbour
-  uint64_t mergedPieces = 0;   // clipped pieces joined into a convex neighbour of the same patch
+  double patchSize = 0.0;       // as used
+  double maxReflectance = 0.0;  // the clamp applied to reflectance (textures too), as used
+  uint64_t mergedSlivers = 0;   // cells merged into a neighbour
+  uint64_t mergedPieces = 0;    // clipped pieces joined into a convex neighbour of the same patch
   std::vector<std::string> warnings;
 
   size_t size() const { return area.size(); }
@@ -69,5 +70,16 @@ Patches buildPatches(const Level& level, const Surfaces& surfaces, const PatchSe
 // new patch q's index in `from`. For solving only the patches light can reach (issue 7).
 Patches subsetPatches(const Patches& from, const std::vector<uint8_t>& keep,
                       std::vector<PatchId>* oldOf);
+
+// Sub-patch sample points: the patch cut by a k x k grid aligned with its longest edge, each
+// non-empty sub-cell giving its centroid and its share of the patch's area (a midpoint rule
+// with area weights, second order in the sub-cell size). k = 1 gives the centroid alone.
+struct SubSample {
+  glm::dvec3 point;
+  double weight;  // sums to 1 over a patch
+};
+void patchSubSamples(const Patches& patches, PatchId p, int k, std::vector<SubSample>* out);
+// k for `samples` hemicubes per patch; samples must be a square (1, 4, 9, 16, ...).
+int subSampleGrid(int samples);
 
 }  // namespace baker

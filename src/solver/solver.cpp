@@ -27,7 +27,9 @@
 #include <chrono>
 #include <cmath>
 
+#include "common/enum_names.h"
 #include "common/error.h"
+#include "common/numeric.h"
 #include "common/parallel.h"
 
 namespace baker {
@@ -41,14 +43,13 @@ double abs3(const glm::dvec3& v) { return std::abs(v.x) + std::abs(v.y) + std::a
 
 }  // namespace
 
-const char* toString(SolverMethod m) {
-  return m == SolverMethod::Progressive ? "progressive" : "gauss-seidel";
-}
+// In SolverMethod's order.
+constexpr const char* kSolverMethodNames[] = {"progressive", "gauss-seidel"};
+
+const char* toString(SolverMethod m) { return enumName(m, kSolverMethodNames); }
 
 SolverMethod parseSolverMethod(const std::string& s) {
-  if (s == "progressive") return SolverMethod::Progressive;
-  if (s == "gauss-seidel") return SolverMethod::GaussSeidel;
-  throw UsageError("unknown solver '" + s + "' (use progressive or gauss-seidel)");
+  return parseEnum<SolverMethod>(s, kSolverMethodNames, "solver");
 }
 
 // The hemicube rows and their transpose, 12 bytes an entry each, dense in the worst case.
@@ -77,182 +78,247 @@ Energy frontBalance(const Patches& P, const std::vector<glm::dvec3>& directH,
 
 }  // namespace
 
+namespace {
+
+// A solution's arrays sized for n patches: B and H zero, Hdirect and the method set.
+Radiosity startSolution(SolverMethod method, size_t n) {
+  Radiosity r;
+  r.method = method;
+  r.B.assign(n, glm::dvec3(0.0));
+  r.H.assign(n, glm::dvec3(0.0));
+  r.Hdirect.assign(n, glm::dvec3(0.0));
+  return r;
+}
+
+// Progressive refinement's state between shots: unshot light, cached rows, the running flux.
+class Shooter {
+ public:
+  Shooter(const Patches& P, FormFactorEngine& engine, const std::vector<glm::dvec3>& directH,
+          const SolverSettings& s)
+      : P_(P),
+        engine_(engine),
+        directH_(directH),
+        s_(s),
+        n_(P.size()),
+        r_(startSolution(SolverMethod::Progressive, P.size())) {}
+
+  Radiosity run(const ProgressFn& progress);
+
+ private:
+  void start();
+  void selectBatch();
+  void computeMissingRows();
+  // Shoots the batch in order (stopping early once the tolerance is met), then recounts.
+  void shootBatch();
+  void shoot(PatchId best);
+  void finish();
+  // The stopping measure: the unshot flux, or with absorbableTolerance the part that can land.
+  double measure(bool absorbable) const {
+    double m = 0.0;
+    for (PatchId i = 0; i < n_; ++i)
+      m += abs3(unshot_[i]) * P_.area[i] * (absorbable ? lands_[i] : 1.0);
+    return m;
+  }
+  void record(uint64_t it) {
+    r_.history.push_back({it, seconds(t0_), emitted_ > 0 ? unshotFlux_ / emitted_ : 0.0});
+  }
+
+  static constexpr size_t kBatch = 16;
+  const Patches& P_;
+  FormFactorEngine& engine_;
+  const std::vector<glm::dvec3>& directH_;
+  const SolverSettings& s_;
+  const size_t n_;
+  Radiosity r_;
+  std::chrono::steady_clock::time_point t0_ = std::chrono::steady_clock::now();
+  std::vector<glm::dvec3> unshot_, unshotEmission_;
+  double emitted_ = 0.0, totalArea_ = 0.0, unshotFlux_ = 0.0, landing_ = 0.0, cacheBytes_ = 0.0;
+  glm::dvec3 rhoArea_{0.0}, backFlux_{0.0};
+  uint64_t maxIter_ = 0, it_ = 1;  // it_: the number of the next shot
+  std::vector<FormFactorRow> cache_;
+  std::vector<double> cachedBack_;
+  // Share of a patch's shot that lands on some surface (front or back): its row sum plus its
+  // back share once its row is known; 1 before (nothing known to escape).
+  std::vector<double> lands_;
+  std::vector<uint8_t> cached_;
+  std::vector<std::pair<double, PatchId>> batch_;
+  std::vector<PatchId> missing_;
+  std::vector<FormFactorRow> batchRows_;
+  std::vector<double> batchBack_;
+};
+
+void Shooter::start() {
+  unshot_.assign(n_, glm::dvec3(0.0));
+  unshotEmission_.assign(n_, glm::dvec3(0.0));
+  for (PatchId i = 0; i < n_; ++i) {
+    if (!directH_.empty()) r_.H[i] = r_.Hdirect[i] = directH_[i];
+    r_.B[i] = P_.emission[i] + P_.reflectance[i] * r_.H[i];
+    unshot_[i] = r_.B[i];
+    if (s_.directEmitters.empty() || s_.directEmitters[i]) unshotEmission_[i] = P_.emission[i];
+    emitted_ += P_.area[i] * sum3(unshot_[i]);
+    totalArea_ += P_.area[i];
+    rhoArea_ += P_.area[i] * P_.reflectance[i];
+  }
+  maxIter_ = s_.maxIterations ? s_.maxIterations : 100 * uint64_t(std::max<size_t>(n_, 1));
+  cache_.resize(n_);
+  cachedBack_.assign(n_, 0.0);
+  lands_.assign(n_, 1.0);
+  cached_.assign(n_, 0);
+  unshotFlux_ = landing_ = emitted_;
+}
+
+// The shooters: the kBatch patches with the most unshot flux (ties by id). Their missing rows are
+// computed in parallel, then they shoot one after another in that order, each with the unshot
+// light it holds at its turn. kBatch is fixed, never the thread count, so results do not depend
+// on --threads.
+void Shooter::selectBatch() {
+  batch_.clear();
+  for (PatchId i = 0; i < n_; ++i) {
+    const double f = abs3(unshot_[i]) * P_.area[i];
+    if (f <= 0.0) continue;
+    if (batch_.size() < kBatch) {
+      batch_.push_back({f, i});
+      std::push_heap(batch_.begin(), batch_.end(), std::greater<>());
+    } else if (f > batch_.front().first) {
+      std::pop_heap(batch_.begin(), batch_.end(), std::greater<>());
+      batch_.back() = {f, i};
+      std::push_heap(batch_.begin(), batch_.end(), std::greater<>());
+    }
+  }
+  std::sort(batch_.begin(), batch_.end(), [](const auto& x, const auto& y) {
+    return x.first > y.first || (x.first == y.first && x.second < y.second);
+  });
+}
+
+void Shooter::computeMissingRows() {
+  missing_.clear();
+  for (const auto& [f, i] : batch_)
+    if (!cached_[i]) missing_.push_back(i);
+  batchRows_.resize(missing_.size());
+  batchBack_.resize(missing_.size());
+  const auto tRows = std::chrono::steady_clock::now();
+  parallelFor(missing_.size(), std::min<unsigned>(engine_.workers(), unsigned(missing_.size())),
+              [&](size_t k, unsigned worker) {
+                engine_.row(missing_[k], worker, &batchRows_[k]);
+                batchBack_[k] = engine_.lastBackfaceFraction(worker);
+              });
+  r_.rowSeconds += seconds(tRows);
+  for (size_t k = 0; k < missing_.size(); ++k) {
+    const PatchId i = missing_[k];
+    const double bytes = double(batchRows_[k].size()) * sizeof(batchRows_[k][0]);
+    double sum = batchBack_[k];
+    for (const auto& [j, f] : batchRows_[k]) sum += f;
+    lands_[i] = std::min(1.0, sum);
+    if (cacheBytes_ + bytes <= s_.rowCacheBytes) {
+      cache_[i] = std::move(batchRows_[k]);
+      cachedBack_[i] = batchBack_[k];
+      cached_[i] = 1;
+      cacheBytes_ += bytes;
+    }
+  }
+}
+
+void Shooter::shoot(PatchId best) {
+  const FormFactorRow* row = nullptr;
+  double back = 0.0;
+  if (cached_[best]) {
+    row = &cache_[best];
+    back = cachedBack_[best];
+  } else {
+    const size_t k = size_t(std::find(missing_.begin(), missing_.end(), best) - missing_.begin());
+    row = &batchRows_[k];
+    back = batchBack_[k];
+  }
+  const glm::dvec3 shoot = s_.overshoot * unshot_[best] * P_.area[best];
+  // The emission's share of this shot (all of it at the first shot when w = 1; with
+  // overshooting the geometric series of later shots adds up to it).
+  const glm::dvec3 shootEmission = s_.overshoot * unshotEmission_[best] * P_.area[best];
+  unshotEmission_[best] *= 1.0 - s_.overshoot;
+  backFlux_ += shoot * back;
+  const double before = abs3(unshot_[best]) * P_.area[best];
+  unshot_[best] *= 1.0 - s_.overshoot;
+  const bool direct = shootEmission != glm::dvec3(0.0);
+  for (const auto& [j, f] : *row) {
+    const glm::dvec3 dH = shoot * (f / P_.area[j]);
+    r_.H[j] += dH;
+    if (direct) r_.Hdirect[j] += shootEmission * (f / P_.area[j]);
+    const glm::dvec3 dB = P_.reflectance[j] * dH;
+    r_.B[j] += dB;
+    unshot_[j] += dB;
+  }
+  // Running |unshot| flux: exact for the shooter, an upper bound for receivers (their signs may
+  // differ); the exact value is recomputed after every batch.
+  unshotFlux_ += abs3(unshot_[best]) * P_.area[best] - before;
+  for (const auto& [j, f] : *row) unshotFlux_ += abs3(P_.reflectance[j] * shoot * f);
+}
+
+void Shooter::shootBatch() {
+  for (size_t bi = 0; bi < batch_.size() && it_ <= maxIter_; ++bi) {
+    shoot(batch_[bi].second);
+    r_.iterations = it_;
+    if (it_ < 64 || it_ % 16 == 0) record(it_);
+    ++it_;
+    if (unshotFlux_ <= s_.tolerance * emitted_) break;
+  }
+  // Recomputed each batch, not only updated incrementally, so rounding never drifts.
+  unshotFlux_ = 0.0;
+  for (PatchId i = 0; i < n_; ++i) unshotFlux_ += abs3(unshot_[i]) * P_.area[i];
+  landing_ = measure(s_.absorbableTolerance);
+}
+
+void Shooter::finish() {
+  r_.finalValue = emitted_ > 0 ? unshotFlux_ / emitted_ : 0.0;
+  r_.absorbableUnshot = emitted_ > 0 ? measure(true) / emitted_ : 0.0;
+  if (r_.history.empty() || r_.history.back().iteration != r_.iterations) record(r_.iterations);
+  // Energy before the ambient term: the ambient estimate is light not yet delivered.
+  r_.energy = frontBalance(P_, directH_, r_.H);
+  r_.energy.absorbedBackFaces = backFlux_;
+  r_.energy.absorbed += backFlux_;
+  for (PatchId i = 0; i < n_; ++i) r_.energy.unshot += unshot_[i] * P_.area[i];
+  r_.energy.escaped = r_.energy.emitted - r_.energy.absorbed - r_.energy.unshot;
+  // The ambient term is for displaying intermediate solutions (Cohen et al. 1988, sec. 4): a
+  // converged solution is left as it is, or patches no light can reach would be lit by it.
+  if (s_.ambient && !r_.converged && totalArea_ > 0.0) {
+    glm::dvec3 unshotAvg(0.0);
+    for (PatchId i = 0; i < n_; ++i) unshotAvg += unshot_[i] * P_.area[i];
+    unshotAvg /= totalArea_;
+    const glm::dvec3 rhoAvg = rhoArea_ / totalArea_;
+    r_.ambient = unshotAvg / (glm::dvec3(1.0) - rhoAvg);
+    for (PatchId i = 0; i < n_; ++i) {
+      r_.H[i] += r_.ambient;
+      r_.B[i] += P_.reflectance[i] * r_.ambient;
+    }
+  }
+  r_.seconds = seconds(t0_);
+}
+
+Radiosity Shooter::run(const ProgressFn& progress) {
+  start();
+  record(0);
+  if (emitted_ > 0.0) {
+    while (it_ <= maxIter_ && landing_ > s_.tolerance * emitted_) {
+      selectBatch();
+      if (batch_.empty()) break;
+      computeMissingRows();
+      shootBatch();
+      const double done =
+          std::log(std::max(landing_ / emitted_, eps::kTinyPositive)) / std::log(s_.tolerance);
+      if (progress && !progress(size_t(std::min(1.0, done) * 1000), 1000)) throw Cancelled();
+    }
+    r_.converged = landing_ <= s_.tolerance * emitted_;  // exact: every batch ends with a recount
+  } else {
+    r_.converged = true;
+  }
+  finish();
+  return std::move(r_);
+}
+
+}  // namespace
+
 Radiosity solveProgressive(const Patches& P, FormFactorEngine& engine,
                            const std::vector<glm::dvec3>& directH, const SolverSettings& s,
                            const ProgressFn& progress) {
-  const auto t0 = std::chrono::steady_clock::now();
-  const size_t n = P.size();
-  Radiosity r;
-  r.method = SolverMethod::Progressive;
-  r.B.resize(n);
-  r.H.assign(n, glm::dvec3(0.0));
-  std::vector<glm::dvec3> unshot(n), unshotEmission(n, glm::dvec3(0.0));
-  r.Hdirect.assign(n, glm::dvec3(0.0));
-  double emitted = 0.0, totalArea = 0.0;
-  glm::dvec3 rhoArea(0.0);
-  for (PatchId i = 0; i < n; ++i) {
-    if (!directH.empty()) r.H[i] = r.Hdirect[i] = directH[i];
-    r.B[i] = P.emission[i] + P.reflectance[i] * r.H[i];
-    unshot[i] = r.B[i];
-    if (s.directEmitters.empty() || s.directEmitters[i]) unshotEmission[i] = P.emission[i];
-    emitted += P.area[i] * sum3(unshot[i]);
-    totalArea += P.area[i];
-    rhoArea += P.area[i] * P.reflectance[i];
-  }
-  const uint64_t maxIter =
-      s.maxIterations ? s.maxIterations : 100 * uint64_t(std::max<size_t>(n, 1));
-  std::vector<FormFactorRow> cache(n);
-  std::vector<double> cachedBack(n, 0.0);
-  // Share of a patch's shot that lands on some surface (front or back): its row sum plus its
-  // back share once its row is known; 1 before (nothing known to escape).
-  std::vector<double> lands(n, 1.0);
-  std::vector<uint8_t> cached(n, 0);
-  glm::dvec3 backFlux(0.0);
-  double cacheBytes = 0.0;
-  constexpr size_t kBatch = 16;
-  std::vector<std::pair<double, PatchId>> batch;
-  std::vector<PatchId> missing;
-  std::vector<FormFactorRow> batchRows;
-  std::vector<double> batchBack;
-  double unshotFlux = emitted;
-  // The stopping measure: the unshot flux, or with absorbableTolerance the part that can land.
-  auto measure = [&](bool absorbable) {
-    double m = 0.0;
-    for (PatchId i = 0; i < n; ++i)
-      m += abs3(unshot[i]) * P.area[i] * (absorbable ? lands[i] : 1.0);
-    return m;
-  };
-  double landing = emitted;
-  auto record = [&](uint64_t it) {
-    r.history.push_back({it, seconds(t0), emitted > 0 ? unshotFlux / emitted : 0.0});
-  };
-  record(0);
-  if (emitted > 0.0) {
-    uint64_t it = 1;  // the number of the next shot
-    while (it <= maxIter && landing > s.tolerance * emitted) {
-      // The shooters: the kBatch patches with the most unshot flux (ties by id). Their missing
-      // rows are computed in parallel, then they shoot one after another in that order, each
-      // with the unshot light it holds at its turn. kBatch is fixed, never the thread count, so
-      // results do not depend on --threads.
-      batch.clear();
-      for (PatchId i = 0; i < n; ++i) {
-        const double f = abs3(unshot[i]) * P.area[i];
-        if (f <= 0.0) continue;
-        if (batch.size() < kBatch) {
-          batch.push_back({f, i});
-          std::push_heap(batch.begin(), batch.end(), std::greater<>());
-        } else if (f > batch.front().first) {
-          std::pop_heap(batch.begin(), batch.end(), std::greater<>());
-          batch.back() = {f, i};
-          std::push_heap(batch.begin(), batch.end(), std::greater<>());
-        }
-      }
-      if (batch.empty()) break;
-      std::sort(batch.begin(), batch.end(), [](const auto& x, const auto& y) {
-        return x.first > y.first || (x.first == y.first && x.second < y.second);
-      });
-      missing.clear();
-      for (const auto& [f, i] : batch)
-        if (!cached[i]) missing.push_back(i);
-      batchRows.resize(missing.size());
-      batchBack.resize(missing.size());
-      const auto tRows = std::chrono::steady_clock::now();
-      parallelFor(missing.size(), std::min<unsigned>(engine.workers(), unsigned(missing.size())),
-                  [&](size_t k, unsigned worker) {
-                    engine.row(missing[k], worker, &batchRows[k]);
-                    batchBack[k] = engine.lastBackfaceFraction(worker);
-                  });
-      r.rowSeconds += seconds(tRows);
-      for (size_t k = 0; k < missing.size(); ++k) {
-        const PatchId i = missing[k];
-        const double bytes = double(batchRows[k].size()) * sizeof(batchRows[k][0]);
-        double sum = batchBack[k];
-        for (const auto& [j, f] : batchRows[k]) sum += f;
-        lands[i] = std::min(1.0, sum);
-        if (cacheBytes + bytes <= s.rowCacheBytes) {
-          cache[i] = std::move(batchRows[k]);
-          cachedBack[i] = batchBack[k];
-          cached[i] = 1;
-          cacheBytes += bytes;
-        }
-      }
-      for (size_t bi = 0; bi < batch.size() && it <= maxIter; ++bi) {
-        const PatchId best = batch[bi].second;
-        const FormFactorRow* row = nullptr;
-        double back = 0.0;
-        if (cached[best]) {
-          row = &cache[best];
-          back = cachedBack[best];
-        } else {
-          const size_t k =
-              size_t(std::find(missing.begin(), missing.end(), best) - missing.begin());
-          row = &batchRows[k];
-          back = batchBack[k];
-        }
-        const glm::dvec3 shoot = s.overshoot * unshot[best] * P.area[best];
-        // The emission's share of this shot (all of it at the first shot when w = 1; with
-        // overshooting the geometric series of later shots adds up to it).
-        const glm::dvec3 shootEmission = s.overshoot * unshotEmission[best] * P.area[best];
-        unshotEmission[best] *= 1.0 - s.overshoot;
-        backFlux += shoot * back;
-        const double before = abs3(unshot[best]) * P.area[best];
-        unshot[best] *= 1.0 - s.overshoot;
-        const bool direct = shootEmission != glm::dvec3(0.0);
-        for (const auto& [j, f] : *row) {
-          const glm::dvec3 dH = shoot * (f / P.area[j]);
-          r.H[j] += dH;
-          if (direct) r.Hdirect[j] += shootEmission * (f / P.area[j]);
-          const glm::dvec3 dB = P.reflectance[j] * dH;
-          r.B[j] += dB;
-          unshot[j] += dB;
-        }
-        // Running |unshot| flux: exact for the shooter, an upper bound for receivers (their signs
-        // may differ); the exact value is recomputed after every batch.
-        unshotFlux += abs3(unshot[best]) * P.area[best] - before;
-        for (const auto& [j, f] : *row) unshotFlux += abs3(P.reflectance[j] * shoot * f);
-        r.iterations = it;
-        if (it < 64 || it % 16 == 0) record(it);
-        ++it;
-        if (unshotFlux <= s.tolerance * emitted) break;
-      }
-      // Recomputed each batch, not only updated incrementally, so rounding never drifts.
-      unshotFlux = 0.0;
-      for (PatchId i = 0; i < n; ++i) unshotFlux += abs3(unshot[i]) * P.area[i];
-      landing = measure(s.absorbableTolerance);
-      if (progress && !progress(size_t(std::min(1.0, std::log(std::max(landing / emitted, 1e-300)) /
-                                                         std::log(s.tolerance)) *
-                                       1000),
-                                1000))
-        throw Cancelled();
-    }
-    r.converged = landing <= s.tolerance * emitted;  // exact: every batch ends with a recount
-  } else {
-    r.converged = true;
-  }
-  r.finalValue = emitted > 0 ? unshotFlux / emitted : 0.0;
-  r.absorbableUnshot = emitted > 0 ? measure(true) / emitted : 0.0;
-  if (r.history.empty() || r.history.back().iteration != r.iterations) record(r.iterations);
-  // Energy before the ambient term: the ambient estimate is light not yet delivered.
-  r.energy = frontBalance(P, directH, r.H);
-  r.energy.absorbedBackFaces = backFlux;
-  r.energy.absorbed += backFlux;
-  for (PatchId i = 0; i < n; ++i) r.energy.unshot += unshot[i] * P.area[i];
-  r.energy.escaped = r.energy.emitted - r.energy.absorbed - r.energy.unshot;
-  // The ambient term is for displaying intermediate solutions (Cohen et al. 1988, sec. 4): a
-  // converged solution is left as it is, or patches no light can reach would be lit by it.
-  if (s.ambient && !r.converged && totalArea > 0.0) {
-    glm::dvec3 unshotAvg(0.0);
-    for (PatchId i = 0; i < n; ++i) unshotAvg += unshot[i] * P.area[i];
-    unshotAvg /= totalArea;
-    const glm::dvec3 rhoAvg = rhoArea / totalArea;
-    r.ambient = unshotAvg / (glm::dvec3(1.0) - rhoAvg);
-    for (PatchId i = 0; i < n; ++i) {
-      r.H[i] += r.ambient;
-      r.B[i] += P.reflectance[i] * r.ambient;
-    }
-  }
-  r.seconds = seconds(t0);
-  return r;
+  return Shooter(P, engine, directH, s).run(progress);
 }
 
 Radiosity solveGaussSeidel(const Patches& P, const FormFactorMatrix& F,
@@ -260,10 +326,7 @@ Radiosity solveGaussSeidel(const Patches& P, const FormFactorMatrix& F,
                            const ProgressFn& progress) {
   const auto t0 = std::chrono::steady_clock::now();
   const size_t n = P.size();
-  Radiosity r;
-  r.method = SolverMethod::GaussSeidel;
-  r.B.resize(n);
-  r.H.assign(n, glm::dvec3(0.0));
+  Radiosity r = startSolution(SolverMethod::GaussSeidel, n);
   std::vector<glm::dvec3> H0(n, glm::dvec3(0.0));
   if (!directH.empty()) H0 = directH;
   for (PatchId i = 0; i < n; ++i) r.B[i] = P.emission[i] + P.reflectance[i] * H0[i];

@@ -1,0 +1,286 @@
+// The bake and compare pipelines: run the stages in order and time each (SPEC.md timings_s).
+// Progressive refinement computes its rows on demand; the solver reports the wall time of those
+// row computations, which is the form-factor phase.
+#include "pipeline/pipeline.h"
+
+#include <fmt/format.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+
+#include "common/atomic_file.h"
+#include "common/error.h"
+#include "common/numeric.h"
+#include "light/light.h"
+
+namespace baker {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double since(Clock::time_point t0) {
+  return std::chrono::duration<double>(Clock::now() - t0).count();
+}
+
+void checkFinite(const Radiosity& r, const std::string& file) {
+  for (size_t i = 0; i < r.B.size(); ++i)
+    for (int c = 0; c < 3; ++c)
+      if (!std::isfinite(r.B[i][c]) || !std::isfinite(r.H[i][c]))
+        throw InvariantError(fmt::format("{}: the {} solution has a non-finite value at patch {}",
+                                         file, toString(r.method), i));
+}
+
+// `patches`: how many the matrix spans (the reachable ones in a bake, issue 7).
+void checkMatrixMemory(const BakeSettings& s, const Scene& scene, size_t patches) {
+  const double limit =
+      s.solver.maxMatrixBytes > 0 ? s.solver.maxMatrixBytes : defaultMatrixMemoryLimit();
+  const double need = matrixBytesUpperBound(patches);
+  if (need > limit)
+    throw ComputeError(scene.level.path,
+                       fmt::format("the full form-factor matrix for {} patches may need up to "
+                                   "{:.2f} GB, over {} {:.2f} GB; use a larger {}, raise the "
+                                   "limit, or use {} progressive",
+                                   patches, need / 1e9, settingName("max_matrix_memory"),
+                                   limit / 1e9, settingName("patch_size"), settingName("solver")));
+}
+
+template <class T>
+std::vector<T> gather(const std::vector<T>& v, const std::vector<PatchId>& oldOf) {
+  if (v.empty()) return v;
+  std::vector<T> out(oldOf.size());
+  for (size_t q = 0; q < oldOf.size(); ++q) out[q] = v[oldOf[q]];
+  return out;
+}
+
+// A solution over the reachable patches, spread over all of them (the rest exactly 0).
+void scatter(Radiosity* r, const std::vector<PatchId>& oldOf, size_t all) {
+  for (std::vector<glm::dvec3>* v : {&r->B, &r->H, &r->Hdirect}) {
+    std::vector<glm::dvec3> full(all, glm::dvec3(0.0));
+    for (size_t q = 0; q < oldOf.size() && q < v->size(); ++q) full[oldOf[q]] = (*v)[q];
+    *v = std::move(full);
+  }
+}
+
+// The front of every computing command: scene, plan, shadow structure, direct light of the
+// punctual sources. `bake` false: compare, which runs both solvers whatever the plan's rules.
+struct Prepared {
+  Scene scene;
+  BakePlan plan;
+  std::unique_ptr<Occluder> occluder;  // null when nothing needed shadows
+  std::vector<glm::dvec3> directH;     // H0 per patch; empty without punctual sources
+};
+
+Prepared prepare(const BakeSettings& s, const RunContext& ctx, const PlanOptions& options,
+                 bool bake) {
+  Prepared p{prepareScene(s.level, s.patch), {}, nullptr, {}};
+  for (const std::string& w : p.scene.warnings) ctx.warning(w);
+  p.plan = makePlan(p.scene, options);
+  if (p.plan.shadows.needed) p.occluder = makeOccluder(&p.plan, &p.scene, options);
+  if (describeLevelLights(p.scene.level).count > 0) {
+    const auto t0 = Clock::now();
+    p.directH = patchDirectIrradiance(p.scene.level, p.scene.patches, *p.occluder, 1, ctx.threads);
+    p.scene.timings.add("lights", since(t0));
+  }
+  if (bake) noteDirectLight(&p.plan, p.scene, p.directH, options);
+  return p;
+}
+
+// Form factors and solve over `SP` (the patches light can reach), as the plan says.
+Radiosity solve(const BakeSettings& s, const RunContext& ctx, const Prepared& prep,
+                const Patches& SP, const std::vector<glm::dvec3>& directH,
+                SolverSettings solverSettings, double* ffSeconds) {
+  const Scene& scene = prep.scene;
+  const FormFactorSettings& fs = s.formFactors;
+  Radiosity r;
+  if (prep.plan.nothingEmits) {
+    r.method = s.solver.method;
+    r.B.assign(SP.size(), glm::dvec3(0.0));
+    r.H = r.Hdirect = r.B;
+    r.converged = true;
+    r.history.push_back({0, 0.0, 0.0});
+    return r;
+  }
+  if (!prep.plan.noReflection && s.solver.method == SolverMethod::GaussSeidel) {
+    checkMatrixMemory(s, scene, SP.size());
+    FormFactorMatrix F =
+        computeFormFactorMatrix(SP, fs, scene.level.size(), ctx.threads, ctx.phase("form factors"));
+    balanceReciprocity(SP, &F);
+    *ffSeconds = F.seconds + F.balanceSeconds;
+    return solveGaussSeidel(SP, F, directH, solverSettings, ctx.phase("solve"));
+  }
+  // Issue 7: with every reflectance zero nothing is reflected, so B = E and H is one bounce from
+  // the emitters: the rows of the emitting patches only (progressive refinement stops after
+  // shooting each once), never the full matrix, whichever solver was asked for.
+  if (prep.plan.noReflection) solverSettings.method = SolverMethod::Progressive;
+  std::unique_ptr<FormFactorEngine> engine =
+      makeFormFactorEngine(SP, fs, scene.level.size(), ctx.threads);
+  r = solveProgressive(SP, *engine, directH, solverSettings, ctx.phase("solve"));
+  *ffSeconds = r.rowSeconds;
+  return r;
+}
+
+// Reachability, then the solve over the reachable patches, scattered back over all of them.
+Radiosity solveReachable(const BakeSettings& s, const RunContext& ctx, Prepared& prep,
+                         const PlanOptions& options) {
+  Scene& scene = prep.scene;
+  // No lights and no lightmaps: the solid BSP is built for this check alone (honouring
+  // --load-bsp and --save-bsp), where the level is closed.
+  if (!prep.occluder && wantsBspForReachability(prep.plan, scene, options)) {
+    ShadowPlan keep = prep.plan.shadows;  // what the bake reports: it traces no shadow ray
+    prep.occluder = makeOccluder(&prep.plan, &scene, options);
+    prep.plan.shadows = keep;
+  }
+  planReachability(&prep.plan, scene, prep.occluder.get(), options);
+  const Reachability& reach = prep.plan.reachability.result;
+  if (reach.decided) scene.timings.add("portals", reach.seconds);
+  SolverSettings solverSettings = s.solver;
+  // Without lightmaps nothing is recomputed per texel; Hdirect then counts every emitter.
+  solverSettings.directEmitters = prep.plan.split.texelEmitter;
+  // Issue 7, open levels: the tolerance counts only light that can still land somewhere.
+  solverSettings.absorbableTolerance = !s.simulateAll;
+  const bool cut = prep.plan.cutsPatches();
+  std::vector<PatchId> oldOf;
+  Patches reachable;
+  std::vector<glm::dvec3> directH = prep.directH;
+  if (cut) {
+    reachable = subsetPatches(scene.patches, reach.reachable, &oldOf);
+    directH = gather(prep.directH, oldOf);
+    solverSettings.directEmitters = gather(prep.plan.split.texelEmitter, oldOf);
+  }
+  const auto t0 = Clock::now();
+  double ffSeconds = 0.0;
+  Radiosity r =
+      solve(s, ctx, prep, cut ? reachable : scene.patches, directH, solverSettings, &ffSeconds);
+  if (cut) scatter(&r, oldOf, scene.patches.size());
+  checkFinite(r, scene.level.path);
+  scene.timings.add("formfactors", ffSeconds);
+  scene.timings.add("solve", since(t0) - ffSeconds);
+  return r;
+}
+
+Lightmaps bakeTexels(const BakeSettings& s, const RunContext& ctx, Prepared& prep,
+                     const Radiosity& r) {
+  Scene& scene = prep.scene;
+  const auto t0 = Clock::now();
+  Lightmaps maps = bakeLightmaps(scene.level, scene.surfaces, scene.patches, r, *prep.occluder,
+                                 prep.plan.split, prep.plan.regions, s.lightmap, ctx);
+  scene.timings.add("lightmaps", since(t0));
+  for (const std::string& w : maps.warnings) {
+    ctx.warning(w);
+    scene.warnings.push_back(w);
+  }
+  for (const glm::vec3& h : maps.H)
+    if (!std::isfinite(h.x) || !std::isfinite(h.y) || !std::isfinite(h.z) || h.x < 0 || h.y < 0 ||
+        h.z < 0)
+      throw InvariantError(
+          fmt::format("{}: a lightmap texel is negative or not finite", scene.level.path));
+  return maps;
+}
+
+}  // namespace
+
+std::vector<NodeSolution> nodeSolutions(const Scene& scene, const Radiosity& r) {
+  std::vector<NodeSolution> nodes(scene.level.nodes.size());
+  const Patches& P = scene.patches;
+  for (PatchId p = 0; p < P.size(); ++p) {
+    NodeSolution& n = nodes[P.node[p]];
+    n.irradiance += P.area[p] * r.H[p];
+    n.radiosity += P.area[p] * r.B[p];
+    n.area += P.area[p];
+  }
+  for (NodeSolution& n : nodes)
+    if (n.area > 0) {
+      n.irradiance /= n.area;
+      n.radiosity /= n.area;
+    }
+  return nodes;
+}
+
+PlanOptions BakeSettings::planOptions() const {
+  PlanOptions o;
+  o.shadows = shadows;
+  o.simulateAll = simulateAll;
+  o.lightmaps = lightmaps;
+  o.saveBsp = saveBsp;
+  o.loadBsp = loadBsp;
+  o.texelEmitterBudget = lightmap.texelEmitterBudget;
+  o.emitterPoints = lightmap.emitterPoints;
+  return o;
+}
+
+BakeResult runBakePipeline(const BakeSettings& s, const RunContext& ctx) {
+  const auto tStart = Clock::now();
+  // The output directory is made (or found unwritable) before any work, not after a long bake.
+  if (!s.outDir.empty()) makeDirectories(s.outDir);
+  const PlanOptions options = s.planOptions();
+  Prepared prep = prepare(s, ctx, options, true);
+  BakeResult result;
+  result.solution = solveReachable(s, ctx, prep, options);
+  noteSolution(&prep.plan, result.solution, options);
+  if (s.lightmaps) result.maps = bakeTexels(s, ctx, prep, result.solution);
+  if (s.lightmaps && !s.outDir.empty()) {
+    const auto tWrite = Clock::now();
+    OutputSettings os = s.output;
+    os.outDir = s.outDir;
+    result.files = writeLightmapOutputs(prep.scene.level, prep.scene.surfaces, prep.scene.patches,
+                                        result.maps, os);
+    prep.scene.timings.add("write", since(tWrite));
+  }
+  result.scene = std::move(prep.scene);
+  result.plan = std::move(prep.plan);
+  result.seconds = since(tStart);
+  return result;
+}
+
+CompareResult runComparePipeline(const BakeSettings& s, const RunContext& ctx) {
+  const auto tStart = Clock::now();
+  if (!s.outDir.empty()) makeDirectories(s.outDir);
+  PlanOptions options = s.planOptions();
+  options.lightmaps = false;
+  Prepared prep = prepare(s, ctx, options, false);
+  prep.plan.lightmapsSkipped.clear();  // compare bakes no texels by design, not by request
+  prep.plan.reachability.reason = "not checked: compare solves every patch with both solvers";
+  Scene& scene = prep.scene;
+  checkMatrixMemory(s, scene, scene.patches.size());
+  FormFactorMatrix F = computeFormFactorMatrix(scene.patches, s.formFactors, scene.level.size(),
+                                               ctx.threads, ctx.phase("form factors"));
+  balanceReciprocity(scene.patches, &F);
+  scene.timings.add("formfactors", F.seconds + F.balanceSeconds);
+  SolverSettings gsSettings = s.solver, prSettings = s.solver;
+  gsSettings.method = SolverMethod::GaussSeidel;
+  prSettings.method = SolverMethod::Progressive;
+  CompareResult c;
+  const auto t0 = Clock::now();
+  c.gaussSeidel = solveGaussSeidel(scene.patches, F, prep.directH, gsSettings);
+  MatrixRowEngine rows(F);
+  c.progressive = solveProgressive(scene.patches, rows, prep.directH, prSettings);
+  scene.timings.add("solve", since(t0));
+  checkFinite(c.gaussSeidel, scene.level.path);
+  checkFinite(c.progressive, scene.level.path);
+  // Per patch, per channel: |B_pr - B_gs| / max(|B_gs|, floor), the floor 1e-9 of the largest B
+  // so that black patches do not divide by zero.
+  double maxB = 0.0;
+  for (const glm::dvec3& b : c.gaussSeidel.B) maxB = std::max({maxB, b.x, b.y, b.z});
+  const double floor = std::max(eps::kTinyPositive, eps::kCompareFloor * maxB);
+  double sumRel = 0.0;
+  for (PatchId p = 0; p < scene.patches.size(); ++p) {
+    double rel = 0.0;
+    for (int ch = 0; ch < 3; ++ch)
+      rel = std::max(rel, std::abs(c.progressive.B[p][ch] - c.gaussSeidel.B[p][ch]) /
+                              std::max(std::abs(c.gaussSeidel.B[p][ch]), floor));
+    c.maxRelDiff = std::max(c.maxRelDiff, rel);
+    sumRel += rel;
+  }
+  c.meanRelDiff = scene.patches.size() ? sumRel / scene.patches.size() : 0.0;
+  c.matrixBytes = F.bytes();
+  c.matrixInfo.seconds = F.seconds;
+  c.matrixInfo.balanceSeconds = F.balanceSeconds;
+  c.matrixInfo.balanceSweeps = F.balanceSweeps;
+  c.matrixInfo.reciprocityDefect = F.reciprocityDefect;
+  c.scene = std::move(prep.scene);
+  c.plan = std::move(prep.plan);
+  c.seconds = since(tStart);
+  return c;
+}
+
+}  // namespace baker

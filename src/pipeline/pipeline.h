@@ -1,0 +1,70 @@
+// The whole job as the commands run it, returning typed results (src/app turns them into
+// report.json and text): level -> surfaces -> patches -> plan -> shadow structure -> direct
+// light of punctual sources -> reachability -> form factors and solve -> lightmaps -> files.
+//
+// Needs: every stage below it. Gives: BakeResult (bake), CompareResult (both solvers on one
+// matrix).
+#pragma once
+#include <string>
+#include <vector>
+
+#include "common/parallel.h"
+#include "hemicube/hemicube.h"
+#include "lightmap/lightmap.h"
+#include "patch/patch.h"
+#include "plan/plan.h"
+#include "solver/solver.h"
+
+namespace baker {
+
+struct BakeSettings {
+  std::string level;
+  std::string outDir;  // empty: no files
+  PatchSettings patch;
+  FormFactorSettings formFactors;
+  SolverSettings solver;
+  ShadowMethod shadows = ShadowMethod::Auto;  // bsp | embree | auto (bsp when the level is closed)
+  std::string saveBsp, loadBsp;  // write the built tree / use a saved one instead of building
+  bool simulateAll = false;      // run every stage even where the plan would skip it
+  bool lightmaps = true;         // bake texels (and, with outDir, write the images and .glb)
+  LightmapSettings lightmap;
+  OutputSettings output;               // its outDir is outDir
+  std::string quality = "production";  // the preset the defaults came from (reported)
+
+  PlanOptions planOptions() const;
+};
+
+// Per node (Level::nodes order; nodes without patches have area 0): area-weighted averages.
+struct NodeSolution {
+  double area = 0.0;
+  glm::dvec3 irradiance{0.0}, radiosity{0.0};  // H and B
+};
+std::vector<NodeSolution> nodeSolutions(const Scene& scene, const Radiosity& solution);
+
+struct BakeResult {
+  Scene scene;  // with every phase's time and every warning
+  BakePlan plan;
+  Radiosity solution;    // over all patches (the unreachable ones exactly 0)
+  Lightmaps maps;        // empty without lightmaps
+  WrittenFiles files;    // what went to outDir (nothing without lightmaps or outDir)
+  double seconds = 0.0;  // wall time of the whole bake, writing included
+};
+
+// The bake. With outDir, its directory is made before any work and the lightmap files are
+// written there (each atomically); report.json is the caller's.
+BakeResult runBakePipeline(const BakeSettings& settings, const RunContext& ctx);
+
+struct CompareResult {
+  Scene scene;
+  BakePlan plan;
+  Radiosity progressive, gaussSeidel;
+  FormFactorMatrix matrixInfo;  // timings, balancing and size of the shared matrix (no values)
+  size_t matrixBytes = 0;
+  double maxRelDiff = 0.0, meanRelDiff = 0.0;  // per patch, over channels
+  double seconds = 0.0;
+};
+
+// Progressive refinement and Gauss-Seidel on the same patches and balanced form factors.
+CompareResult runComparePipeline(const BakeSettings& settings, const RunContext& ctx);
+
+}  // namespace baker

@@ -1,0 +1,121 @@
+// What to simulate, and why: the scene a bake starts from, and the plan made for it.
+//
+// Every decision that skips work or picks a method is made here, once, with its reason, as a
+// value (BakePlan) that info, bake, compare and sweep all print (src/app turns it into text and
+// JSON; nothing else decides). The rules, each overridden by `simulateAll`:
+//  - nothing emits -> no form factors, no solve, all zeros (B = E + rho H has the unique
+//    solution 0 for rho < 1 when E = 0 and no light arrives);
+//  - every reflectance zero -> one bounce from the emitters, no interreflection;
+//  - no surface can shadow another (a convex room) -> no shadow rays (ShadowMethod::None);
+//  - a closed level -> shadows from the solid BSP, and the regions of empty space no light can
+//    reach left out of everything (bspray/portals.h); otherwise Embree;
+//  - lightmaps: which emitters are lit per texel and which stay at patch resolution
+//    (light/light.h DirectSplit).
+//
+// Needs: Level, Surfaces, Patches (a Scene). Gives: BakePlan, and the Occluder it calls for.
+#pragma once
+#include <map>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "bspray/occluder.h"
+#include "bspray/portals.h"
+#include "level/level.h"
+#include "light/light.h"
+#include "patch/patch.h"
+#include "solver/solver.h"
+#include "surface/surface.h"
+
+namespace baker {
+
+// Seconds per phase (SPEC.md timings_s), summed when a phase runs more than once.
+struct PhaseTimer {
+  std::map<std::string, double> seconds;
+  void add(const std::string& phase, double s) { seconds[phase] += s; }
+  double total() const;
+};
+
+// The front of the pipeline: load -> surfaces -> patches, timed.
+struct Scene {
+  Level level;
+  Surfaces surfaces;
+  Patches patches;
+  PhaseTimer timings;
+  std::vector<std::string> warnings;  // level's, then patches', then later stages'
+};
+Scene prepareScene(const std::string& path, const PatchSettings& settings);
+
+enum class ShadowMethod : uint8_t { Auto, None, Bsp, Embree };
+const char* toString(ShadowMethod m);
+ShadowMethod parseShadowMethod(const std::string& s);  // throws SettingError("shadows")
+
+struct PlanOptions {
+  ShadowMethod shadows = ShadowMethod::Auto;  // asked for: Auto, Bsp or Embree
+  bool simulateAll = false;                   // run every stage even where a rule would skip it
+  bool lightmaps = true;                      // texels are baked (they need shadow rays)
+  std::string saveBsp, loadBsp;               // write the built tree / use a saved one
+  double texelEmitterBudget = 512.0;          // DirectSplit's budget (LightmapSettings)
+  int emitterPoints = 4;
+};
+
+struct Skip {
+  std::string name, reason;
+};
+
+struct ShadowPlan {
+  ShadowMethod method = ShadowMethod::None;  // never Auto once planned
+  bool needed = false;                       // punctual lights or lightmaps trace shadow rays
+  std::string reason;
+};
+
+struct ReachabilityPlan {
+  bool checked = false;  // the portal flood ran (method "portals"); else "none", with the reason
+  std::string reason;
+  Reachability result;
+};
+
+struct BakePlan {
+  std::vector<std::string> effects;
+  std::vector<Skip> skipped;
+  ShadowPlan shadows;
+  ReachabilityPlan reachability;
+  bool nothingEmits = false;     // no emission and no light arrives: every B and H is 0
+  bool noReflection = false;     // every reflectance is 0: one bounce from the emitters
+  bool lightmaps = false;        // an effect, listed last (after the solve's own effects)
+  std::string lightmapsSkipped;  // why not, when they are not baked ("" for compare: by design)
+  DirectSplit split;             // with lightmaps
+  SourceRegions regions;         // from the reachability check, where it decided
+  // The patches solved (reachability.result.reachable where it left some out).
+  bool cutsPatches() const {
+    return reachability.result.decided && reachability.result.unreachablePatches > 0;
+  }
+};
+
+// The plan from the scene alone: effects, the shadow method, the direct/indirect split.
+BakePlan makePlan(const Scene& scene, const PlanOptions& options);
+
+// The shadow structure the plan calls for (building or loading the solid BSP), its build time
+// in scene->timings "bsp". Throws ComputeError for --shadows bsp on a level that is not closed,
+// InputError for a saved tree of other geometry.
+std::unique_ptr<Occluder> makeOccluder(BakePlan* plan, Scene* scene, const PlanOptions& options);
+
+// True when reachability needs a solid BSP that no shadow ray asked for: a closed level with
+// something lit and no Embree forced.
+bool wantsBspForReachability(const BakePlan& plan, const Scene& scene, const PlanOptions& options);
+
+// With the direct light of punctual sources known (H0 per patch; empty when there are none):
+// nothing emits when no patch emits and H0 is zero everywhere.
+void noteDirectLight(BakePlan* plan, const Scene& scene, const std::vector<glm::dvec3>& directH,
+                     const PlanOptions& options);
+
+// Issue 7's rule, surfaces no light can reach: the portal flood through `occluder`'s solid BSP,
+// or a BSP built here when `occluder` is null and the level is closed. Fills plan->reachability,
+// the regions and the skip entry.
+void planReachability(BakePlan* plan, const Scene& scene, const Occluder* occluder,
+                      const PlanOptions& options);
+
+// After the solve: the share of emitted light that escaped an open level, as an effect.
+void noteSolution(BakePlan* plan, const Radiosity& solution, const PlanOptions& options);
+
+}  // namespace baker
