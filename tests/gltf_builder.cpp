@@ -214,6 +214,12 @@ MeshSpec roomBox(const std::string& name, glm::vec3 lo, glm::vec3 hi, int materi
   return m;
 }
 
+MeshSpec solidBox(const std::string& name, glm::vec3 lo, glm::vec3 hi, int material) {
+  MeshSpec m = roomBox(name, lo, hi, material);
+  for (size_t t = 0; t < m.indices.size(); t += 3) std::swap(m.indices[t + 1], m.indices[t + 2]);
+  return m;
+}
+
 MeshSpec voxelRooms(const std::string& name, const std::vector<glm::ivec3>& cells, float cell,
                     int material) {
   MeshSpec m;

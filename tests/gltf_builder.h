@@ -63,6 +63,8 @@ MeshSpec quadXY(const std::string& name, glm::vec2 lo, glm::vec2 hi, float z, bo
                 int material);
 // A closed axis-aligned box with faces pointing inward (a room), 12 triangles.
 MeshSpec roomBox(const std::string& name, glm::vec3 lo, glm::vec3 hi, int material);
+// The same box with faces pointing outward (a closed solid: a block, a lamp).
+MeshSpec solidBox(const std::string& name, glm::vec3 lo, glm::vec3 hi, int material);
 // Rooms made of unit cells: every face between a listed cell and an unlisted one becomes an
 // inward quad (facing into the listed cell), scaled by `cell`. Cells that touch face to face are
 // one room (a doorway where a single cell joins two rooms), so the mesh is closed and manifold

@@ -105,3 +105,55 @@ TEST(PunctualLights, LightInAClosedRoomConservesEnergy) {
   for (int c = 0; c < 3; ++c)
     EXPECT_NEAR(r.energy.absorbed[c], r.energy.emitted[c], 1e-6 * r.energy.emitted[c]);
 }
+
+TEST(DirectSplit, HdirectIsExactlyTheFirstBounceOfTheTexelEmitters) {
+  // The contract between patches and texels (light.h): Hdirect is the light texels recompute,
+  // the first bounce of the emitters DirectSplit marks, and nothing else. Checked against an
+  // independent solve by superposition (the radiosity system is linear in E): a Gauss-Seidel
+  // solve in which only the marked lamp emits and nothing reflects gives exactly that first
+  // bounce. The split solve is progressive on the same balanced matrix, so the two differ only by
+  // the solvers' tolerances (1e-12 of the emitted flux): 1e-9 relative.
+  GltfBuilder b;
+  const int wall = b.addMaterial({"wall", {0.6, 0.5, 0.4}});
+  const int lamp = b.addMaterial({"lamp", glm::dvec3(0.5), glm::dvec3(1.0), 8.0});
+  const int panel = b.addMaterial({"panel", glm::dvec3(0.5), glm::dvec3(0.3), 1.0});
+  b.addMesh(roomBox("room", {0, 0, 0}, {2, 1.5f, 1}, wall));
+  b.addMesh(quadXY("lamp", {0.8f, 0.6f}, {1.2f, 0.9f}, 0.99f, true, lamp));
+  b.addMesh(quadXY("panel", {0.1f, 0.1f}, {0.7f, 1.4f}, 0.99f, true, panel));
+  TestScene s = makeScene(b, 0.2);
+  FormFactorSettings fs;
+  fs.resolution = 64;
+  FormFactorMatrix F = computeFormFactorMatrix(s.patches, fs, s.level.size());
+  balanceReciprocity(s.patches, &F);
+  DirectSplit split;
+  split.texelEmitter.assign(s.patches.size(), 0);
+  for (PatchId p = 0; p < s.patches.size(); ++p)
+    split.texelEmitter[p] = s.level.nodes[s.patches.node[p]].name == "lamp";
+  SolverSettings ss;
+  ss.tolerance = 1e-12;
+  ss.directEmitters = split.texelEmitter;
+  MatrixRowEngine rows(F);
+  const Radiosity withSplit = solveProgressive(s.patches, rows, {}, ss);
+
+  Patches lampOnly = s.patches;  // only the lamp emits, nothing reflects
+  for (PatchId p = 0; p < lampOnly.size(); ++p) {
+    if (!split.direct(p)) lampOnly.emission[p] = glm::dvec3(0.0);
+    lampOnly.reflectance[p] = glm::dvec3(0.0);
+  }
+  SolverSettings gs;
+  gs.tolerance = 1e-12;
+  const Radiosity firstBounce = solveGaussSeidel(lampOnly, F, {}, gs);
+  double worst = 0.0, scale = 0.0;
+  for (PatchId p = 0; p < s.patches.size(); ++p) scale = std::max(scale, firstBounce.H[p].x);
+  for (PatchId p = 0; p < s.patches.size(); ++p)
+    for (int c = 0; c < 3; ++c)
+      worst = std::max(worst, std::abs(withSplit.Hdirect[p][c] - firstBounce.H[p][c]) / scale);
+  EXPECT_LT(worst, 1e-9);
+  // And what the texels take from the patches, H - Hdirect, is never negative: the lamp's first
+  // bounce is part of H.
+  for (PatchId p = 0; p < s.patches.size(); ++p)
+    for (int c = 0; c < 3; ++c)
+      EXPECT_GE(withSplit.H[p][c] - withSplit.Hdirect[p][c], -1e-12 * scale) << p;
+  // Without texels (an empty split) every emitter's first bounce is direct.
+  EXPECT_TRUE(DirectSplit{}.direct(0));
+}
