@@ -6,6 +6,8 @@
 #include <algorithm>
 #include <cmath>
 
+#include "common/numeric.h"
+
 namespace baker {
 
 std::string svgLogPlot(const std::string& title, const std::string& xLabel,
@@ -34,7 +36,7 @@ std::string svgLogPlot(const std::string& title, const std::string& xLabel,
       W, H);
   s += fmt::format("<text x=\"{}\" y=\"24\" font-size=\"15\" text-anchor=\"middle\">{}</text>\n",
                    W / 2, title);
-  for (double d = y0; d <= y1 + 1e-9; d += 1.0) {
+  for (double d = y0; d <= y1 + eps::kGridCountSlack; d += 1.0) {
     s += fmt::format("<line x1=\"{}\" y1=\"{:.1f}\" x2=\"{}\" y2=\"{:.1f}\" stroke=\"#ddd\"/>\n",
                      left, py(d), W - right, py(d));
     s += fmt::format("<text x=\"{}\" y=\"{:.1f}\" text-anchor=\"end\">1e{}</text>\n", left - 6,

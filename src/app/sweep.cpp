@@ -27,9 +27,7 @@ constexpr AxisInfo kAxes[] = {{"hemicube-res", true},  {"patch-size", false}, {"
                               {"texel-size", false},   {"supersample", true}, {"samples", true},
                               {"emitter-points", true}};
 
-// Error floors, relative to the reference's brightest non-emitting node (node B) or mean probe
-// (texels): below a thousandth of what the level shows, a relative error measures rounding.
-constexpr double kNodeErrorFloor = 1e-3;
+constexpr double kNodeErrorFloor = eps::kErrorFloor;
 
 const AxisInfo* findAxis(const std::string& name) {
   for (const AxisInfo& a : kAxes)

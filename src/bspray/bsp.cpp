@@ -245,7 +245,8 @@ SolidBsp buildSolidBsp(const Level& level, const Surfaces& surfaces, const BspWe
   const auto t0 = std::chrono::steady_clock::now();
   Builder b{weights, {}, 0.0, {}};
   // Triangles may sit off their surface's fitted plane by up to the coplanarity tolerance.
-  b.eps = std::max(2.0 * surfaces.stats.planeTolerance, 1e-9 * level.size());
+  b.eps =
+      std::max(2.0 * surfaces.stats.planeTolerance, eps::kBspEpsilonFloorRelative * level.size());
   std::vector<Poly> polys;
   for (SurfaceId s = 0; s < surfaces.surfaces.size(); ++s) {
     const Surface& f = surfaces.surfaces[s];
@@ -390,7 +391,7 @@ SolidBsp loadSolidBsp(const std::string& path) {
     get(&t.boundsMin[n], 24);
     get(&t.boundsMax[n], 24);
     const glm::dvec3 N(t.plane[n]);
-    if (!std::isfinite(t.plane[n].w) || !(std::abs(glm::length(N) - 1.0) < 1e-6))
+    if (!std::isfinite(t.plane[n].w) || !(std::abs(glm::length(N) - 1.0) < eps::kSavedUnitNormal))
       throw InputError(path, fmt::format("node {} has a damaged plane", n));
     t.front[n] = (flags & 1) ? 0 : ((flags & 4) ? kSolidLeaf : kEmptyLeaf);
     t.back[n] = (flags & 2) ? 0 : ((flags & 8) ? kSolidLeaf : kEmptyLeaf);

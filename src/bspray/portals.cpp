@@ -20,6 +20,8 @@
 #include <cmath>
 #include <numeric>
 
+#include "common/numeric.h"
+
 namespace baker {
 namespace {
 
@@ -171,10 +173,10 @@ Reachability findReachable(const Level& level, const Patches& P, const SolidBsp&
     if (t.front[n] >= 0) parent[t.front[n]] = int32_t(n), frontOfParent[t.front[n]] = 1;
     if (t.back[n] >= 0) parent[t.back[n]] = int32_t(n), frontOfParent[t.back[n]] = 0;
   }
-  const double L = std::max(level.size(), 1e-300);
+  const double L = std::max(level.size(), eps::kTinyPositive);
   // Pieces smaller than this are rounding (a gap of 1e-5 L squared would pass a form factor of
   // order 1e-10; a welded closed level has no real opening that small).
-  const double minArea = 1e-10 * L * L;
+  const double minArea = eps::kPortalAreaRelative * L * L;
   const glm::dvec3 centre = 0.5 * (level.boundsMin + level.boundsMax);
   Poly clipped, scratch;
   for (size_t n = 0; n < nodes; ++n) {

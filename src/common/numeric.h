@@ -129,3 +129,50 @@ static_assert(kUniformEmission > 1e3 * DBL_EPSILON, "area averages of one value 
 inline constexpr double kPlaneFitDeterminant = 1e-9;
 
 }  // namespace baker::eps
+
+namespace baker::eps {
+
+// Solid BSP: the thickness of a plane is at least this (times L) where the surfaces' own
+// coplanarity tolerance is smaller: double rounding of plane offsets is ~1e-16 L.
+inline constexpr double kBspEpsilonFloorRelative = 1e-9;
+// A saved tree's plane normals must have unit length within this (they were written as unit
+// doubles; anything further off is damage, not rounding).
+inline constexpr double kSavedUnitNormal = 1e-6;
+// A portal piece below this area (times L^2) is a rounding leftover of clipping, not an opening:
+// an opening 1e-5 L wide (the ray offset) is 1e-10 L^2.
+inline constexpr double kPortalAreaRelative = 1e-10;
+static_assert(kPortalAreaRelative <= kRayOffsetRelative * kRayOffsetRelative * 1.0000001,
+              "an opening as wide as the ray offset is still a portal");
+
+// Hemicube culling: bounding radii are enlarged by this share so that rounding of the lengths
+// never culls a piece that touches the view.
+inline constexpr double kBoundingRadiusSlack = 1e-9;
+// Near plane of a 24-bit depth buffer (OSMesa hemicube, preview), times L: ~1e-3 relative depth
+// resolution at the far end of the level.
+inline constexpr double kDepthBufferNearRelative = 1e-4;
+// Software hemicube: a run end or vertex row within this many pixels of an edge gets the exact
+// edge test instead of the incremental one (kEdgeTie must be well inside it).
+inline constexpr double kExactEdgeBand = 1e-6;
+static_assert(kEdgeTie < kExactEdgeBand, "ties are decided by the exact test");
+
+// Patch pieces: a corner turns when the cross product of its edges exceeds this times the
+// squared coordinate scale (rounding of 2D coordinates is ~1e-16 of it).
+inline constexpr double kTurnRelative = 1e-12;
+// A cell is covered completely when its pieces add up to its area within this share; pieces
+// merge when their shared vertices agree within this times the cell size.
+inline constexpr double kFullCellRelative = 1e-9;
+// Longest-edge choices (frames, sub-grids) prefer the first of edges equal within this share, so
+// rounding of equal lengths cannot flip the frame between runs or platforms.
+inline constexpr double kLongestEdgeTie = 1e-9;
+
+// Spot lights: cos(inner) - cos(outer) is floored at this, so a cone with inner = outer has a
+// hard but finite edge (glTF's falloff divides by it).
+inline constexpr double kSpotConeWidth = 1e-3;
+// Reciprocity balancing stops when every row sum is within this of its target: 1e3 ulps.
+inline constexpr double kBalanceTolerance = 1e-13;
+// Sweep errors: relative, with a floor of this times the reference's brightest non-emitting node
+// (node B) or mean probe (texels); below a thousandth of what the level shows, a relative error
+// measures rounding.
+inline constexpr double kErrorFloor = 1e-3;
+
+}  // namespace baker::eps

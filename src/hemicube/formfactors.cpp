@@ -9,6 +9,7 @@
 
 #include "common/enum_names.h"
 #include "common/error.h"
+#include "common/numeric.h"
 #include "common/polygon2.h"
 #include "hemicube/engine_common.h"
 
@@ -31,7 +32,7 @@ PatchGeometry::PatchGeometry(const Patches& p, double L) : patches(p), sceneSize
     for (uint32_t q = p.pieceOffsets[j]; q < p.pieceOffsets[j + 1]; ++q)
       for (uint32_t v = p.vertexOffsets[q]; v < p.vertexOffsets[q + 1]; ++v)
         r = std::max(r, glm::length(p.vertices[v] - center[j]));
-    radius[j] = r * (1.0 + 1e-9);  // rounding of the lengths must not cull a touching piece
+    radius[j] = r * (1.0 + eps::kBoundingRadiusSlack);
   }
 }
 

@@ -15,6 +15,7 @@
 #include <utility>
 #include <vector>
 
+#include "common/numeric.h"
 #include "common/parallel.h"
 #include "patch/patch.h"
 
@@ -92,7 +93,8 @@ FormFactorMatrix computeFormFactorMatrix(const Patches& patches, const FormFacto
 // is within `tolerance` of its target. A hemicube guarantees row sums but only approximates
 // reciprocity; with both, gathering and shooting solve one system, energy is conserved and a
 // furnace is exact. Rows with nothing in them are left alone.
-void balanceReciprocity(const Patches& patches, FormFactorMatrix* m, double tolerance = 1e-13);
+void balanceReciprocity(const Patches& patches, FormFactorMatrix* m,
+                        double tolerance = eps::kBalanceTolerance);
 
 // Rows read from a matrix: lets progressive refinement run on exactly Gauss-Seidel's F.
 class MatrixRowEngine final : public FormFactorEngine {

@@ -17,6 +17,7 @@
 #include <mutex>
 
 #include "common/error.h"
+#include "common/numeric.h"
 #include "hemicube/engine_common.h"
 
 namespace baker {
@@ -62,7 +63,7 @@ class OsmesaHemicube final : public FormFactorEngine {
     for (uint32_t off : patches.surfacePatchOffsets)
       surfaceFirstVertex_.push_back(patchFirstVertex[off]);
     back_.assign(rgb_.size(), 0xFF);
-    near_ = 1e-4 * L;
+    near_ = eps::kDepthBufferNearRelative * L;
     far_ = 1.05 * L + near_;
   }
   ~OsmesaHemicube() override {

@@ -307,8 +307,7 @@ class SoftwareHemicube final : public FormFactorEngine {
     }
   }
 
-  // Distance (pixels) within which a run end or vertex row gets the exact edge test.
-  static constexpr double kSafe = 1e-6;
+  static constexpr double kSafe = eps::kExactEdgeBand;
 
   void accumulate(Scratch& w, double weight) {
     const int res = settings_.resolution;

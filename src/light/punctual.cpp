@@ -7,6 +7,7 @@
 #include <limits>
 
 #include "bspray/portals.h"
+#include "common/numeric.h"
 #include "light/light.h"
 #include "light/sources.h"
 
@@ -39,7 +40,7 @@ glm::dvec3 punctualIrradiance(const PunctualLight& l, const glm::dvec3& x, const
   if (l.type == LightType::Spot) {
     const double cd = glm::dot(l.direction, -*toLight);
     const double cosOuter = std::cos(l.outerCone), cosInner = std::cos(l.innerCone);
-    const double scale = 1.0 / std::max(1e-3, cosInner - cosOuter);
+    const double scale = 1.0 / std::max(eps::kSpotConeWidth, cosInner - cosOuter);
     const double a = std::clamp((cd - cosOuter) * scale, 0.0, 1.0);
     att *= a * a;
   }

@@ -10,6 +10,7 @@
 #include <glm/gtc/type_ptr.hpp>
 
 #include "common/error.h"
+#include "common/numeric.h"
 #include "lightmap/lightmap.h"
 
 namespace baker {
@@ -19,7 +20,7 @@ std::string renderPreview(const Level& level, const Surfaces& surfaces, const Li
                           int height, std::vector<uint8_t>* rgb) {
   const int W = 2 * width, H = 2 * height;
   const glm::dvec3 centre = 0.5 * (level.boundsMin + level.boundsMax);
-  const double L = std::max(level.size(), 1e-30);
+  const double L = std::max(level.size(), eps::kTinyPositive);
   glm::dvec3 eye, forward, up(0.0, 1.0, 0.0);
   double yfov = 1.3;  // 75 degrees
   std::string view;
@@ -66,7 +67,7 @@ std::string renderPreview(const Level& level, const Surfaces& surfaces, const Li
 
   // Depth range from the eye to the far side of the level; near at 1e-4 of the level's size
   // (24-bit depth keeps ~1e-3 relative resolution at the far end).
-  const double zNear = 1e-4 * L, zFar = glm::length(eye - centre) + L;
+  const double zNear = eps::kDepthBufferNearRelative * L, zFar = glm::length(eye - centre) + L;
   glMatrixMode(GL_PROJECTION);
   const glm::dmat4 proj = glm::perspective(yfov, double(W) / H, zNear, zFar);
   glLoadMatrixd(glm::value_ptr(proj));

@@ -105,8 +105,8 @@ void mergeConvexPieces(std::vector<Poly2>& polys, double tol) {
       const double dt = (b.x - a.x) * (c.x - b.x) + (b.y - a.y) * (c.y - b.y);
       // A reflex corner beyond rounding, or a collinear one that turns back (a spike);
       // straight-through collinear corners are kept as they are.
-      if (sign * cr < -1e-12 * scale * scale) return false;
-      if (std::abs(cr) <= 1e-12 * scale * scale && dt <= 0.0) return false;
+      if (sign * cr < -eps::kTurnRelative * scale * scale) return false;
+      if (std::abs(cr) <= eps::kTurnRelative * scale * scale && dt <= 0.0) return false;
     }
     return true;
   };
@@ -327,8 +327,9 @@ void appendPatches(SurfaceId sid, const Surface& s, glm::ivec2 g, const std::vec
     // cannot overlap: a surface's triangles tile it; a cell that took in a sliver has more area
     // than a cell and fails the test).
     const int ci_i = int(ci % size_t(nu)), ci_j = int(ci / size_t(nu));
-    const bool full =
-        c.mergedInto < 0 && std::abs(c.area - cellArea) <= 1e-9 * cellArea && c.pieces.size() > 1;
+    const bool full = c.mergedInto < 0 &&
+                      std::abs(c.area - cellArea) <= eps::kFullCellRelative * cellArea &&
+                      c.pieces.size() > 1;
     out.surface.push_back(sid);
     out.node.push_back(s.node);
     out.area.push_back(c.area);
@@ -348,7 +349,7 @@ void appendPatches(SurfaceId sid, const Surface& s, glm::ivec2 g, const std::vec
     } else {
       std::vector<Poly2> polys;
       for (const Piece& p : c.pieces) polys.push_back(p.poly);
-      mergeConvexPieces(polys, 1e-9 * std::max(cu, cv));
+      mergeConvexPieces(polys, eps::kFullCellRelative * std::max(cu, cv));
       out.mergedPieces += c.pieces.size() - polys.size();
       for (const Poly2& poly : polys) {
         for (const glm::dvec2& q : poly) out.vertices.push_back(s.fromPlane(q));

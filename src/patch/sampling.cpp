@@ -7,6 +7,7 @@
 #include <cmath>
 
 #include "common/error.h"
+#include "common/numeric.h"
 #include "common/polygon2.h"
 #include "patch/patch.h"
 
@@ -39,7 +40,7 @@ void patchSubSamples(const Patches& P, PatchId p, int k, std::vector<SubSample>*
       glm::dvec3 e = P.vertices[w] - P.vertices[v];
       e -= glm::dot(e, n) * n;
       const double len = glm::length(e);
-      if (len > best * (1.0 + 1e-9)) {
+      if (len > best * (1.0 + eps::kLongestEdgeTie)) {
         best = len;
         u = e / len;
       }

@@ -372,10 +372,11 @@ Radiosity solveGaussSeidel(const Patches& P, const FormFactorMatrix& F,
       r.converged = true;
       break;
     }
-    if (progress && !progress(size_t(std::min(1.0, std::log(std::max(r.finalValue, 1e-300)) /
-                                                       std::log(s.tolerance)) *
-                                     1000),
-                              1000))
+    if (progress &&
+        !progress(size_t(std::min(1.0, std::log(std::max(r.finalValue, eps::kTinyPositive)) /
+                                           std::log(s.tolerance)) *
+                         1000),
+                  1000))
       throw Cancelled();
   }
   // Flux leaving patch i is A_i B_i; the row's back share of it hits black backs.

@@ -45,7 +45,7 @@ std::vector<uint32_t> weld(const std::vector<glm::dvec3>& corners, double tol, u
   std::vector<glm::dvec3> reps;
   std::unordered_map<CellKey, std::vector<uint32_t>, CellHash> grid;
   grid.reserve(corners.size());
-  const double cell = std::max(tol, 1e-300);
+  const double cell = std::max(tol, eps::kTinyPositive);
   // Clamped before the conversion, which is undefined past int64's range: cells clamped together
   // only share a bucket, which costs distance checks, not correctness.
   auto index = [&](double x) { return int64_t(std::clamp(std::floor(x / cell), -4.0e18, 4.0e18)); };
@@ -238,7 +238,7 @@ Surfaces buildSurfaces(const Level& level) {
           glm::dvec3 e = scratch.corner(level, m, (k + 1) % 3) - scratch.corner(level, m, k);
           e -= glm::dot(e, s.normal) * s.normal;
           const double len = glm::length(e);
-          if (len > bestLen * (1.0 + 1e-9)) {
+          if (len > bestLen * (1.0 + eps::kLongestEdgeTie)) {
             bestLen = len;
             bestDir = e / len;
           }
