@@ -16,8 +16,7 @@ inline constexpr double kFloatPositionNoise = FLT_EPSILON;  // times |local posi
 // Vertices closer than this (times L) are one vertex. 1e-6 L is 1 um in a 1 m room: far below
 // any modelled feature, far above double rounding (1e-16), and above float noise for levels
 // whose meshes are near their node origin. Raised to 4x the float noise where that is larger.
-inline constexpr double kWeldRelative = 1e-6;
-inline constexpr double kWeldNoiseFactor = 4.0;
+inline constexpr double kWeldRelative = 1e-6, kWeldNoiseFactor = 4.0;
 
 // Two triangles are coplanar when their normals differ by less than this angle (radians)...
 // 0.1 degree: a tessellated cylinder needs over 3600 segments before its facets would merge,
@@ -52,16 +51,11 @@ inline constexpr double kGridCountSlack = 1e-9;
 // Relative comparisons: |a - b| <= kRel * max(|a|, |b|) + kAbsFloor.
 inline constexpr double kRelativeCompare = 1e-12;
 
-}  // namespace baker::eps
-
-namespace baker::eps {
-
 // Hemicube clipping (times L): the near plane, and the base plane of the side faces. Geometry
 // in the emitter's own plane (its surface, coplanar neighbours) has |height| at the rounding
 // level of (p - eye) . n, about 1e-16 L; 1e-9 L is far above that and far below any real
 // geometry's distance from a wall (a 1e-4 gap in a unit room is 1e5 times larger).
-inline constexpr double kHemicubeNearRelative = 1e-9;
-inline constexpr double kHemicubeBaseRelative = 1e-9;
+inline constexpr double kHemicubeNearRelative = 1e-9, kHemicubeBaseRelative = 1e-9;
 // Hemicube polygon edges shorter than this (pixels) are not used as half-planes: clip artefacts
 // (a grid corner on the base plane leaves two crossings 1e-7 px apart) whose direction is
 // rounding noise. Vertices are never merged, which would move the neighbouring edges by more
@@ -85,10 +79,8 @@ inline constexpr double kBackFaceDepthBias = 1e-6;
 // level so they are at most about L): 1e-5 L is over 100 float ulps, and below any gap a level
 // models on purpose except the "plates 1e-4 apart" kind, which the hemicube handles.
 inline constexpr double kRayOffsetRelative = 1e-5;
-
-}  // namespace baker::eps
-
-namespace baker::eps {
+static_assert(kHemicubeNearRelative < 1e-3 * kRayOffsetRelative,
+              "hemicubes resolve gaps far below what rays step over");
 
 // The smallest denominator baker divides by where a quantity may be exactly zero (an area, a
 // flux, a distance): far below any physical value (1e-300 of a unit), far above the smallest
@@ -128,13 +120,11 @@ static_assert(kUniformEmission > 1e3 * DBL_EPSILON, "area averages of one value 
 // usable fit over three cells in an L gives at least 1.
 inline constexpr double kPlaneFitDeterminant = 1e-9;
 
-}  // namespace baker::eps
-
-namespace baker::eps {
-
 // Solid BSP: the thickness of a plane is at least this (times L) where the surfaces' own
 // coplanarity tolerance is smaller: double rounding of plane offsets is ~1e-16 L.
 inline constexpr double kBspEpsilonFloorRelative = 1e-9;
+static_assert(kBspEpsilonFloorRelative < kCoplanarDistanceRelative,
+              "the floor only matters where surfaces are flatter than the tolerance");
 // A saved tree's plane normals must have unit length within this (they were written as unit
 // doubles; anything further off is damage, not rounding).
 inline constexpr double kSavedUnitNormal = 1e-6;
@@ -147,6 +137,7 @@ static_assert(kPortalAreaRelative <= kRayOffsetRelative * kRayOffsetRelative * 1
 // Hemicube culling: bounding radii are enlarged by this share so that rounding of the lengths
 // never culls a piece that touches the view.
 inline constexpr double kBoundingRadiusSlack = 1e-9;
+static_assert(kBoundingRadiusSlack > 1e5 * DBL_EPSILON, "far above the rounding of a length");
 // Near plane of a 24-bit depth buffer (OSMesa hemicube, preview), times L: ~1e-3 relative depth
 // resolution at the far end of the level.
 inline constexpr double kDepthBufferNearRelative = 1e-4;
@@ -158,6 +149,7 @@ static_assert(kEdgeTie < kExactEdgeBand, "ties are decided by the exact test");
 // Patch pieces: a corner turns when the cross product of its edges exceeds this times the
 // squared coordinate scale (rounding of 2D coordinates is ~1e-16 of it).
 inline constexpr double kTurnRelative = 1e-12;
+static_assert(kTurnRelative > 1e3 * DBL_EPSILON, "far above the rounding of a 2D cross product");
 // A cell is covered completely when its pieces add up to its area within this share; pieces
 // merge when their shared vertices agree within this times the cell size.
 inline constexpr double kFullCellRelative = 1e-9;
@@ -170,6 +162,7 @@ inline constexpr double kLongestEdgeTie = 1e-9;
 inline constexpr double kSpotConeWidth = 1e-3;
 // Reciprocity balancing stops when every row sum is within this of its target: 1e3 ulps.
 inline constexpr double kBalanceTolerance = 1e-13;
+static_assert(kBalanceTolerance > 100 * DBL_EPSILON, "reachable by sums of thousands of terms");
 // Sweep errors: relative, with a floor of this times the reference's brightest non-emitting node
 // (node B) or mean probe (texels); below a thousandth of what the level shows, a relative error
 // measures rounding.

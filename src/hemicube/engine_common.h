@@ -32,11 +32,15 @@ HemicubeFrame hemicubeFrame(const glm::dvec3& n, const FormFactorSettings& setti
 // value depends on the patch and pass, never on the thread that asks.
 double hashUniform(uint64_t seed, uint64_t a, uint64_t b);
 
-std::unique_ptr<FormFactorEngine> makeSoftwareHemicube(const Patches&, const FormFactorSettings&,
-                                                       double L, unsigned threads);
-std::unique_ptr<FormFactorEngine> makeOsmesaHemicube(const Patches&, const FormFactorSettings&,
-                                                     double L);
-std::unique_ptr<FormFactorEngine> makeRaycastEngine(const Patches&, const FormFactorSettings&,
-                                                    double L, unsigned threads);
+// What every engine is made from (makeFormFactorEngine's arguments).
+struct EngineArgs {
+  const Patches& patches;
+  const FormFactorSettings& settings;
+  double sceneSize;  // L
+  unsigned threads;  // 0 = all cores
+};
+std::unique_ptr<FormFactorEngine> makeSoftwareHemicube(const EngineArgs& a);
+std::unique_ptr<FormFactorEngine> makeOsmesaHemicube(const EngineArgs& a);
+std::unique_ptr<FormFactorEngine> makeRaycastEngine(const EngineArgs& a);
 
 }  // namespace baker

@@ -70,13 +70,14 @@ std::unique_ptr<FormFactorEngine> makeFormFactorEngine(const Patches& patches,
                                                        const FormFactorSettings& s, double L,
                                                        unsigned threads) {
   subSampleGrid(s.samples);  // validates
+  const EngineArgs args{patches, s, L, threads};
   switch (s.method) {
     case FormFactorMethod::Hemicube:
-      return makeSoftwareHemicube(patches, s, L, threads);
+      return makeSoftwareHemicube(args);
     case FormFactorMethod::OSMesa:
-      return makeOsmesaHemicube(patches, s, L);
+      return makeOsmesaHemicube(args);
     default:
-      return makeRaycastEngine(patches, s, L, threads);
+      return makeRaycastEngine(args);
   }
 }
 

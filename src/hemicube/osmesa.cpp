@@ -196,9 +196,9 @@ class OsmesaHemicube final : public FormFactorEngine {
 
 }  // namespace
 
-std::unique_ptr<FormFactorEngine> makeOsmesaHemicube(const Patches& patches,
-                                                     const FormFactorSettings& s, double L) {
-  return std::make_unique<OsmesaHemicube>(patches, s, L);
+// llvmpipe draws with its own threads (LP_NUM_THREADS); a.threads does not apply.
+std::unique_ptr<FormFactorEngine> makeOsmesaHemicube(const EngineArgs& a) {
+  return std::make_unique<OsmesaHemicube>(a.patches, a.settings, a.sceneSize);
 }
 
 }  // namespace baker

@@ -346,10 +346,8 @@ class SoftwareHemicube final : public FormFactorEngine {
 
 }  // namespace
 
-std::unique_ptr<FormFactorEngine> makeSoftwareHemicube(const Patches& patches,
-                                                       const FormFactorSettings& s, double L,
-                                                       unsigned threads) {
-  return std::make_unique<SoftwareHemicube>(patches, s, L, threads);
+std::unique_ptr<FormFactorEngine> makeSoftwareHemicube(const EngineArgs& a) {
+  return std::make_unique<SoftwareHemicube>(a.patches, a.settings, a.sceneSize, a.threads);
 }
 
 }  // namespace baker

@@ -73,10 +73,8 @@ class RaycastEngine final : public FormFactorEngine {
 
 }  // namespace
 
-std::unique_ptr<FormFactorEngine> makeRaycastEngine(const Patches& patches,
-                                                    const FormFactorSettings& s, double L,
-                                                    unsigned threads) {
-  return std::make_unique<RaycastEngine>(patches, s, L, threads);
+std::unique_ptr<FormFactorEngine> makeRaycastEngine(const EngineArgs& a) {
+  return std::make_unique<RaycastEngine>(a.patches, a.settings, a.sceneSize, a.threads);
 }
 
 }  // namespace baker
