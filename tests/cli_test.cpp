@@ -130,6 +130,11 @@ TEST(Cli, BakeWritesAReportWithTheSpecKeys) {
   EXPECT_GT(j["lightmaps"]["covered_texels"].get<double>(), 1000.0);
   EXPECT_GT(j["lightmaps"]["exposure"].get<double>(), 0.0);
   EXPECT_TRUE(j["timings_s"].contains("lightmaps"));
+  // SPEC.md memory_peak_mb: at least what the bake provably held at once, its texel arrays (H and
+  // B as 3 floats, coverage 1 float: 28 bytes a texel), and below the machine's memory.
+  const double texelMb = j["lightmaps"]["texels"].get<double>() * 28.0 / 1e6;
+  EXPECT_GT(j["memory_peak_mb"].get<double>(), texelMb);
+  EXPECT_LT(j["memory_peak_mb"].get<double>(), 24.0 * 1024 * 1.074);
 }
 
 TEST(Cli, CompareAgreesAndGaussSeidelRefusesAHugeMatrix) {

@@ -232,6 +232,7 @@ nlohmann::json bakeReportJson(const BakeResult& r, const BakeSettings& s, unsign
     report["settings"]["texel_size"] = r.maps.texelSize;  // the effective value, default or not
   }
   report["timings_s"] = timingsJson(r.scene.timings, r.seconds);
+  report["memory_peak_mb"] = r.memoryPeakMb;
   return report;
 }
 
@@ -256,6 +257,7 @@ nlohmann::json compareReportJson(const CompareResult& c, const BakeSettings& s, 
                              {"matrix_bytes", c.matrixBytes}}},
                            {"warnings", c.scene.warnings}};
   report["timings_s"] = timingsJson(c.scene.timings, c.seconds);
+  report["memory_peak_mb"] = c.memoryPeakMb;
   return report;
 }
 

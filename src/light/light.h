@@ -73,7 +73,9 @@ int emitterGrid(const Patches& patches, SurfaceId s, int emitterPoints);
 // unknown, which bounds nothing. A source that shares no region with a receiving surface cannot
 // light it: every ray between them would be blocked, so none is traced.
 struct SourceRegions {
-  std::vector<std::vector<uint32_t>> surface, patch, light;  // per surface, patch, LightPoint
+  // Per surface, per patch, and per light in lightPoints(level) order (a new kind of source
+  // takes the index its LightPoint has there).
+  std::vector<std::vector<uint32_t>> surface, patch, light;
 };
 
 // Shadow rays: the occluder, the length of a ray to a source at infinity, the rays traced.

@@ -4,6 +4,7 @@
 #include "pipeline/pipeline.h"
 
 #include <fmt/format.h>
+#include <sys/resource.h>
 
 #include <algorithm>
 #include <chrono>
@@ -179,6 +180,12 @@ Lightmaps bakeTexels(const BakeSettings& s, const RunContext& ctx, Prepared& pre
 
 }  // namespace
 
+double peakMemoryMb() {
+  rusage usage{};
+  getrusage(RUSAGE_SELF, &usage);
+  return double(usage.ru_maxrss) * 1024.0 / 1e6;  // Linux reports kilobytes (KiB)
+}
+
 std::vector<NodeSolution> nodeSolutions(const Scene& scene, const Radiosity& r) {
   std::vector<NodeSolution> nodes(scene.level.nodes.size());
   const Patches& P = scene.patches;
@@ -229,6 +236,7 @@ BakeResult runBakePipeline(const BakeSettings& s, const RunContext& ctx) {
   result.scene = std::move(prep.scene);
   result.plan = std::move(prep.plan);
   result.seconds = since(tStart);
+  result.memoryPeakMb = peakMemoryMb();
   return result;
 }
 
@@ -280,6 +288,7 @@ CompareResult runComparePipeline(const BakeSettings& s, const RunContext& ctx) {
   c.scene = std::move(prep.scene);
   c.plan = std::move(prep.plan);
   c.seconds = since(tStart);
+  c.memoryPeakMb = peakMemoryMb();
   return c;
 }
 

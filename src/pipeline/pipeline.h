@@ -44,10 +44,11 @@ std::vector<NodeSolution> nodeSolutions(const Scene& scene, const Radiosity& sol
 struct BakeResult {
   Scene scene;  // with every phase's time and every warning
   BakePlan plan;
-  Radiosity solution;    // over all patches (the unreachable ones exactly 0)
-  Lightmaps maps;        // empty without lightmaps
-  WrittenFiles files;    // what went to outDir (nothing without lightmaps or outDir)
-  double seconds = 0.0;  // wall time of the whole bake, writing included
+  Radiosity solution;         // over all patches (the unreachable ones exactly 0)
+  Lightmaps maps;             // empty without lightmaps
+  WrittenFiles files;         // what went to outDir (nothing without lightmaps or outDir)
+  double seconds = 0.0;       // wall time of the whole bake, writing included
+  double memoryPeakMb = 0.0;  // the process's peak resident memory at the end (SPEC.md)
 };
 
 // The bake. With outDir, its directory is made before any work and the lightmap files are
@@ -62,7 +63,11 @@ struct CompareResult {
   size_t matrixBytes = 0;
   double maxRelDiff = 0.0, meanRelDiff = 0.0;  // per patch, over channels
   double seconds = 0.0;
+  double memoryPeakMb = 0.0;
 };
+
+// Peak resident memory of this process so far, in MB (10^6 bytes): getrusage's ru_maxrss.
+double peakMemoryMb();
 
 // Progressive refinement and Gauss-Seidel on the same patches and balanced form factors.
 CompareResult runComparePipeline(const BakeSettings& settings, const RunContext& ctx);
