@@ -172,24 +172,53 @@ struct Builder {
   }
 };
 
-// Recursive stabbing: does [a, b] reach a solid leaf? Near half first.
-bool stab(const SolidBsp& t, int32_t n, glm::dvec3 a, glm::dvec3 b) {
+// Stabbing: does the segment a + t (b - a), t in [0, 1], reach a solid leaf? Walked without
+// recursion, near part first, with the far parts of split segments on a stack of (node, t0, t1):
+// a segment is kept as its parameter range, so a split costs one division and no new points,
+// and each node costs two dot products (origin and direction) whatever the depth.
+bool stab(const SolidBsp& t, const glm::dvec3& a, const glm::dvec3& b) {
+  struct Part {
+    int32_t node;
+    double t0, t1;
+  };
+  // The stack never holds more parts than the tree is deep (one per node on the current path).
+  constexpr size_t kLocal = 128;
+  Part local[kLocal];
+  std::vector<Part> heap;
+  Part* stack = local;
+  if (t.stats.depth + 1 > kLocal) {
+    heap.resize(t.stats.depth + 1);
+    stack = heap.data();
+  }
+  size_t top = 0;
+  const glm::dvec3 d = b - a;
+  const double eps = t.epsilon;
+  int32_t n = 0;
+  double t0 = 0.0, t1 = 1.0;
   for (;;) {
-    if (n == kEmptyLeaf) return false;
-    if (n == kSolidLeaf) return true;
-    const glm::dvec3 N(t.plane[n]);
-    const double da = glm::dot(N, a) - t.plane[n].w, db = glm::dot(N, b) - t.plane[n].w;
-    if (da >= -t.epsilon && db >= -t.epsilon) {
-      n = t.front[n];
-    } else if (da < t.epsilon && db < t.epsilon) {
-      n = t.back[n];
-    } else {
-      const glm::dvec3 m = a + (da / (da - db)) * (b - a);
-      const bool aFront = da > db;
-      if (stab(t, aFront ? t.front[n] : t.back[n], a, m)) return true;
-      n = aFront ? t.back[n] : t.front[n];
-      a = m;
+    while (n >= 0) {
+      const glm::dvec4& P = t.plane[n];
+      const double base = P.x * a.x + P.y * a.y + P.z * a.z - P.w;
+      const double slope = P.x * d.x + P.y * d.y + P.z * d.z;
+      const double da = base + t0 * slope, db = base + t1 * slope;
+      if (da >= -eps && db >= -eps) {
+        n = t.front[n];
+      } else if (da < eps && db < eps) {
+        n = t.back[n];
+      } else {
+        const double tm = t0 + (da / (da - db)) * (t1 - t0);
+        const bool startFront = da > db;
+        stack[top++] = {startFront ? t.back[n] : t.front[n], tm, t1};
+        n = startFront ? t.front[n] : t.back[n];
+        t1 = tm;
+      }
     }
+    if (n == kSolidLeaf) return true;
+    if (top == 0) return false;
+    --top;
+    n = stack[top].node;
+    t0 = stack[top].t0;
+    t1 = stack[top].t1;
   }
 }
 
@@ -280,7 +309,7 @@ bool SolidBsp::occluded(const glm::dvec3& a, const glm::dvec3& b) const {
   const double len = glm::length(d);
   if (len <= 2.0 * offset || plane.empty()) return false;
   const glm::dvec3 u = d / len;
-  return stab(*this, 0, a + offset * u, b - offset * u);
+  return stab(*this, a + offset * u, b - offset * u);
 }
 
 glm::dvec3 SolidBsp::clip(const glm::dvec3& a, const glm::dvec3& b) const {
@@ -374,8 +403,9 @@ SolidBsp loadSolidBsp(const std::string& path) {
   struct Slot {
     int32_t parent;
     bool front;
+    uint32_t depth;  // of the node that fills the slot (stats.depth sizes query stacks)
   };
-  std::vector<Slot> pending{{-1, true}};
+  std::vector<Slot> pending{{-1, true, 0}};
   int32_t next = 0;
   while (!pending.empty()) {
     const Slot s = pending.back();
@@ -383,6 +413,7 @@ SolidBsp loadSolidBsp(const std::string& path) {
     if (uint64_t(next) >= count) throw InputError(path, "has more nodes than its header says");
     const int32_t n = next++;
     if (s.parent >= 0) (s.front ? t.front : t.back)[s.parent] = n;
+    t.stats.depth = std::max(t.stats.depth, s.depth);
     uint8_t flags = 0;
     get(&flags, 1);
     if (flags & ~uint8_t(15) || ((flags & 1) && (flags & 4)) || ((flags & 2) && (flags & 8)))
@@ -395,8 +426,8 @@ SolidBsp loadSolidBsp(const std::string& path) {
       throw InputError(path, fmt::format("node {} has a damaged plane", n));
     t.front[n] = (flags & 1) ? 0 : ((flags & 4) ? kSolidLeaf : kEmptyLeaf);
     t.back[n] = (flags & 2) ? 0 : ((flags & 8) ? kSolidLeaf : kEmptyLeaf);
-    if (flags & 2) pending.push_back({n, false});
-    if (flags & 1) pending.push_back({n, true});
+    if (flags & 2) pending.push_back({n, false, s.depth + 1});
+    if (flags & 1) pending.push_back({n, true, s.depth + 1});
   }
   if (uint64_t(next) != count || at != bytes.size())
     throw InputError(path, "has trailing or missing nodes");
