@@ -28,23 +28,23 @@ void writeReport(const std::string& outDir, const nlohmann::json& report) {
 nlohmann::json runBake(const BakeSettings& s, const RunContext& ctx) {
   BakeResult result = runBakePipeline(s, ctx);
   nlohmann::json report = bakeReportJson(result, s, ctx.threads);
-  if (s.outDir.empty()) return report;
+  if (s.output.outDir.empty()) return report;
   // Written twice on purpose: the first write is timed, the second puts that time in the file.
   const auto t0 = Clock::now();
-  writeReport(s.outDir, report);
+  writeReport(s.output.outDir, report);
   const double seconds = since(t0);
   result.scene.timings.add("write", seconds);
   report["timings_s"] = timingsJson(result.scene.timings, result.seconds + seconds);
-  writeReport(s.outDir, report);
+  writeReport(s.output.outDir, report);
   return report;
 }
 
 nlohmann::json runCompare(const BakeSettings& s, const RunContext& ctx) {
   const CompareResult result = runComparePipeline(s, ctx);
   const nlohmann::json report = compareReportJson(result, s, ctx.threads);
-  if (!s.outDir.empty()) {
-    writeReport(s.outDir, report);
-    writeFileAtomic((std::filesystem::path(s.outDir) / "convergence.svg").string(),
+  if (!s.output.outDir.empty()) {
+    writeReport(s.output.outDir, report);
+    writeFileAtomic((std::filesystem::path(s.output.outDir) / "convergence.svg").string(),
                     convergenceSvg(report));
   }
   return report;

@@ -257,7 +257,7 @@ PatchSettings patchSettings(const Options& o) {
 BakeSettings bakeSettings(const Options& o) {
   BakeSettings b;
   b.level = o.level;
-  b.outDir = o.outDir;
+  b.output.outDir = o.outDir;
   b.patch = patchSettings(o);
   b.formFactors = formFactorSettings(o);
   b.solver.method = parseSolverMethod(o.solver);

@@ -43,7 +43,7 @@ nlohmann::json lightmapJson(const BakeResult& r, const BakeSettings& s) {
                       {"atlas_size", maps.atlasSize},
                       {"pages", maps.pages},
                       {"fill", maps.fill}};
-  if (s.outDir.empty()) return j;
+  if (s.output.outDir.empty()) return j;
   const WrittenFiles& f = r.files;
   j["exposure"] = f.exposure;
   j["exposure_automatic"] = !(s.output.exposure > 0.0);

@@ -239,7 +239,7 @@ nlohmann::json runSweep(const BakeSettings& base, const std::vector<SweepAxis>& 
   quietCtx.warn = {};
   for (size_t k = 0; k < combos.size(); ++k) {
     BakeSettings s = base;
-    s.outDir.clear();
+    s.output.outDir.clear();
     for (size_t a = 0; a < axes.size(); ++a) apply(s, axes[a].name, combos[k][a]);
     if (!quiet) {
       std::string what;
@@ -284,7 +284,8 @@ nlohmann::json runSweep(const BakeSettings& base, const std::vector<SweepAxis>& 
         {"reference", "the finest combination: " + runs[refIndex]["settings"].dump()},
         {"probes", probes.size()},
         {"runs", runs}}}};
-  if (!base.outDir.empty()) writeSweepFiles(base.outDir, report, axes, combos, !probes.empty());
+  if (!base.output.outDir.empty())
+    writeSweepFiles(base.output.outDir, report, axes, combos, !probes.empty());
   return report;
 }
 

@@ -218,19 +218,17 @@ PlanOptions BakeSettings::planOptions() const {
 BakeResult runBakePipeline(const BakeSettings& s, const RunContext& ctx) {
   const auto tStart = Clock::now();
   // The output directory is made (or found unwritable) before any work, not after a long bake.
-  if (!s.outDir.empty()) makeDirectories(s.outDir);
+  if (!s.output.outDir.empty()) makeDirectories(s.output.outDir);
   const PlanOptions options = s.planOptions();
   Prepared prep = prepare(s, ctx, options, true);
   BakeResult result;
   result.solution = solveReachable(s, ctx, prep, options);
   noteSolution(&prep.plan, result.solution, options);
   if (s.lightmaps) result.maps = bakeTexels(s, ctx, prep, result.solution);
-  if (s.lightmaps && !s.outDir.empty()) {
+  if (s.lightmaps && !s.output.outDir.empty()) {
     const auto tWrite = Clock::now();
-    OutputSettings os = s.output;
-    os.outDir = s.outDir;
     result.files = writeLightmapOutputs(prep.scene.level, prep.scene.surfaces, prep.scene.patches,
-                                        result.maps, os);
+                                        result.maps, s.output);
     prep.scene.timings.add("write", since(tWrite));
   }
   result.scene = std::move(prep.scene);
@@ -242,7 +240,7 @@ BakeResult runBakePipeline(const BakeSettings& s, const RunContext& ctx) {
 
 CompareResult runComparePipeline(const BakeSettings& s, const RunContext& ctx) {
   const auto tStart = Clock::now();
-  if (!s.outDir.empty()) makeDirectories(s.outDir);
+  if (!s.output.outDir.empty()) makeDirectories(s.output.outDir);
   PlanOptions options = s.planOptions();
   options.lightmaps = false;
   Prepared prep = prepare(s, ctx, options, false);

@@ -19,7 +19,6 @@ namespace baker {
 
 struct BakeSettings {
   std::string level;
-  std::string outDir;  // empty: no files
   PatchSettings patch;
   FormFactorSettings formFactors;
   SolverSettings solver;
@@ -28,7 +27,7 @@ struct BakeSettings {
   bool simulateAll = false;      // run every stage even where the plan would skip it
   bool lightmaps = true;         // bake texels (and, with outDir, write the images and .glb)
   LightmapSettings lightmap;
-  OutputSettings output;               // its outDir is outDir
+  OutputSettings output;               // output.outDir empty: no files
   std::string quality = "production";  // the preset the defaults came from (reported)
 
   PlanOptions planOptions() const;
