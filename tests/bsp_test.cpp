@@ -152,6 +152,8 @@ TEST(SolidBsp, SaveLoadRoundTripAndDamagedFiles) {
   const SolidBsp back = loadSolidBsp(path);
   ASSERT_EQ(back.plane.size(), bsp.plane.size());
   EXPECT_EQ(back.fingerprint, levelFingerprint(s.level, s.surfaces));
+  // The depth sizes the stabbing stack, so a loaded tree must know the one the builder measured.
+  EXPECT_EQ(back.stats.depth, bsp.stats.depth);
   std::mt19937_64 rng(7);
   std::uniform_real_distribution<double> u(-0.5, 4.5);
   for (int k = 0; k < 10000; ++k) {
@@ -408,4 +410,28 @@ TEST(Portals, RegionsDoNotDependOnScaleOrPosition) {
     for (double a : s.patches.area) total += a;
     EXPECT_NEAR(r.unreachableArea / total, 0.5, 1e-6);  // float positions: rounding of the areas
   }
+}
+
+TEST(SolidBsp, StabbingADeepTreeKeepsEveryFarPart) {
+  // A chain of 300 planes x < 1 - k / 1000 (front: the next node, back: empty), ending in a
+  // solid leaf: the solid cell is x < 0.701. A segment along x from 0 splits at every node and
+  // keeps its far part on the stack, 300 deep: more than the walk's on-stack array, so the heap
+  // stack is used. Solid iff the segment reaches x < 0.701 (exact: the planes are 1e-3 apart,
+  // far beyond the 1e-9 epsilon).
+  SolidBsp t;
+  const int n = 300;
+  for (int k = 0; k < n; ++k) {
+    t.plane.push_back({-1.0, 0.0, 0.0, -(1.0 - k / 1000.0)});  // front: -x > -(1 - k/1000)
+    t.front.push_back(k + 1 < n ? k + 1 : kSolidLeaf);
+    t.back.push_back(kEmptyLeaf);
+  }
+  t.boundsMin.assign(n, glm::dvec3(0.0));
+  t.boundsMax.assign(n, glm::dvec3(1.0));
+  t.epsilon = 1e-9;
+  t.offset = 0.0;
+  t.stats.depth = n;
+  EXPECT_TRUE(t.occluded({0.0, 0, 0}, {2.0, 0, 0}));
+  EXPECT_TRUE(t.occluded({2.0, 0, 0}, {0.5, 0, 0}));
+  EXPECT_FALSE(t.occluded({0.75, 0, 0}, {2.0, 0, 0}));  // stays in x >= 0.701: empty cells only
+  EXPECT_FALSE(t.occluded({1.5, 1, 0}, {0.71, -1, 0}));
 }

@@ -413,7 +413,7 @@ SolidBsp loadSolidBsp(const std::string& path) {
     if (uint64_t(next) >= count) throw InputError(path, "has more nodes than its header says");
     const int32_t n = next++;
     if (s.parent >= 0) (s.front ? t.front : t.back)[s.parent] = n;
-    t.stats.depth = std::max(t.stats.depth, s.depth);
+    t.stats.depth = std::max(t.stats.depth, s.depth + 1);  // its children, as the builder counts
     uint8_t flags = 0;
     get(&flags, 1);
     if (flags & ~uint8_t(15) || ((flags & 1) && (flags & 4)) || ((flags & 2) && (flags & 8)))
