@@ -254,9 +254,11 @@ std::string splitReason(const DirectSplit& split, size_t emitters, double cost, 
         budget, split.patchEmitterSurfaces);
   if (split.patchEmitterSurfaces == 0)
     return fmt::format(
-        "all {} emitting surfaces are lit per texel (cost {:.0f} of {:.0f} rays and edges per "
-        "texel on average)",
-        split.texelEmitterSurfaces, cost, budget);
+        "{} lit per texel (cost {:.0f} of {:.0f} rays and edges per texel on average)",
+        split.texelEmitterSurfaces == 1
+            ? std::string("the one emitting surface is")
+            : fmt::format("all {} emitting surfaces are", split.texelEmitterSurfaces),
+        cost, budget);
   return fmt::format(
       "the {} brightest emitting surfaces ({:.1f}% of the emitted flux) are lit per texel; the "
       "other {} stay in the patch solution (budget {:.0f} rays and edges per texel on average)",
