@@ -38,25 +38,22 @@ void hemicube(benchmark::State& state, FormFactorMethod method, double patchSize
 
 }  // namespace
 
+// Resolutions 64, 128, 256, 512 for the software hemicube; 64 and 256 for OSMesa.
 BENCHMARK_CAPTURE(hemicube, software_1k, FormFactorMethod::Hemicube, 0.6)
-    ->Arg(64)
-    ->Arg(128)
-    ->Arg(256)
-    ->Arg(512)
+    ->RangeMultiplier(2)
+    ->Range(64, 512)
     ->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(hemicube, software_20k, FormFactorMethod::Hemicube, 0.14)
-    ->Arg(64)
-    ->Arg(128)
-    ->Arg(256)
-    ->Arg(512)
+    ->RangeMultiplier(2)
+    ->Range(64, 512)
     ->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(hemicube, osmesa_1k, FormFactorMethod::OSMesa, 0.6)
-    ->Arg(64)
-    ->Arg(256)
+    ->RangeMultiplier(4)
+    ->Range(64, 256)
     ->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(hemicube, osmesa_20k, FormFactorMethod::OSMesa, 0.14)
-    ->Arg(64)
-    ->Arg(256)
+    ->RangeMultiplier(4)
+    ->Range(64, 256)
     ->Unit(benchmark::kMillisecond);
 
 BENCHMARK_MAIN();
