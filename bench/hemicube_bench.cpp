@@ -38,22 +38,27 @@ void hemicube(benchmark::State& state, FormFactorMethod method, double patchSize
 
 }  // namespace
 
-// Resolutions 64, 128, 256, 512 for the software hemicube; 64 and 256 for OSMesa.
-BENCHMARK_CAPTURE(hemicube, software_1k, FormFactorMethod::Hemicube, 0.6)
-    ->RangeMultiplier(2)
-    ->Range(64, 512)
-    ->Unit(benchmark::kMillisecond);
-BENCHMARK_CAPTURE(hemicube, software_20k, FormFactorMethod::Hemicube, 0.14)
-    ->RangeMultiplier(2)
-    ->Range(64, 512)
-    ->Unit(benchmark::kMillisecond);
-BENCHMARK_CAPTURE(hemicube, osmesa_1k, FormFactorMethod::OSMesa, 0.6)
-    ->RangeMultiplier(4)
-    ->Range(64, 256)
-    ->Unit(benchmark::kMillisecond);
-BENCHMARK_CAPTURE(hemicube, osmesa_20k, FormFactorMethod::OSMesa, 0.14)
-    ->RangeMultiplier(4)
-    ->Range(64, 256)
-    ->Unit(benchmark::kMillisecond);
-
-BENCHMARK_MAIN();
+// Software hemicube at 64, 128, 256, 512 pixels; OSMesa at 64 and 256; each on the 1k- and
+// 20k-patch furnished rooms (patch sizes 0.6 and 0.14).
+int main(int argc, char** argv) {
+  struct Series {
+    const char* name;
+    FormFactorMethod method;
+    double patchSize;
+    std::vector<int64_t> resolutions;
+  };
+  const Series series[] = {{"software_1k", FormFactorMethod::Hemicube, 0.6, {64, 128, 256, 512}},
+                           {"software_20k", FormFactorMethod::Hemicube, 0.14, {64, 128, 256, 512}},
+                           {"osmesa_1k", FormFactorMethod::OSMesa, 0.6, {64, 256}},
+                           {"osmesa_20k", FormFactorMethod::OSMesa, 0.14, {64, 256}}};
+  for (const Series& s : series) {
+    auto* b = benchmark::RegisterBenchmark((std::string("hemicube/") + s.name).c_str(), hemicube,
+                                           s.method, s.patchSize);
+    for (int64_t res : s.resolutions) b->Arg(res);
+    b->Unit(benchmark::kMillisecond);
+  }
+  benchmark::Initialize(&argc, argv);
+  benchmark::RunSpecifiedBenchmarks();
+  benchmark::Shutdown();
+  return 0;
+}
