@@ -77,6 +77,9 @@ add_library(baker_core STATIC
   src/bspray/embree_occluder.cpp
   src/bspray/bsp.cpp
   src/bspray/portals.cpp
+  src/bspray/cells.cpp
+  src/bspray/seal.cpp
+  src/bspray/leakfile.cpp
   src/app/info.cpp
   src/app/formfactors_cmd.cpp
   src/app/progress.cpp

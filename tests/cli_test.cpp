@@ -44,10 +44,14 @@ TEST(Cli, InfoJsonHasTheSpecKeys) {
   EXPECT_EQ(j["scene"]["emitters"], 1);
   EXPECT_TRUE(j["plan"]["effects"].is_array());
   EXPECT_TRUE(j["plan"]["skipped"].is_array());
-  // The measured box is open at the front: no solid BSP, and the reason says where.
+  // The measured box is open at the front (z = 0): no solid BSP, and plan.leak says where the
+  // light gets out: from the lamp (y = 0.5486, its plane) to the box around the level in front.
   EXPECT_EQ(j["plan"]["shadows"]["method"], "embree");
-  EXPECT_NE(j["plan"]["shadows"]["reason"].get<std::string>().find("open edge at"),
-            std::string::npos);
+  EXPECT_NE(j["plan"]["shadows"]["reason"].get<std::string>().find("leaks"), std::string::npos);
+  ASSERT_TRUE(j["plan"].contains("leak"));
+  EXPECT_NEAR(j["plan"]["leak"]["from"][1].get<double>(), 0.5486, 1e-3);
+  EXPECT_LT(j["plan"]["leak"]["to"][2].get<double>(), 0.0);
+  EXPECT_GE(j["plan"]["leak"]["path"].size(), 2u);
   // Node areas from the measured box: floor 552.8/549.6 x 559.2 mm trapezoid = 0.308231 m^2.
   bool found = false;
   for (auto& n : j["nodes"])
@@ -120,6 +124,10 @@ TEST(Cli, BakeWritesAReportWithTheSpecKeys) {
   ASSERT_TRUE(j.contains("lightmaps"));
   std::set<std::string> listed{"report.json"};
   for (auto& f : j["lightmaps"]["files"]) listed.insert(f.get<std::string>());
+  // The open box leaks: the leak files are written and listed too.
+  ASSERT_TRUE(j["plan"]["leak"].contains("files"));
+  for (auto& f : j["plan"]["leak"]["files"]) listed.insert(f.get<std::string>());
+  EXPECT_TRUE(listed.count("leak.pts") && listed.count("leak.gltf"));
   for (const char* f :
        {"baked.glb", "preview.png", "lightmap_0.exr", "lightmap_0.png", "baked_0.png"})
     EXPECT_TRUE(listed.count(f)) << f;
@@ -210,18 +218,16 @@ TEST(Cli, ShadowsFromTheBspMatchEmbreeAndOpenLevelsFallBack) {
   ASSERT_EQ(open.code, 0) << open.err;
   const auto plan = nlohmann::json::parse(open.out)["plan"]["shadows"];
   EXPECT_EQ(plan["method"], "embree");
-  EXPECT_NE(plan["reason"].get<std::string>().find("not closed"), std::string::npos);
+  EXPECT_NE(plan["reason"].get<std::string>().find("leaks"), std::string::npos);
+  // Asked for the BSP with a saved tree, the plan's seal check reads it (with or without lights,
+  // lightmaps or --simulate-all), and refuses it: it was built for another level.
   EXPECT_EQ(
       run({"bake",
            cornell().replace(cornell().find("cornell_box.gltf"), 16, "cornell_box_closed.gltf"),
            "--shadows", "bsp", "--load-bsp", dir + "/t.bsp", "--no-lightmaps", "--simulate-all",
            "--quiet"})
           .code,
-      0);  // no lights, no lightmaps, no reachability check: no BSP is needed, so the file is not
-           // read
-  // Without --simulate-all the reachability check needs the tree even without lights or
-  // lightmaps, and with lightmaps the texels need shadows: either way the saved tree is read,
-  // and refused: it was built for another level.
+      3);
   EXPECT_EQ(
       run({"bake",
            cornell().replace(cornell().find("cornell_box.gltf"), 16, "cornell_box_closed.gltf"),
@@ -236,7 +242,8 @@ TEST(Cli, ShadowsFromTheBspMatchEmbreeAndOpenLevelsFallBack) {
       3);
   CliRun refused = run({"bake", dir + "/lit_cornell.gltf", "--shadows", "bsp", "--quiet"});
   EXPECT_EQ(refused.code, 4);
-  EXPECT_NE(refused.err.find("open edge at"), std::string::npos) << refused.err;
+  EXPECT_NE(refused.err.find("leaks: 'light "), std::string::npos) << refused.err;
+  EXPECT_NE(refused.err.find("getting out at"), std::string::npos) << refused.err;
 }
 
 TEST(Cli, NothingEmitsSkipsTheSolveAndGivesTheSameZeros) {

@@ -119,7 +119,8 @@ TEST(Plan, ShadowMethodFollowsTheGeometryAndTheRequest) {
   PlanOptions embree = o;
   embree.shadows = ShadowMethod::Embree;
   EXPECT_EQ(makePlan(closed, embree).shadows.method, ShadowMethod::Embree);
-  // Open: a floor and a wall (the wall shadows the floor) -> Embree, and the reason says where.
+  // Open: a floor and a wall (the wall shadows the floor) -> Embree: the outside flood reaches
+  // every cell, and the plan says so.
   GltfBuilder open;
   open.addMesh(quadXY("floor", {0, 0}, {2, 2}, 0, false, -1));
   MeshSpec wall = quadXY("wall", {0, 0}, {2, 1}, 0, false, -1);
@@ -129,7 +130,10 @@ TEST(Plan, ShadowMethodFollowsTheGeometryAndTheRequest) {
   Scene openScene = planScene(open, 0.25);
   BakePlan op = makePlan(openScene, o);
   EXPECT_EQ(op.shadows.method, ShadowMethod::Embree);
-  EXPECT_NE(op.shadows.reason.find("open edge at"), std::string::npos) << op.shadows.reason;
+  EXPECT_TRUE(op.seal.checked);
+  EXPECT_FALSE(op.seal.sealed());
+  EXPECT_NE(op.seal.reason.find("no empty space is enclosed"), std::string::npos) << op.seal.reason;
+  EXPECT_NE(op.shadows.reason.find("(seal)"), std::string::npos) << op.shadows.reason;
   // Asked for the BSP on an open level: refused when the occluder is made (exit 4).
   PlanOptions bsp = o;
   bsp.shadows = ShadowMethod::Bsp;

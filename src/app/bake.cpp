@@ -101,6 +101,14 @@ void printBakeSummary(const nlohmann::json& r, std::ostream& out) {
       r["plan"]["shadows"]["method"] != "none")
     out << "shadows: " << r["plan"]["shadows"]["method"].get<std::string>() << ": "
         << r["plan"]["shadows"]["reason"].get<std::string>() << "\n";
+  if (r["plan"].contains("leak")) {
+    const auto& l = r["plan"]["leak"];
+    out << fmt::format(
+        "leak: from {} at [{:.6g}, {:.6g}, {:.6g}], out at [{:.6g}, {:.6g}, {:.6g}]{}\n",
+        l["source"].get<std::string>(), l["from"][0].get<double>(), l["from"][1].get<double>(),
+        l["from"][2].get<double>(), l["to"][0].get<double>(), l["to"][1].get<double>(),
+        l["to"][2].get<double>(), l.contains("files") ? " (leak.pts, leak.gltf)" : "");
+  }
   for (const auto& k : r["plan"]["skipped"])
     out << "skipped " << k["name"].get<std::string>() << ": " << k["reason"].get<std::string>()
         << "\n";

@@ -364,9 +364,13 @@ void printReport(const Options& o, const nlohmann::json& report, bool isBake, st
     out << "wrote " << o.outDir
         << "/: preview.png (look here first), baked.glb (open in any glTF viewer), "
         << report["lightmaps"]["pages"].get<int>()
-        << " atlas page(s) lightmap_N.exr/.png, report.json\n";
+        << " atlas page(s) lightmap_N.exr/.png, report.json"
+        << (report["plan"].contains("leak") ? ", leak.pts and leak.gltf (where light gets out)"
+                                            : "")
+        << "\n";
   else
-    out << "wrote " << o.outDir << "/report.json\n";
+    out << "wrote " << o.outDir << "/report.json"
+        << (report["plan"].contains("leak") ? ", leak.pts, leak.gltf" : "") << "\n";
 }
 
 int runBakeCmd(const Options& o, Terminal& term, std::ostream& out, bool isBake) {

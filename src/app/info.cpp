@@ -16,6 +16,14 @@ void printPlan(const BakePlan& plan, std::ostream& out) {
   for (const std::string& e : plan.effects) out << "  simulate  " << e << "\n";
   if (plan.lightmaps) out << "  simulate  lightmaps\n";
   for (const Skip& k : plan.skipped) out << "  skip      " << k.name << ": " << k.reason << "\n";
+  out << "  seal      " << plan.seal.reason << "\n";
+  if (plan.seal.result.leak) {
+    const LeakPath& l = *plan.seal.result.leak;
+    out << fmt::format(
+        "  leak      from {} [{:.6g}, {:.6g}, {:.6g}] out at [{:.6g}, {:.6g}, {:.6g}] "
+        "({} points; bake -o writes leak.pts and leak.gltf)\n",
+        l.source, l.from.x, l.from.y, l.from.z, l.to.x, l.to.y, l.to.z, l.path.size());
+  }
   out << "  shadows   " << toString(plan.shadows.method) << ": " << plan.shadows.reason << "\n";
   out << "  reach     " << (plan.reachability.checked ? "portals" : "none") << ": "
       << plan.reachability.reason << "\n";

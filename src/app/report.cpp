@@ -138,6 +138,22 @@ nlohmann::json nodesJson(const Scene& scene, const Radiosity* solution) {
   return list;
 }
 
+nlohmann::json sealJson(const SealPlan& s) {
+  nlohmann::json j = {{"checked", s.checked}, {"reason", s.reason}};
+  if (!s.checked || s.loaded) return j;
+  const Seal& r = s.result;
+  j.update({{"sealed", r.sealed},
+            {"bsp_exact", r.exact},
+            {"leaves", r.leaves},
+            {"portals", r.portals},
+            {"covered_portals", r.sealedPortals},
+            {"outside_leaves", r.outsideLeaves},
+            {"regions", r.regions},
+            {"empty_regions", r.emptyRegions},
+            {"time_s", r.seconds}});
+  return j;
+}
+
 nlohmann::json planJson(const BakePlan& plan) {
   nlohmann::json skipped = nlohmann::json::array();
   for (const Skip& k : plan.skipped) skipped.push_back({{"name", k.name}, {"reason", k.reason}});
@@ -148,7 +164,15 @@ nlohmann::json planJson(const BakePlan& plan) {
   nlohmann::json j = {{"effects", effects},
                       {"skipped", skipped},
                       {"shadows", shadowsJson(plan.shadows)},
+                      {"seal", sealJson(plan.seal)},
                       {"reachability", reachabilityJson(plan.reachability)}};
+  if (plan.seal.result.leak) {
+    const LeakPath& l = *plan.seal.result.leak;
+    nlohmann::json path = nlohmann::json::array();
+    for (const glm::dvec3& p : l.path) path.push_back(vec3Json(p));
+    j["leak"] = {
+        {"source", l.source}, {"from", vec3Json(l.from)}, {"to", vec3Json(l.to)}, {"path", path}};
+  }
   if (plan.lightmaps)
     j["lightmap_split"] = {{"name", "direct light"},
                            {"texel_emitter_surfaces", plan.split.texelEmitterSurfaces},
@@ -220,6 +244,7 @@ nlohmann::json patchAreaJson(const Patches& patches) {
 nlohmann::json bakeReportJson(const BakeResult& r, const BakeSettings& s, unsigned threads) {
   nlohmann::json plan = planJson(r.plan);
   if (r.plan.lightmaps) plan["lightmap_split"]["punctual_lights"] = r.scene.level.lights.size();
+  if (!r.leakFiles.empty()) plan["leak"]["files"] = r.leakFiles;
   nlohmann::json report = {{"scene", sceneJson(r.scene)},
                            {"settings", settingsJson(s, r.scene, threads)},
                            {"plan", plan},

@@ -41,6 +41,7 @@ struct Builder {
   std::vector<glm::dvec4> planes;  // (n, d) per surface
   double eps;
   SolidBsp out;
+  NodeFaces* onPlane = nullptr;
 
   double dist(uint32_t p, const glm::dvec3& x) const {
     return glm::dot(glm::dvec3(planes[p]), x) - planes[p].w;
@@ -130,6 +131,7 @@ struct Builder {
     std::vector<Poly> F, B;
     glm::dvec3 lo(1e300), hi(-1e300);
     Poly pf, pb;
+    std::vector<CoplanarPiece> here;
     for (Poly& q : polys) {
       for (const glm::dvec3& x : q.v) {
         lo = glm::min(lo, x);
@@ -144,6 +146,7 @@ struct Builder {
           break;
         case kOn: {
           q.used = true;
+          if (onPlane) here.push_back({q.v, q.plane});
           const bool same = glm::dot(glm::dvec3(planes[q.plane]), glm::dvec3(planes[p])) > 0.0;
           (same ? F : B).push_back(std::move(q));
           break;
@@ -164,6 +167,10 @@ struct Builder {
     out.boundsMin.push_back(lo);
     out.boundsMax.push_back(hi);
     ++out.stats.nodes;
+    if (onPlane) {
+      onPlane->resize(size_t(node) + 1);
+      (*onPlane)[size_t(node)] = std::move(here);
+    }
     const int32_t f = build(F, true, depth + 1);
     const int32_t b = build(B, false, depth + 1);
     out.front[node] = f;
@@ -270,9 +277,10 @@ std::string Closedness::describe() const {
   return s;
 }
 
-SolidBsp buildSolidBsp(const Level& level, const Surfaces& surfaces, const BspWeights& weights) {
+SolidBsp buildSolidBsp(const Level& level, const Surfaces& surfaces, const BspWeights& weights,
+                       NodeFaces* onPlane) {
   const auto t0 = std::chrono::steady_clock::now();
-  Builder b{weights, {}, 0.0, {}};
+  Builder b{weights, {}, 0.0, {}, onPlane};
   // Triangles may sit off their surface's fitted plane by up to the coplanarity tolerance.
   b.eps =
       std::max(2.0 * surfaces.stats.planeTolerance, eps::kBspEpsilonFloorRelative * level.size());
@@ -295,6 +303,7 @@ SolidBsp buildSolidBsp(const Level& level, const Surfaces& surfaces, const BspWe
     b.out.back.push_back(kEmptyLeaf);
     b.out.boundsMin.push_back(glm::dvec3(0.0));
     b.out.boundsMax.push_back(glm::dvec3(0.0));
+    if (onPlane) onPlane->assign(1, {});
   } else {
     b.build(polys, true, 0);
   }
@@ -333,7 +342,7 @@ bool SolidBsp::solidAt(const glm::dvec3& p) const {
 
 namespace {
 constexpr char kMagic[6] = {'B', 'K', 'R', 'B', 'S', 'P'};
-constexpr uint32_t kVersion = 2;  // 2: the level fingerprint after the version
+constexpr uint32_t kVersion = 3;  // 2: the level fingerprint; 3: leaves labelled by the flood
 }  // namespace
 
 void saveSolidBsp(const SolidBsp& t, const std::string& path) {

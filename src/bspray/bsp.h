@@ -6,12 +6,13 @@
 // Needs: Level and Surfaces (each surface's plane and triangles). Gives: the tree as flat arrays
 // (STYLE.md), occlusion and clipping queries, a versioned binary save/load.
 //
-// The tree is only meaningful for a closed level: open edges let empty space and solid space
-// meet without a surface between them. buildSolidBsp() reports closedness; callers fall back to
-// Embree when it fails (SPEC.md --shadows auto).
+// The tree is only meaningful for a sealed level: bspray/seal.h floods it from outside, labels
+// its cells from that flood and says where it leaks; callers fall back to Embree when it does
+// (SPEC.md --shadows auto).
 #pragma once
 #include <cstdint>
 #include <glm/glm.hpp>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -70,26 +71,37 @@ struct Closedness {
 // From the surface stage's welded-edge counts: every edge must have exactly two triangles.
 Closedness checkClosed(const Surfaces& surfaces);
 
-SolidBsp buildSolidBsp(const Level& level, const Surfaces& surfaces,
-                       const BspWeights& weights = {});
+// A surface polygon lying on a node's plane, clipped to that node's cell: what covers the
+// node's portals (bspray/seal.h). Indexed by node.
+struct CoplanarPiece {
+  std::vector<glm::dvec3> v;
+  SurfaceId surface = 0;
+};
+using NodeFaces = std::vector<std::vector<CoplanarPiece>>;
+
+// Leaves are labelled by the classic rule (empty in front of the last plane, solid behind),
+// right for a welded closed mesh; sealSolidBsp (seal.h) relabels them from the flood fill.
+SolidBsp buildSolidBsp(const Level& level, const Surfaces& surfaces, const BspWeights& weights = {},
+                       NodeFaces* onPlane = nullptr);
 
 // The BSP as an Occluder (a closed level's outside is solid: a ray that leaves it is blocked).
 class BspOccluder final : public Occluder {
  public:
-  explicit BspOccluder(SolidBsp bsp) : bsp_(std::move(bsp)) {}
+  explicit BspOccluder(SolidBsp bsp) : bsp_(std::make_shared<const SolidBsp>(std::move(bsp))) {}
+  explicit BspOccluder(std::shared_ptr<const SolidBsp> bsp) : bsp_(std::move(bsp)) {}
   bool occluded(const glm::dvec3& a, const glm::dvec3& b) const override {
-    return bsp_.occluded(a, b);
+    return bsp_->occluded(a, b);
   }
   // The point 2 offsets in front of the surface is in a solid leaf.
   bool enclosed(const glm::dvec3& p, const glm::dvec3& n) const override {
-    return bsp_.solidAt(p + 2.0 * bsp_.offset * n);
+    return bsp_->solidAt(p + 2.0 * bsp_->offset * n);
   }
   const char* name() const override { return "bsp"; }
-  const SolidBsp* solidBsp() const override { return &bsp_; }
-  const SolidBsp& tree() const { return bsp_; }
+  const SolidBsp* solidBsp() const override { return bsp_.get(); }
+  const SolidBsp& tree() const { return *bsp_; }
 
  private:
-  SolidBsp bsp_;
+  std::shared_ptr<const SolidBsp> bsp_;
 };
 
 // A hash of the surfaces' triangle corners (exact bits): a saved tree is used only for the

@@ -7,10 +7,7 @@
 // in an empty leaf on both sides is a portal between those two leaves. Each pair of touching
 // leaves meets across exactly one node's plane (their lowest common ancestor's), so every
 // adjacency is found.
-//
-// Pushing a polygon down the tree uses the builder's rule: vertices within the tree's epsilon of
-// a plane are on it; a polygon wholly on a plane goes to the side its offset direction points to
-// (a patch's front, a portal's front or back); one with vertices on both sides is split.
+// Pushing polygons down the tree: bspray/cells.h.
 #include "bspray/portals.h"
 
 #include <fmt/format.h>
@@ -20,99 +17,18 @@
 #include <cmath>
 #include <numeric>
 
+#include "bspray/cells.h"
 #include "common/numeric.h"
 
 namespace baker {
 namespace {
 
-using Poly = std::vector<glm::dvec3>;
-
-double signedDistance(const glm::dvec4& plane, const glm::dvec3& x) {
-  return glm::dot(glm::dvec3(plane), x) - plane.w;
-}
-
-// Cuts `in` by the plane into its front and back parts; vertices within eps of the plane go to
-// both (the builder's split, so pieces meet the tree's cells the way the tree was built).
-void splitPoly(const Poly& in, const glm::dvec4& plane, double eps, Poly* front, Poly* back) {
-  front->clear();
-  back->clear();
-  const size_t n = in.size();
-  for (size_t k = 0; k < n; ++k) {
-    const glm::dvec3 &a = in[k], &c = in[(k + 1) % n];
-    const double da = signedDistance(plane, a), dc = signedDistance(plane, c);
-    const int sa = da > eps ? 1 : (da < -eps ? -1 : 0), sc = dc > eps ? 1 : (dc < -eps ? -1 : 0);
-    if (sa >= 0) front->push_back(a);
-    if (sa <= 0) back->push_back(a);
-    if (sa * sc < 0) {
-      const glm::dvec3 m = a + (da / (da - dc)) * (c - a);
-      front->push_back(m);
-      back->push_back(m);
-    }
-  }
-}
-
-double polyArea(const Poly& p) {
-  glm::dvec3 sum(0.0);
-  for (size_t k = 1; k + 1 < p.size(); ++k) sum += glm::cross(p[k] - p[0], p[k + 1] - p[0]);
-  return 0.5 * glm::length(sum);
-}
-
-// Leaves have no index of their own in the tree: a leaf is its parent node and the side.
-uint32_t leafId(int32_t parent, bool front) { return 2u * uint32_t(parent) + (front ? 0u : 1u); }
-
-struct UnionFind {
-  std::vector<uint32_t> parent;
-  explicit UnionFind(size_t n) : parent(n) { std::iota(parent.begin(), parent.end(), 0u); }
-  uint32_t find(uint32_t x) {
-    while (parent[x] != x) x = parent[x] = parent[parent[x]];
-    return x;
-  }
-  void unite(uint32_t a, uint32_t b) { parent[find(a)] = find(b); }
-};
-
-// Pushes `poly` into the subtree `start` (the `front` child of `parent`), calling
-// fn(leafId, solid, piece) for every piece with the leaf it ends in. `dir` is the side of the
-// polygon whose neighbourhood is meant: a polygon lying on a plane goes where dir points.
-template <class Fn>
-void descend(const SolidBsp& t, int32_t start, int32_t parent, bool front, Poly poly,
-             const glm::dvec3& dir, Fn&& fn) {
-  struct Item {
-    int32_t node, parent;
-    bool front;
-    Poly poly;
-  };
-  std::vector<Item> stack;
-  stack.push_back({start, parent, front, std::move(poly)});
-  Poly f, b;
-  while (!stack.empty()) {
-    Item it = std::move(stack.back());
-    stack.pop_back();
-    if (it.node < 0) {
-      fn(leafId(it.parent, it.front), it.node == kSolidLeaf, it.poly);
-      continue;
-    }
-    const glm::dvec4& pl = t.plane[it.node];
-    bool anyFront = false, anyBack = false;
-    for (const glm::dvec3& x : it.poly) {
-      const double d = signedDistance(pl, x);
-      anyFront |= d > t.epsilon;
-      anyBack |= d < -t.epsilon;
-    }
-    if (!anyFront && !anyBack) {
-      const bool toFront = glm::dot(dir, glm::dvec3(pl)) > 0.0;
-      stack.push_back(
-          {toFront ? t.front[it.node] : t.back[it.node], it.node, toFront, std::move(it.poly)});
-    } else if (!anyBack) {
-      stack.push_back({t.front[it.node], it.node, true, std::move(it.poly)});
-    } else if (!anyFront) {
-      stack.push_back({t.back[it.node], it.node, false, std::move(it.poly)});
-    } else {
-      splitPoly(it.poly, pl, t.epsilon, &f, &b);
-      if (f.size() >= 3) stack.push_back({t.front[it.node], it.node, true, f});
-      if (b.size() >= 3) stack.push_back({t.back[it.node], it.node, false, b});
-    }
-  }
-}
+using cells::descend;
+using cells::leafId;
+using cells::Poly;
+using cells::polyArea;
+using cells::signedDistance;
+using cells::UnionFind;
 
 // The empty leaves a point lies in or within `tol` of (both sides of every plane that close).
 void pointLeaves(const SolidBsp& t, const glm::dvec3& x, double tol, std::vector<uint32_t>* out) {
@@ -166,34 +82,17 @@ Reachability findReachable(const Level& level, const Patches& P, const SolidBsp&
   }
   r.emptyLeaves = std::accumulate(isEmpty.begin(), isEmpty.end(), uint64_t(0));
 
-  // Parents, for each node's cell.
-  std::vector<int32_t> parent(nodes, -1);
-  std::vector<uint8_t> frontOfParent(nodes, 0);
-  for (size_t n = 0; n < nodes; ++n) {
-    if (t.front[n] >= 0) parent[t.front[n]] = int32_t(n), frontOfParent[t.front[n]] = 1;
-    if (t.back[n] >= 0) parent[t.back[n]] = int32_t(n), frontOfParent[t.back[n]] = 0;
-  }
+  const cells::Parents up(t);
   const double L = std::max(level.size(), eps::kTinyPositive);
   // Pieces smaller than this are rounding (a gap of 1e-5 L squared would pass a form factor of
   // order 1e-10; a welded closed level has no real opening that small).
   const double minArea = eps::kPortalAreaRelative * L * L;
   const glm::dvec3 centre = 0.5 * (level.boundsMin + level.boundsMax);
-  Poly clipped, scratch;
   for (size_t n = 0; n < nodes; ++n) {
-    const glm::dvec4& pl = t.plane[n];
-    const glm::dvec3 N(pl);
+    const glm::dvec3 N(t.plane[n]);
     // A square of half-side 100 L centred on the level: the cell's face for any cell that
     // matters (every patch and light is within L / 2 of the centre).
-    const glm::dvec3 c = centre - signedDistance(pl, centre) * N;
-    const glm::dvec3 axis = std::abs(N.x) < 0.6 ? glm::dvec3(1, 0, 0) : glm::dvec3(0, 1, 0);
-    const glm::dvec3 u = glm::normalize(glm::cross(N, axis)), v = glm::cross(N, u);
-    const double R = 100.0 * L;
-    Poly poly{c - R * u - R * v, c + R * u - R * v, c + R * u + R * v, c - R * u + R * v};
-    for (int32_t child = int32_t(n), a = parent[n]; a >= 0 && poly.size() >= 3;
-         child = a, a = parent[a]) {
-      splitPoly(poly, t.plane[a], t.epsilon, &clipped, &scratch);
-      poly.swap(frontOfParent[child] ? clipped : scratch);
-    }
+    Poly poly = cells::nodeFace(t, up, n, centre, 100.0 * L);
     if (poly.size() < 3 || polyArea(poly) <= minArea) continue;
     descend(t, t.front[n], int32_t(n), true, std::move(poly), N,
             [&](uint32_t lf, bool solid, const Poly& piece) {

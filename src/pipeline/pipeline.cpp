@@ -10,6 +10,7 @@
 #include <chrono>
 #include <cmath>
 
+#include "bspray/leakfile.h"
 #include "common/atomic_file.h"
 #include "common/error.h"
 #include "common/numeric.h"
@@ -124,13 +125,10 @@ Radiosity solve(const BakeSettings& s, const RunContext& ctx, const Prepared& pr
 Radiosity solveReachable(const BakeSettings& s, const RunContext& ctx, Prepared& prep,
                          const PlanOptions& options) {
   Scene& scene = prep.scene;
-  // No lights and no lightmaps: the solid BSP is built for this check alone (honouring
-  // --load-bsp and --save-bsp), where the level is closed.
-  if (!prep.occluder && wantsBspForReachability(prep.plan, scene, options)) {
-    ShadowPlan keep = prep.plan.shadows;  // what the bake reports: it traces no shadow ray
-    prep.occluder = makeOccluder(&prep.plan, &scene, options);
-    prep.plan.shadows = keep;
-  }
+  // No lights and no lightmaps: the seal check's solid BSP serves this check alone (honouring
+  // --load-bsp and --save-bsp), where the level is sealed.
+  if (!prep.occluder && wantsBspForReachability(prep.plan, scene, options))
+    keepSealTree(&prep.plan, &scene, options);
   planReachability(&prep.plan, scene, prep.occluder.get(), options);
   const Reachability& reach = prep.plan.reachability.result;
   if (reach.decided) scene.timings.add("portals", reach.seconds);
@@ -222,6 +220,9 @@ BakeResult runBakePipeline(const BakeSettings& s, const RunContext& ctx) {
   const PlanOptions options = s.planOptions();
   Prepared prep = prepare(s, ctx, options, true);
   BakeResult result;
+  // Before the long part: where light gets out is what a user fixes first.
+  if (prep.plan.seal.result.leak && !s.output.outDir.empty())
+    result.leakFiles = writeLeakFiles(*prep.plan.seal.result.leak, s.output.outDir);
   result.solution = solveReachable(s, ctx, prep, options);
   noteSolution(&prep.plan, result.solution, options);
   if (s.lightmaps) result.maps = bakeTexels(s, ctx, prep, result.solution);

@@ -43,11 +43,12 @@ std::vector<NodeSolution> nodeSolutions(const Scene& scene, const Radiosity& sol
 struct BakeResult {
   Scene scene;  // with every phase's time and every warning
   BakePlan plan;
-  Radiosity solution;         // over all patches (the unreachable ones exactly 0)
-  Lightmaps maps;             // empty without lightmaps
-  WrittenFiles files;         // what went to outDir (nothing without lightmaps or outDir)
-  double seconds = 0.0;       // wall time of the whole bake, writing included
-  double memoryPeakMb = 0.0;  // the process's peak resident memory at the end (SPEC.md)
+  Radiosity solution;                  // over all patches (the unreachable ones exactly 0)
+  Lightmaps maps;                      // empty without lightmaps
+  WrittenFiles files;                  // what went to outDir (nothing without lightmaps or outDir)
+  std::vector<std::string> leakFiles;  // leak.pts and leak.gltf, on a leaking level with outDir
+  double seconds = 0.0;                // wall time of the whole bake, writing included
+  double memoryPeakMb = 0.0;           // the process's peak resident memory at the end (SPEC.md)
 };
 
 // The bake. With outDir, its directory is made before any work and the lightmap files are

@@ -68,9 +68,46 @@ void planEffects(const Scene& scene, BakePlan* plan) {
         "grey (all channels equal; solved together, since channels share every form factor)");
 }
 
+// What the outside flood starts against: every punctual light at a position and every emitting
+// patch's front.
+std::vector<SealSource> sealSources(const Scene& scene) {
+  std::vector<SealSource> out;
+  for (const LightPoint& l : lightPoints(scene.level))
+    if (!l.atInfinity) out.push_back({"light " + l.name, l.position, glm::dvec3(0.0)});
+  const Patches& P = scene.patches;
+  for (PatchId p = 0; p < P.size(); ++p)
+    if (emits(P.emission[p]))
+      out.push_back({"emitter " + scene.level.nodes[P.node[p]].name, P.centroid[p], P.normal[p]});
+  return out;
+}
+
+// The solid BSP and its flood fill (or the saved tree, trusted: only sealed, exact trees are
+// saved, and its fingerprint says it is this geometry's).
+void planSeal(const Scene& scene, const PlanOptions& o, BakePlan* plan) {
+  const auto t0 = Clock::now();
+  SealPlan& sp = plan->seal;
+  sp.checked = true;
+  if (!o.loadBsp.empty()) {
+    SolidBsp tree = loadSolidBsp(o.loadBsp);
+    if (tree.fingerprint != levelFingerprint(scene.level, scene.surfaces))
+      throw InputError(o.loadBsp, "was built for other geometry than " + scene.level.path +
+                                      " (its fingerprint differs); rebuild it with --save-bsp");
+    sp.loaded = true;
+    sp.result.sealed = sp.result.exact = true;
+    sp.reason = "sealed and exact, as found by the bake that saved " + o.loadBsp;
+    plan->bsp = std::make_shared<const SolidBsp>(std::move(tree));
+  } else {
+    SealedBsp built = buildSealedBsp(scene.level, scene.surfaces, sealSources(scene));
+    sp.result = std::move(built.seal);
+    sp.reason = sp.result.describe();
+    plan->bsp = std::make_shared<const SolidBsp>(std::move(built.tree));
+  }
+  sp.seconds = since(t0);
+}
+
 // --shadows: none where nothing can shadow (auto only), the solid BSP when asked or, with auto,
-// when the level is closed; Embree otherwise.
-ShadowPlan planShadows(const Scene& scene, const PlanOptions& o) {
+// when the level is sealed and the tree exact; Embree otherwise.
+ShadowPlan planShadows(const Scene& scene, const PlanOptions& o, BakePlan* plan) {
   ShadowPlan s;
   s.needed = describeLevelLights(scene.level).count > 0 || o.lightmaps;
   if (o.shadows == ShadowMethod::Auto && !o.simulateAll && convex(scene)) {
@@ -79,38 +116,32 @@ ShadowPlan planShadows(const Scene& scene, const PlanOptions& o) {
         "no surface can shadow another (every corner of the level lies in front of every "
         "surface's plane, every light too), so no shadow ray is traced (override with "
         "--simulate-all)";
-  } else if (o.shadows == ShadowMethod::Embree) {
+    plan->seal.reason = "not checked: " + s.reason.substr(0, s.reason.find(" ("));
+    return s;
+  }
+  if (o.shadows == ShadowMethod::Embree) {
     s.method = ShadowMethod::Embree;
     s.reason = "asked for with --shadows embree";
+    plan->seal.reason = "not checked: --shadows embree builds no solid BSP";
+    return s;
+  }
+  planSeal(scene, o, plan);
+  const SealPlan& sp = plan->seal;
+  if (sp.bspExact()) {
+    s.method = ShadowMethod::Bsp;
+    s.reason = "the level is sealed: a solid BSP answers shadow rays";
+  } else if (o.shadows == ShadowMethod::Bsp) {
+    s.method = ShadowMethod::Bsp;
+    s.reason = "asked for with --shadows bsp, but " + sp.reason;
   } else {
-    const Closedness closed = checkClosed(scene.surfaces);
-    if (closed.closed || o.shadows == ShadowMethod::Bsp) {
-      s.method = ShadowMethod::Bsp;
-      s.reason = closed.closed ? "the level is closed: a solid BSP answers shadow rays"
-                               : "asked for with --shadows bsp, but the level is not closed (" +
-                                     closed.describe() + ")";
-    } else {
-      s.method = ShadowMethod::Embree;
-      s.reason =
-          fmt::format("the level is not closed ({}), so a solid BSP would leak", closed.describe());
-    }
+    s.method = ShadowMethod::Embree;
+    s.reason = sp.result.leak ? "the level leaks (seal): its outside is not solid, so a solid "
+                                "BSP cannot answer shadow rays"
+               : !sp.result.sealed
+                   ? "no empty space is enclosed (seal), so a solid BSP has nothing to answer"
+                   : "a surface has empty space on both sides (seal), which no solid BSP blocks";
   }
   return s;
-}
-
-std::unique_ptr<Occluder> buildBspOccluder(Scene* scene, const PlanOptions& o, std::string* how) {
-  SolidBsp tree;
-  if (!o.loadBsp.empty()) {
-    tree = loadSolidBsp(o.loadBsp);
-    if (tree.fingerprint != levelFingerprint(scene->level, scene->surfaces))
-      throw InputError(o.loadBsp, "was built for other geometry than " + scene->level.path +
-                                      " (its fingerprint differs); rebuild it with --save-bsp");
-  } else {
-    tree = buildSolidBsp(scene->level, scene->surfaces);
-  }
-  if (!o.saveBsp.empty()) saveSolidBsp(tree, o.saveBsp);
-  *how = fmt::format("solid BSP with {} nodes, depth {}", tree.stats.nodes, tree.stats.depth);
-  return std::make_unique<BspOccluder>(std::move(tree));
 }
 
 std::string unreachableReason(const Scene& scene, const Reachability& r) {
@@ -126,10 +157,9 @@ std::string unreachableReason(const Scene& scene, const Reachability& r) {
       std::count(dark.begin(), dark.end(), 1), r.regions - r.litRegions, r.regions);
 }
 
-// Why the portal flood cannot run, or "" when it can (then *tree is the BSP to flood, or null to
-// build one here).
-std::string reachabilityBlocker(const Scene& scene, const Occluder* occluder, const PlanOptions& o,
-                                const SolidBsp** tree) {
+// Why the portal flood cannot run, or "" when it can (then *tree is the BSP to flood).
+std::string reachabilityBlocker(const Scene& scene, const BakePlan& plan, const Occluder* occluder,
+                                const PlanOptions& o, const SolidBsp** tree) {
   bool lit = describeLevelLights(scene.level).count > 0;
   for (const glm::dvec3& e : scene.patches.emission) lit = lit || emits(e);
   if (!lit) return "nothing emits light";
@@ -137,16 +167,13 @@ std::string reachabilityBlocker(const Scene& scene, const Occluder* occluder, co
       occluder ? !occluder->canBlock() : o.shadows == ShadowMethod::Auto && convex(scene);
   if (isConvex)
     return "no surface can shadow another, so empty space is one region and the light fills it";
-  *tree = occluder ? occluder->solidBsp() : nullptr;
-  if (*tree) return "";
   if (o.shadows == ShadowMethod::Embree)
     return "--shadows embree: no solid BSP to find sealed regions in";
-  const Closedness closed = checkClosed(scene.surfaces);
-  if (!closed.closed)
-    return "the level is not closed (" + closed.describe() +
+  if (!plan.seal.sealed())
+    return "the level is not sealed (" + plan.seal.reason +
            "), so its empty space is not divided into sealed regions";
-  if (occluder) return "no solid BSP was built for this bake";  // closed, shadowed otherwise
-  return "";
+  *tree = occluder && occluder->solidBsp() ? occluder->solidBsp() : plan.bsp.get();
+  return *tree ? "" : "no solid BSP was built for this bake";
 }
 
 }  // namespace
@@ -186,7 +213,7 @@ ShadowMethod parseShadowMethod(const std::string& s) {
 BakePlan makePlan(const Scene& scene, const PlanOptions& o) {
   BakePlan plan;
   planEffects(scene, &plan);
-  plan.shadows = planShadows(scene, o);
+  plan.shadows = planShadows(scene, o, &plan);
   if (plan.shadows.needed && plan.shadows.method == ShadowMethod::None)
     plan.skipped.push_back({"shadow rays", plan.shadows.reason});
   plan.lightmaps = o.lightmaps;
@@ -206,33 +233,40 @@ BakePlan makePlan(const Scene& scene, const PlanOptions& o) {
 std::unique_ptr<Occluder> makeOccluder(BakePlan* plan, Scene* scene, const PlanOptions& o) {
   const auto t0 = Clock::now();
   std::unique_ptr<Occluder> occ;
-  std::string how;
   switch (plan->shadows.method) {
     case ShadowMethod::None:
       occ = std::make_unique<NoOccluder>();
       break;
     case ShadowMethod::Bsp: {
-      const Closedness closed = checkClosed(scene->surfaces);
-      if (!closed.closed)
+      if (!plan->seal.bspExact())
         throw ComputeError(scene->level.path,
-                           fmt::format("--shadows bsp needs a closed level, and this one has {}; "
-                                       "use --shadows embree or auto",
-                                       closed.describe()));
-      occ = buildBspOccluder(scene, o, &how);
+                           "--shadows bsp needs a sealed level whose surfaces all have solid "
+                           "space behind them, and " +
+                               plan->seal.reason + "; use --shadows embree or auto");
+      occ = std::make_unique<BspOccluder>(plan->bsp);
+      plan->shadows.reason += fmt::format(" (solid BSP with {} nodes, depth {})",
+                                          plan->bsp->stats.nodes, plan->bsp->stats.depth);
       break;
     }
     default:
       occ = std::make_unique<EmbreeOccluder>(scene->patches, scene->level.size());
       break;
   }
-  scene->timings.add("bsp", since(t0));  // the shadow structure's build, whichever it is
-  if (!how.empty()) plan->shadows.reason = "the level is closed: " + how;
+  scene->timings.add("bsp", since(t0));  // Embree's build; the BSP's is the seal check's
+  keepSealTree(plan, scene, o);
   return occ;
 }
 
-bool wantsBspForReachability(const BakePlan& plan, const Scene& scene, const PlanOptions& o) {
+void keepSealTree(BakePlan* plan, Scene* scene, const PlanOptions& o) {
+  scene->timings.add("bsp", plan->seal.seconds);
+  plan->seal.seconds = 0.0;  // counted once
+  if (!o.saveBsp.empty() && plan->seal.bspExact() && !plan->seal.loaded)
+    saveSolidBsp(*plan->bsp, o.saveBsp);
+}
+
+bool wantsBspForReachability(const BakePlan& plan, const Scene&, const PlanOptions& o) {
   return !plan.shadows.needed && !o.simulateAll && o.shadows != ShadowMethod::Embree &&
-         !plan.nothingEmits && checkClosed(scene.surfaces).closed;
+         !plan.nothingEmits && plan.seal.sealed();
 }
 
 void noteDirectLight(BakePlan* plan, const Scene& scene, const std::vector<glm::dvec3>& directH,
@@ -261,13 +295,8 @@ void planReachability(BakePlan* plan, const Scene& scene, const Occluder* occlud
   ReachabilityPlan& rp = plan->reachability;
   if (o.simulateAll) return;  // the reason says so already
   const SolidBsp* tree = nullptr;
-  rp.reason = reachabilityBlocker(scene, occluder, o, &tree);
+  rp.reason = reachabilityBlocker(scene, *plan, occluder, o, &tree);
   if (!rp.reason.empty()) return;
-  SolidBsp built;
-  if (!tree) {
-    built = buildSolidBsp(scene.level, scene.surfaces);
-    tree = &built;
-  }
   rp.result = findReachable(scene.level, scene.patches, *tree, lightPoints(scene.level));
   rp.checked = true;
   const Reachability& r = rp.result;

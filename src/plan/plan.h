@@ -7,8 +7,10 @@
 //    solution 0 for rho < 1 when E = 0 and no light arrives);
 //  - every reflectance zero -> one bounce from the emitters, no interreflection;
 //  - no surface can shadow another (a convex room) -> no shadow rays (ShadowMethod::None);
-//  - a closed level -> shadows from the solid BSP, and the regions of empty space no light can
-//    reach left out of everything (bspray/portals.h); otherwise Embree;
+//  - a sealed level (bspray/seal.h: no light reaches the outside through the solid BSP's
+//    unsealed portals) -> shadows from the solid BSP when it is exact, and the regions of empty
+//    space no light can reach left out of everything (bspray/portals.h); otherwise Embree, and
+//    a leaking level's leak path;
 //  - lightmaps: which emitters are lit per texel and which stay at patch resolution
 //    (light/light.h DirectSplit).
 //
@@ -21,6 +23,7 @@
 
 #include "bspray/occluder.h"
 #include "bspray/portals.h"
+#include "bspray/seal.h"
 #include "level/level.h"
 #include "light/light.h"
 #include "patch/patch.h"
@@ -69,6 +72,16 @@ struct ShadowPlan {
   std::string reason;
 };
 
+struct SealPlan {
+  bool checked = false;  // the solid BSP was built (or loaded) and flooded; else reason says why
+  bool loaded = false;   // the tree came from --load-bsp (saved sealed and exact)
+  std::string reason;
+  Seal result;
+  double seconds = 0.0;  // tree and flood (the "bsp" phase)
+  bool sealed() const { return checked && result.sealed; }
+  bool bspExact() const { return sealed() && result.exact; }
+};
+
 struct ReachabilityPlan {
   bool checked = false;  // the portal flood ran (method "portals"); else "none", with the reason
   std::string reason;
@@ -79,6 +92,8 @@ struct BakePlan {
   std::vector<std::string> effects;
   std::vector<Skip> skipped;
   ShadowPlan shadows;
+  SealPlan seal;
+  std::shared_ptr<const SolidBsp> bsp;  // the flooded tree, when seal.checked
   ReachabilityPlan reachability;
   bool nothingEmits = false;     // no emission and no light arrives: every B and H is 0
   bool noReflection = false;     // every reflectance is 0: one bounce from the emitters
@@ -92,15 +107,21 @@ struct BakePlan {
   }
 };
 
-// The plan from the scene alone: effects, the shadow method, the direct/indirect split.
+// The plan from the scene alone: effects, the seal check (building the solid BSP unless the
+// level is convex or Embree is asked for; loading it with --load-bsp), the shadow method, the
+// direct/indirect split. Throws InputError for a saved tree of other geometry.
 BakePlan makePlan(const Scene& scene, const PlanOptions& options);
 
 // The shadow structure the plan calls for (building or loading the solid BSP), its build time
-// in scene->timings "bsp". Throws ComputeError for --shadows bsp on a level that is not closed,
-// InputError for a saved tree of other geometry.
+// in scene->timings "bsp". Throws ComputeError for --shadows bsp on a level that is not sealed
+// or where the BSP is not exact (naming the leak).
 std::unique_ptr<Occluder> makeOccluder(BakePlan* plan, Scene* scene, const PlanOptions& options);
 
-// True when reachability needs a solid BSP that no shadow ray asked for: a closed level with
+// The seal check's time goes to scene->timings "bsp", and --save-bsp writes its tree when it is
+// sealed and exact (makeOccluder calls this; so does a bake that traces no shadow ray).
+void keepSealTree(BakePlan* plan, Scene* scene, const PlanOptions& options);
+
+// True when reachability needs a solid BSP that no shadow ray asked for: a sealed level with
 // something lit and no Embree forced.
 bool wantsBspForReachability(const BakePlan& plan, const Scene& scene, const PlanOptions& options);
 
@@ -110,7 +131,7 @@ void noteDirectLight(BakePlan* plan, const Scene& scene, const std::vector<glm::
                      const PlanOptions& options);
 
 // Issue 7's rule, surfaces no light can reach: the portal flood through `occluder`'s solid BSP,
-// or a BSP built here when `occluder` is null and the level is closed. Fills plan->reachability,
+// or the plan's own tree when `occluder` is null and the level is sealed. Fills plan->reachability,
 // the regions and the skip entry.
 void planReachability(BakePlan* plan, const Scene& scene, const Occluder* occluder,
                       const PlanOptions& options);
