@@ -246,6 +246,29 @@ TEST(Cli, ShadowsFromTheBspMatchEmbreeAndOpenLevelsFallBack) {
   EXPECT_NE(refused.err.find("getting out at"), std::string::npos) << refused.err;
 }
 
+// Issue 13: the shipped level of touching boxes (open edges everywhere) is sealed, so auto picks
+// the solid BSP; node H through it equals Embree's (the patch solution traces its punctual
+// light's shadow rays through whichever is chosen). 1e-9: the same rays, answered alike.
+TEST(Cli, AutoPicksTheBspOnASealedLevelOfTouchingBoxes) {
+  const std::string level =
+      std::string(std::getenv("BAKER_SOURCE_DIR")) + "/data/blocks/blocks.gltf";
+  auto bake = [&](const std::string& shadows) {
+    CliRun r = run({"bake", level, "--shadows", shadows, "--no-lightmaps", "--json", "--quiet"});
+    EXPECT_EQ(r.code, 0) << r.err;
+    return nlohmann::json::parse(r.out);
+  };
+  const auto viaAuto = bake("auto"), viaEmbree = bake("embree");
+  EXPECT_EQ(viaAuto["plan"]["shadows"]["method"], "bsp") << viaAuto["plan"]["shadows"];
+  EXPECT_TRUE(viaAuto["plan"]["seal"]["sealed"].get<bool>());
+  EXPECT_FALSE(viaAuto["plan"].contains("leak"));
+  for (size_t n = 0; n < viaAuto["nodes"].size(); ++n)
+    for (int c = 0; c < 3; ++c) {
+      const double x = viaAuto["nodes"][n]["irradiance"][c],
+                   y = viaEmbree["nodes"][n]["irradiance"][c];
+      EXPECT_NEAR(x, y, 1e-9 * std::max(y, 1e-12)) << viaAuto["nodes"][n]["name"];
+    }
+}
+
 TEST(Cli, NothingEmitsSkipsTheSolveAndGivesTheSameZeros) {
   // Issue 7's first rule: a dark room bakes to all zeros without form factors or a solve; the
   // full computation (--simulate-all) gives the same zeros exactly (B = 0 is the unique

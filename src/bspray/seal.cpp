@@ -7,7 +7,9 @@
 // to the node's cell by the builder) one by one: P \ Q for convex Q is the parts of P outside
 // each of Q's edges in turn. Subtraction only shrinks pieces, so a residual piece thinner than
 // the weld tolerance (twice its area over its perimeter, the width of a strip) is dropped as
-// soon as it appears.
+// soon as it appears. Those cuts use the weld tolerance, not the tree's (coarser) plane
+// thickness: Q's edges are triangle edges, exact to the weld, so an opening between the two
+// widths is still an opening.
 #include "bspray/seal.h"
 
 #include <fmt/format.h>
@@ -87,7 +89,7 @@ struct Flood {
       // The overlap with the whole piece: the vote, whichever face covered it first.
       inside = piece;
       for (const glm::dvec4& e : edges) {
-        cells::splitPoly(inside, e, t.epsilon, &out, &in);
+        cells::splitPoly(inside, e, crackWidth, &out, &in);
         inside.swap(in);
         if (inside.size() < 3) break;
       }
@@ -100,7 +102,7 @@ struct Flood {
       next.clear();
       for (Poly& r : residual) {
         for (const glm::dvec4& e : edges) {
-          cells::splitPoly(r, e, t.epsilon, &out, &in);
+          cells::splitPoly(r, e, crackWidth, &out, &in);
           if (out.size() >= 3 && opening(out)) next.push_back(out);
           r.swap(in);
           if (r.size() < 3) break;
@@ -109,7 +111,11 @@ struct Flood {
       residual.swap(next);
       if (residual.empty()) break;
     }
-    portals.push_back({lf, lb, cells::polyCentroid(piece), covered, residual.empty()});
+    // An open portal's point is in its largest opening, so a leak path goes through the hole.
+    const Poly* at = &piece;
+    for (const Poly& r : residual)
+      if (at == &piece || polyArea(r) > polyArea(*at)) at = &r;
+    portals.push_back({lf, lb, cells::polyCentroid(*at), covered, residual.empty()});
   }
 };
 
@@ -161,7 +167,7 @@ Seal sealSolidBsp(SolidBsp* tree, const NodeFaces& onPlane, const Level& level,
           onPlane,
           surfaces,
           eps::kPortalAreaRelative * L * L,
-          std::max(surfaces.stats.weldTolerance, t.epsilon),
+          std::max(surfaces.stats.weldTolerance, eps::kTinyPositive),
           {},
           std::vector<double>(ids, 0.0),
           std::vector<double>(ids, 0.0)};
