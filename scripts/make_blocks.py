@@ -19,12 +19,11 @@ hemicube sees there is a tie of depths.
 
 Usage: make_blocks.py OUT_DIR
 """
-import base64
-import json
 import os
 import random
-import struct
 import sys
+
+from quad_gltf import QuadGltf
 
 W, H, D = 12.3, 3.0, 6.0  # shell: x, y (up), z
 
@@ -108,56 +107,21 @@ def main():
     material_of = {"shell": 0, "floor": 1, "divider": 0, "crates": 2, "bench": 3, "fixtures": 3,
                    "lamp_workshop": 4, "lamp_store": 4}
 
-    blob = bytearray()
-    gltf = {"asset": {"version": "2.0", "generator": "baker scripts/make_blocks.py"},
-            "extensionsUsed": ["KHR_materials_emissive_strength", "KHR_lights_punctual"],
-            "scenes": [{"nodes": []}], "scene": 0, "nodes": [], "meshes": [], "accessors": [],
-            "bufferViews": [], "materials": materials}
-
-    def add_mesh(name, quads, material):
-        positions, indices = [], []
-        for q in quads:
-            base = len(positions)
-            positions.extend(q)
-            indices.extend([base, base + 1, base + 2, base, base + 2, base + 3])
-        lo = [min(p[i] for p in positions) for i in range(3)]
-        hi = [max(p[i] for p in positions) for i in range(3)]
-        pos_off = len(blob)
-        for p in positions:
-            blob.extend(struct.pack("<3f", *p))
-        idx_off = len(blob)
-        for i in indices:
-            blob.extend(struct.pack("<I", i))
-        v = len(gltf["bufferViews"])
-        gltf["bufferViews"].append({"buffer": 0, "byteOffset": pos_off, "byteLength": idx_off - pos_off, "target": 34962})
-        gltf["bufferViews"].append({"buffer": 0, "byteOffset": idx_off, "byteLength": len(blob) - idx_off, "target": 34963})
-        a = len(gltf["accessors"])
-        gltf["accessors"].append({"bufferView": v, "componentType": 5126, "count": len(positions), "type": "VEC3", "min": lo, "max": hi})
-        gltf["accessors"].append({"bufferView": v + 1, "componentType": 5125, "count": len(indices), "type": "SCALAR"})
-        gltf["meshes"].append({"name": name, "primitives": [{"attributes": {"POSITION": a}, "indices": a + 1, "material": material}]})
-        gltf["nodes"].append({"name": name, "mesh": len(gltf["meshes"]) - 1})
-        gltf["scenes"][0]["nodes"].append(len(gltf["nodes"]) - 1)
+    out = QuadGltf("baker scripts/make_blocks.py", materials, ["KHR_materials_emissive_strength", "KHR_lights_punctual"])
+    gltf = out.gltf
 
     for name, quads in groups.items():
-        add_mesh(name, quads, material_of[name])
+        out.add_mesh(name, quads, material_of[name])
     gltf["extensions"] = {"KHR_lights_punctual": {"lights": [
         {"name": "bench_bulb", "type": "point", "color": [1.0, 0.85, 0.6], "intensity": 4.0}]}}
-    gltf["nodes"].append({"name": "bench_bulb", "translation": [4.75, 1.9, 2.4],
+    out.add_node({"name": "bench_bulb", "translation": [4.75, 1.9, 2.4],
                           "extensions": {"KHR_lights_punctual": {"light": 0}}})
-    gltf["scenes"][0]["nodes"].append(len(gltf["nodes"]) - 1)
     # Camera in the workshop's front corner at eye height, looking at the doorway (+x, a little
     # toward +z): glTF cameras look down -z, turned by -110 degrees about y.
     gltf["cameras"] = [{"type": "perspective", "perspective": {"yfov": 1.0, "aspectRatio": 1.5, "znear": 0.05}}]
-    gltf["nodes"].append({"name": "workshop_camera", "camera": 0, "translation": [0.5, 1.6, 0.8],
+    out.add_node({"name": "workshop_camera", "camera": 0, "translation": [0.5, 1.6, 0.8],
                           "rotation": [0.0, -0.819152044, 0.0, 0.573576436]})
-    gltf["scenes"][0]["nodes"].append(len(gltf["nodes"]) - 1)
-    while len(blob) % 4:
-        blob.append(0)
-    gltf["buffers"] = [{"byteLength": len(blob), "uri": "data:application/octet-stream;base64," + base64.b64encode(bytes(blob)).decode()}]
-    os.makedirs(out_dir, exist_ok=True)
-    with open(os.path.join(out_dir, "blocks.gltf"), "w") as f:
-        json.dump(gltf, f, indent=1)
-        f.write("\n")
+    out.write(os.path.join(out_dir, "blocks.gltf"))
 
 
 if __name__ == "__main__":

@@ -14,11 +14,10 @@ facing down, as in the closed Cornell box). One camera looks down the corridor.
 
 Usage: make_rooms.py OUT_DIR
 """
-import base64
-import json
 import os
-import struct
 import sys
+
+from quad_gltf import QuadGltf
 
 CELL = 0.5
 H = 5  # cells of height (2.5 m)
@@ -117,53 +116,19 @@ def main():
     ]
     material_of = {"walls": 0, "floor": 1, "lamps": 2, "blue": 3}
 
-    blob = bytearray()
-    gltf = {"asset": {"version": "2.0", "generator": "baker scripts/make_rooms.py"},
-            "extensionsUsed": ["KHR_materials_emissive_strength"],
-            "scenes": [{"nodes": []}], "scene": 0, "nodes": [], "meshes": [], "accessors": [],
-            "bufferViews": [], "materials": materials}
-
-    def add_mesh(name, quads, material):
-        positions, indices = [], []
-        for q in quads:
-            base = len(positions)
-            positions.extend(q)
-            indices.extend([base, base + 1, base + 2, base, base + 2, base + 3])
-        lo = [min(p[i] for p in positions) for i in range(3)]
-        hi = [max(p[i] for p in positions) for i in range(3)]
-        pos_off = len(blob)
-        for p in positions:
-            blob.extend(struct.pack("<3f", *p))
-        idx_off = len(blob)
-        for i in indices:
-            blob.extend(struct.pack("<I", i))
-        v = len(gltf["bufferViews"])
-        gltf["bufferViews"].append({"buffer": 0, "byteOffset": pos_off, "byteLength": idx_off - pos_off, "target": 34962})
-        gltf["bufferViews"].append({"buffer": 0, "byteOffset": idx_off, "byteLength": len(blob) - idx_off, "target": 34963})
-        a = len(gltf["accessors"])
-        gltf["accessors"].append({"bufferView": v, "componentType": 5126, "count": len(positions), "type": "VEC3", "min": lo, "max": hi})
-        gltf["accessors"].append({"bufferView": v + 1, "componentType": 5125, "count": len(indices), "type": "SCALAR"})
-        gltf["meshes"].append({"name": name, "primitives": [{"attributes": {"POSITION": a}, "indices": a + 1, "material": material}]})
-        gltf["nodes"].append({"name": name, "mesh": len(gltf["meshes"]) - 1})
-        gltf["scenes"][0]["nodes"].append(len(gltf["nodes"]) - 1)
+    out = QuadGltf("baker scripts/make_rooms.py", materials, ["KHR_materials_emissive_strength"])
+    gltf = out.gltf
 
     for name, quads in groups.items():
-        add_mesh(name, quads, material_of[name])
+        out.add_mesh(name, quads, material_of[name])
     for name, quads in furniture:
-        add_mesh(name, quads, 4)
+        out.add_mesh(name, quads, 4)
     # Camera at the corridor's west end, eye height, looking down +x (a rotation of -90 degrees
     # about y turns glTF's -z view direction to +x).
     gltf["cameras"] = [{"type": "perspective", "perspective": {"yfov": 0.9, "aspectRatio": 1.5, "znear": 0.05}}]
-    gltf["nodes"].append({"name": "corridor_camera", "camera": 0, "translation": [0.4, 1.6, 4.75],
+    out.add_node({"name": "corridor_camera", "camera": 0, "translation": [0.4, 1.6, 4.75],
                           "rotation": [0.0, -0.7071067811865476, 0.0, 0.7071067811865476]})
-    gltf["scenes"][0]["nodes"].append(len(gltf["nodes"]) - 1)
-    while len(blob) % 4:
-        blob.append(0)
-    gltf["buffers"] = [{"byteLength": len(blob), "uri": "data:application/octet-stream;base64," + base64.b64encode(bytes(blob)).decode()}]
-    os.makedirs(out_dir, exist_ok=True)
-    with open(os.path.join(out_dir, "rooms.gltf"), "w") as f:
-        json.dump(gltf, f, indent=1)
-        f.write("\n")
+    out.write(os.path.join(out_dir, "rooms.gltf"))
 
 
 if __name__ == "__main__":
