@@ -116,11 +116,11 @@ def main():
         {"name": "bench_bulb", "type": "point", "color": [1.0, 0.85, 0.6], "intensity": 4.0}]}}
     out.add_node({"name": "bench_bulb", "translation": [4.75, 1.9, 2.4],
                           "extensions": {"KHR_lights_punctual": {"light": 0}}})
-    # Camera in the workshop's front corner at eye height, looking at the doorway (+x, a little
-    # toward +z): glTF cameras look down -z, turned by -110 degrees about y.
+    # Camera by the workshop's west wall at eye height, looking over the bench at the doorway
+    # (+x, a little toward -z): glTF cameras look down -z, turned by -76 degrees about y.
     gltf["cameras"] = [{"type": "perspective", "perspective": {"yfov": 1.0, "aspectRatio": 1.5, "znear": 0.05}}]
-    out.add_node({"name": "workshop_camera", "camera": 0, "translation": [0.5, 1.6, 0.8],
-                          "rotation": [0.0, -0.819152044, 0.0, 0.573576436]})
+    out.add_node({"name": "workshop_camera", "camera": 0, "translation": [0.4, 1.7, 4.8],
+                          "rotation": [0.0, -0.615661475, 0.0, 0.788010754]})
     out.write(os.path.join(out_dir, "blocks.gltf"))
 
 
