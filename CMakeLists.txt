@@ -56,6 +56,8 @@ add_library(baker_core STATIC
   src/common/error.cpp
   src/common/parallel.cpp
   src/level/gltf_loader.cpp
+  src/level/quake_map.cpp
+  src/level/wad.cpp
   src/level/texture.cpp
   src/surface/surface.cpp
   src/patch/patch.cpp

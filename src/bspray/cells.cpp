@@ -6,28 +6,10 @@
 namespace baker::cells {
 
 void splitPoly(const Poly& in, const glm::dvec4& plane, double eps, Poly* front, Poly* back) {
-  front->clear();
-  back->clear();
-  const size_t n = in.size();
-  for (size_t k = 0; k < n; ++k) {
-    const glm::dvec3 &a = in[k], &c = in[(k + 1) % n];
-    const double da = signedDistance(plane, a), dc = signedDistance(plane, c);
-    const int sa = da > eps ? 1 : (da < -eps ? -1 : 0), sc = dc > eps ? 1 : (dc < -eps ? -1 : 0);
-    if (sa >= 0) front->push_back(a);
-    if (sa <= 0) back->push_back(a);
-    if (sa * sc < 0) {
-      const glm::dvec3 m = a + (da / (da - dc)) * (c - a);
-      front->push_back(m);
-      back->push_back(m);
-    }
-  }
+  splitPolygon(in, plane, eps, front, back);
 }
 
-double polyArea(const Poly& p) {
-  glm::dvec3 sum(0.0);
-  for (size_t k = 1; k + 1 < p.size(); ++k) sum += glm::cross(p[k] - p[0], p[k + 1] - p[0]);
-  return 0.5 * glm::length(sum);
-}
+double polyArea(const Poly& p) { return polygonArea(p); }
 
 double polyPerimeter(const Poly& p) {
   double s = 0.0;

@@ -11,10 +11,11 @@
 #include <vector>
 
 #include "bspray/bsp.h"
+#include "common/polygon3.h"
 
 namespace baker::cells {
 
-using Poly = std::vector<glm::dvec3>;
+using Poly = Polygon3;
 
 inline double signedDistance(const glm::dvec4& plane, const glm::dvec3& x) {
   return glm::dot(glm::dvec3(plane), x) - plane.w;

@@ -18,6 +18,7 @@
 #include <chrono>
 #include <cmath>
 #include <deque>
+#include <limits>
 
 #include "bspray/cells.h"
 #include "common/numeric.h"
@@ -295,6 +296,8 @@ Seal sealSolidBsp(SolidBsp* tree, const NodeFaces& onPlane, const Level& level,
     s.leak = std::move(leak);
   }
   s.sealed = !s.leak && s.emptyRegions > 0;
+  s.outsideLeaf.assign(ids, 0);
+  for (uint32_t l = 0; l < ids; ++l) s.outsideLeaf[l] = isLeaf[l] && outside[regions.find(l)];
 
   // Exact when no surface lies between two empty cells.
   s.exact = s.sealed;
@@ -315,6 +318,62 @@ Seal sealSolidBsp(SolidBsp* tree, const NodeFaces& onPlane, const Level& level,
     }
   s.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return s;
+}
+
+bool Seal::outsideAt(const SolidBsp& tree, const glm::dvec3& p) const {
+  const uint32_t l = leafAt(tree, p);
+  return l < outsideLeaf.size() && outsideLeaf[l];
+}
+
+OutsideFill fillOutside(Level* level, const Surfaces& surfaces,
+                        const std::vector<SealSource>& sources) {
+  OutsideFill out;
+  SealedBsp b = buildSealedBsp(*level, surfaces, sources);
+  out.seal = std::move(b.seal);
+  if (!out.seal.sealed) return out;
+  const size_t n = level->triangleCount();
+  std::vector<uint8_t> drop(n, 0);
+  for (const Surface& f : surfaces.surfaces)
+    for (uint32_t t = f.firstTriangle; t < f.firstTriangle + f.triangleCount; ++t) {
+      const glm::dvec3 c = (surfaces.corner(*level, t, 0) + surfaces.corner(*level, t, 1) +
+                            surfaces.corner(*level, t, 2)) /
+                           3.0;
+      // Only the void sees its front; and its back is no room (a face turned away from the
+      // space it closes, which map editors allow) or it would leave that room open.
+      const glm::dvec3 front = c + 2.0 * b.tree.offset * f.normal;
+      const glm::dvec3 back = c - 2.0 * b.tree.offset * f.normal;
+      if (!out.seal.outsideAt(b.tree, front)) continue;
+      if (!out.seal.outsideAt(b.tree, back) && !b.tree.solidAt(back)) {
+        ++out.keptTurnedAway;
+        continue;
+      }
+      drop[surfaces.triangles[t].levelTriangle] = 1;
+    }
+  size_t keep = 0;
+  for (size_t t = 0; t < n; ++t) {
+    if (drop[t]) continue;
+    for (int k = 0; k < 3; ++k) {
+      level->cornerPosition[3 * keep + k] = level->cornerPosition[3 * t + k];
+      for (auto& uv : level->cornerUV)
+        if (!uv.empty()) uv[3 * keep + k] = uv[3 * t + k];
+    }
+    level->triangleNode[keep] = level->triangleNode[t];
+    level->triangleMaterial[keep] = level->triangleMaterial[t];
+    ++keep;
+  }
+  out.removedTriangles = n - keep;
+  level->cornerPosition.resize(3 * keep);
+  for (auto& uv : level->cornerUV)
+    if (!uv.empty()) uv.resize(3 * keep);
+  level->triangleNode.resize(keep);
+  level->triangleMaterial.resize(keep);
+  level->boundsMin = glm::dvec3(std::numeric_limits<double>::infinity());
+  level->boundsMax = -level->boundsMin;
+  for (const glm::dvec3& p : level->cornerPosition) {
+    level->boundsMin = glm::min(level->boundsMin, p);
+    level->boundsMax = glm::max(level->boundsMax, p);
+  }
+  return out;
 }
 
 SealedBsp buildSealedBsp(const Level& level, const Surfaces& surfaces,

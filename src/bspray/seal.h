@@ -54,6 +54,10 @@ struct Seal {
   uint64_t leaves = 0, portals = 0, sealedPortals = 0, outsideLeaves = 0, emptyLeaves = 0;
   uint64_t regions = 0, emptyRegions = 0;
   double seconds = 0.0;
+  std::vector<uint8_t>
+      outsideLeaf;  // per leaf id (2 node + side): the flood from outside got there
+  // Whether the point lies in a cell the flood from outside reached.
+  bool outsideAt(const SolidBsp& tree, const glm::dvec3& p) const;
   // One sentence for the plan: sealed, or where it leaks, or why the BSP is not exact.
   std::string describe() const;
 };
@@ -62,6 +66,19 @@ struct Seal {
 // solid, the rest empty. The tree's stats count the new leaves.
 Seal sealSolidBsp(SolidBsp* tree, const NodeFaces& onPlane, const Level& level,
                   const Surfaces& surfaces, const std::vector<SealSource>& sources);
+
+// Map compilers' outside fill (qbsp's FillOutside): on a sealed level, the triangles whose front
+// faces a cell the outside flood reached (the outer faces of a Quake map's hull brushes, which
+// only the void sees) are removed from the level, except those with an enclosed empty cell
+// behind them (faces turned away from the room they close). On a leaking level nothing is removed
+// and the leak is returned, as qbsp bakes a leaking map whole.
+struct OutsideFill {
+  uint64_t removedTriangles = 0;
+  uint64_t keptTurnedAway = 0;  // facing the void with a room behind: kept, or the room would open
+  Seal seal;
+};
+OutsideFill fillOutside(Level* level, const Surfaces& surfaces,
+                        const std::vector<SealSource>& sources);
 
 // Both steps: the tree from the surfaces' planes, then the flood.
 struct SealedBsp {

@@ -16,6 +16,8 @@
 #include <limits>
 #include <set>
 
+#include "common/colour.h"
+#include "level/quake_map.h"
 #include "common/error.h"
 #include "common/numeric.h"
 #include "level/level.h"
@@ -188,10 +190,6 @@ struct Loader {
   // --- materials and textures -------------------------------------------------------------
   static glm::dvec3 vec3(const std::vector<double>& v, glm::dvec3 fallback) {
     return v.size() >= 3 ? glm::dvec3(v[0], v[1], v[2]) : fallback;
-  }
-
-  static double srgbToLinear(double c) {
-    return c <= 0.04045 ? c / 12.92 : std::pow((c + 0.055) / 1.055, 2.4);
   }
 
   TextureRef textureRef(int textureIndex, int texCoord, const std::string& what) {
@@ -679,6 +677,11 @@ Level loadLevel(const std::string& path) {
                                    std::istreambuf_iterator<char>());
   if (in.bad()) throw InputError(path, "could not be read");
   const std::string dir = std::filesystem::path(path).parent_path().string();
+  std::string ext = std::filesystem::path(path).extension().string();
+  for (char& c : ext) c = char(std::tolower(static_cast<unsigned char>(c)));
+  if (ext == ".map")
+    return loadQuakeMapFromMemory(path, std::string(bytes.begin(), bytes.end()),
+                                  dir.empty() ? "." : dir);
   return loadLevelFromMemory(path, bytes.data(), bytes.size(), dir.empty() ? "." : dir);
 }
 

@@ -48,6 +48,20 @@ struct Material {
 
 enum class LightType : uint8_t { Point, Spot, Directional };
 
+// How a point or spot light falls off with distance d. InverseSquare is glTF's (intensity / d^2,
+// radiometric); the others are Quake light entities' "delay" values 0-5 as ericw-tools' light
+// defines them, in its light units, with `wait` scaling distance and `angleScale` blending the
+// cosine: factor (1 - angleScale) + angleScale cos.
+enum class Falloff : uint8_t {
+  InverseSquare,
+  QuakeLinear,          // delay 0: light - d wait
+  QuakeInverse,         // delay 1: light 128 / (d wait)
+  QuakeInverseSquare,   // delay 2: light (128 / (d wait))^2
+  QuakeInfinite,        // delay 3: light
+  QuakeLocalMin,        // delay 4: light (a local minimum light)
+  QuakeInverseSquareB,  // delay 5: light (128 / (d wait + 128))^2
+};
+
 struct PunctualLight {
   std::string name;
   LightType type = LightType::Point;
@@ -58,6 +72,8 @@ struct PunctualLight {
   glm::dvec3 position{0.0};
   glm::dvec3 direction{0.0, 0.0, -1.0};  // where it shines (node's -Z)
   NodeId node = kInvalidId;
+  Falloff falloff = Falloff::InverseSquare;
+  double wait = 1.0, angleScale = 0.5;  // Quake falloffs only
 };
 
 struct Camera {
@@ -75,6 +91,11 @@ struct LoadStats {
   uint64_t skippedLinePrimitives = 0;
   uint64_t degenerateTriangles = 0;  // dropped
   uint64_t flippedNodes = 0;         // nodes with negative-determinant transforms
+  // Quake .map levels (0 otherwise): entities, light entities, brushes (all; skipped: clip,
+  // trigger and other never-drawn volumes; liquid: not solid, not baked), faces after CSG.
+  uint64_t mapEntities = 0, mapLightEntities = 0, mapBrushes = 0, mapSkippedBrushes = 0,
+           mapLiquidBrushes = 0, mapFaces = 0;
+  uint64_t mapOutsideTriangles = 0;  // removed by the outside fill (only the void saw them)
 };
 
 struct Level {
@@ -96,13 +117,16 @@ struct Level {
   glm::dvec3 boundsMin{0.0}, boundsMax{0.0};
   LoadStats stats;
   std::vector<std::string> warnings;
+  bool isQuakeMap = false;  // from a .map: z-up Quake units turned y up; faces facing the void
+                            // are removed by the seal flood (bspray/seal.h fillOutside)
 
   size_t triangleCount() const { return triangleNode.size(); }
   double size() const { return glm::length(boundsMax - boundsMin); }  // L in numeric.h
 };
 
-// Reads a .gltf or .glb. Throws InputError naming the file and the element on anything that
-// cannot be used; drops (and counts) degenerate triangles; skips points and lines (counted).
+// Reads a .gltf or .glb (or a Quake .map: level/quake_map.h). Throws InputError naming the file and
+// the element on anything that cannot be used; drops (and counts) degenerate triangles; skips
+// points and lines (counted).
 Level loadLevel(const std::string& path);
 // The same from bytes already in memory (fuzzing, tests). `baseDir` resolves external URIs.
 Level loadLevelFromMemory(const std::string& name, const unsigned char* data, size_t size,

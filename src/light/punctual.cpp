@@ -13,6 +13,25 @@
 
 namespace baker {
 
+// ericw-tools light's GetLightValue: a Quake light entity's value at distance r (its light units;
+// 128 is Quake's falloff scale).
+double quakeLightValue(const PunctualLight& l, double r) {
+  constexpr double kScale = 128.0;
+  const double d = std::max(r * l.wait, eps::kTinyPositive);
+  switch (l.falloff) {
+    case Falloff::QuakeLinear:
+      return std::max(0.0, l.intensity - d);
+    case Falloff::QuakeInverse:
+      return l.intensity * kScale / d;
+    case Falloff::QuakeInverseSquare:
+      return l.intensity * (kScale / d) * (kScale / d);
+    case Falloff::QuakeInverseSquareB:
+      return l.intensity * (kScale / (d + kScale)) * (kScale / (d + kScale));
+    default:  // infinite, local minimum
+      return l.intensity;
+  }
+}
+
 glm::dvec3 punctualIrradiance(const PunctualLight& l, const glm::dvec3& x, const glm::dvec3& n,
                               glm::dvec3* toLight, double* distance) {
   if (l.type == LightType::Directional) {
@@ -31,6 +50,8 @@ glm::dvec3 punctualIrradiance(const PunctualLight& l, const glm::dvec3& x, const
   *distance = r;
   const double c = glm::dot(n, *toLight);
   if (c <= 0.0) return glm::dvec3(0.0);
+  if (l.falloff != Falloff::InverseSquare)
+    return quakeLightValue(l, r) * l.color * ((1.0 - l.angleScale) + l.angleScale * c);
   double att = 1.0 / r2;
   if (l.range > 0.0) {
     const double q = r / l.range;

@@ -17,6 +17,7 @@
 #include <tuple>
 
 #include "common/atomic_file.h"
+#include "common/colour.h"
 #include "common/error.h"
 #include "common/parallel.h"
 #include "lightmap/lightmap.h"
@@ -34,7 +35,7 @@ std::vector<uint8_t> toneMap(const std::vector<float>& rgb, double exposure) {
   for (int c = 0; c < 255; ++c) {
     // Linear value whose encoding is (c + 0.5) / 255: the rounding boundary between c and c+1.
     const double e = (c + 0.5) / 255.0;
-    threshold[c] = e <= 0.04045 ? e / 12.92 : std::pow((e + 0.055) / 1.055, 2.4);
+    threshold[c] = srgbToLinear(e);
   }
   threshold[255] = INFINITY;
   std::vector<uint8_t> out(rgb.size());

@@ -192,6 +192,24 @@ Scene prepareScene(const std::string& path, const PatchSettings& settings) {
   t0 = Clock::now();
   scene.surfaces = buildSurfaces(scene.level);
   scene.timings.add("surfaces", since(t0));
+  if (scene.level.isQuakeMap) {
+    // Faces only the void sees go, as a map compiler's outside fill removes them; a leaking map
+    // keeps them and says where it leaks (the plan's seal check will say so again).
+    t0 = Clock::now();
+    std::vector<SealSource> sources;
+    for (const LightPoint& l : lightPoints(scene.level))
+      if (!l.atInfinity) sources.push_back({"light " + l.name, l.position, glm::dvec3(0.0)});
+    for (const Camera& c : scene.level.cameras) sources.push_back({c.name, c.position, {}});
+    const OutsideFill fill = fillOutside(&scene.level, scene.surfaces, sources);
+    if (fill.seal.leak)
+      scene.level.warnings.push_back("no outside fill, every face is kept: " +
+                                     fill.seal.describe());
+    else if (!fill.seal.sealed)
+      scene.level.warnings.push_back("no outside fill: " + fill.seal.describe());
+    scene.level.stats.mapOutsideTriangles = fill.removedTriangles;
+    if (fill.removedTriangles) scene.surfaces = buildSurfaces(scene.level);
+    scene.timings.add("outside", since(t0));
+  }
   t0 = Clock::now();
   scene.patches = buildPatches(scene.level, scene.surfaces, settings);
   scene.timings.add("patches", since(t0));
