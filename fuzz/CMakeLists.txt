@@ -4,3 +4,6 @@
 add_executable(gltf_fuzz gltf_fuzz.cpp)
 target_link_libraries(gltf_fuzz PRIVATE baker_core)
 target_link_options(gltf_fuzz PRIVATE -fsanitize=fuzzer)
+add_executable(map_fuzz map_fuzz.cpp)
+target_link_libraries(map_fuzz PRIVATE baker_core)
+target_link_options(map_fuzz PRIVATE -fsanitize=fuzzer)

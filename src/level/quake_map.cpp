@@ -452,7 +452,7 @@ Textures loadTextures(const std::vector<std::string>& wads, std::vector<std::str
       if (!t.colour.count(tex.name))
         t.colour[tex.name] = t.havePalette ? averageColour(tex, palette) : glm::dvec3(0.5);
   }
-  if (!wads.empty() && !t.havePalette)
+  if (!t.colour.empty() && !t.havePalette)
     warnings->push_back(fmt::format(
         "no Quake palette (palette.lmp: looked beside the WADs, {}), so texture colours are "
         "unknown and every texture is grey 0.5",
@@ -589,6 +589,7 @@ Level loadQuakeMapFromMemory(const std::string& name, const std::string& text,
                                          missing.size(), fmt::join(missing, ", ")));
 
   // Point entities: the player start's view and the light entities.
+  std::vector<std::string> surfaceTemplates;
   for (const MapEntity& ent : entities) {
     const std::string cls = ent.get("classname");
     const std::string* origin = ent.find("origin");
@@ -604,6 +605,10 @@ Level loadQuakeMapFromMemory(const std::string& name, const std::string& text,
       c.yfov = 1.2;
       c.znear = 1.0;
       level.cameras.push_back(c);
+    } else if (cls.rfind("light", 0) == 0 && ent.find("_surface")) {
+      // ericw-tools' surface-light template: its texture's faces emit, its own origin is
+      // nowhere in particular (often outside the map). Not a point light.
+      surfaceTemplates.push_back(ent.get("_surface"));
     } else if (cls.rfind("light", 0) == 0) {
       PunctualLight l;
       l.name = fmt::format("{}@{}", cls, ent.line);
@@ -622,6 +627,11 @@ Level loadQuakeMapFromMemory(const std::string& name, const std::string& text,
     }
   }
 
+  if (!surfaceTemplates.empty())
+    level.warnings.push_back(fmt::format(
+        "{} surface-light templates (_surface: {}) are not simulated yet: those textures do not "
+        "emit",
+        surfaceTemplates.size(), fmt::join(surfaceTemplates, ", ")));
   level.boundsMin = glm::dvec3(std::numeric_limits<double>::infinity());
   level.boundsMax = -level.boundsMin;
   for (const glm::dvec3& p : level.cornerPosition) {

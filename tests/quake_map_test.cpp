@@ -1,0 +1,240 @@
+// Quake .map levels (issue 14): syntax errors with their line, brush polygons, the CSG of faces,
+// the outside fill, WAD2 textures, and id's own maps sealed. Truth: exact areas of axis-aligned
+// boxes (integer coordinates, so areas are exact in double), counts read off the files, and the
+// seal flood's independent check (Embree along a leak path, tests/seal_test.cpp).
+#include "level/quake_map.h"
+
+#include <fmt/format.h>
+#include <gtest/gtest.h>
+
+#include <fstream>
+
+#include "bspray/seal.h"
+#include "common/error.h"
+#include "gltf_builder.h"
+#include "level/wad.h"
+#include "light/light.h"
+#include "plan/plan.h"
+#include "surface/surface.h"
+
+using namespace baker;
+using namespace baker::test;
+
+namespace {
+
+// An axis-aligned brush [lo, hi] in the standard format, each plane from three integer points
+// wound so that (p0 - p1) x (p2 - p1) points out.
+std::string box(glm::ivec3 lo, glm::ivec3 hi, const std::string& tex = "wall") {
+  auto pt = [](int x, int y, int z) { return fmt::format("( {} {} {} )", x, y, z); };
+  const int x0 = lo.x, y0 = lo.y, z0 = lo.z, x1 = hi.x, y1 = hi.y, z1 = hi.z;
+  std::string s = "{\n";
+  auto face = [&](const std::string& a, const std::string& b, const std::string& c) {
+    s += a + " " + b + " " + c + " " + tex + " 0 0 0 1 1\n";
+  };
+  face(pt(x0, y1, z1), pt(x0, y0, z1), pt(x0, y0, z0));  // -x
+  face(pt(x1, y0, z1), pt(x1, y1, z1), pt(x1, y1, z0));  // +x
+  face(pt(x0, y0, z1), pt(x1, y0, z1), pt(x1, y0, z0));  // -y
+  face(pt(x1, y1, z1), pt(x0, y1, z1), pt(x0, y1, z0));  // +y
+  face(pt(x1, y1, z0), pt(x0, y1, z0), pt(x0, y0, z0));  // -z
+  face(pt(x0, y0, z1), pt(x0, y1, z1), pt(x1, y1, z1));  // +z
+  return s + "}\n";
+}
+
+std::string world(const std::string& brushes, const std::string& entities = "") {
+  return "{\n\"classname\" \"worldspawn\"\n" + brushes + "}\n" + entities;
+}
+
+std::string light(glm::ivec3 o, int value = 300) {
+  return fmt::format("{{\n\"classname\" \"light\"\n\"origin\" \"{} {} {}\"\n\"light\" \"{}\"\n}}\n",
+                     o.x, o.y, o.z, value);
+}
+
+Level load(const std::string& text) {
+  return loadQuakeMapFromMemory("t.map", text, "/nonexistent");
+}
+
+double totalArea(const Level& L) {
+  double a = 0.0;
+  for (size_t t = 0; t < L.triangleCount(); ++t)
+    a += 0.5 * glm::length(glm::cross(L.cornerPosition[3 * t + 1] - L.cornerPosition[3 * t],
+                                      L.cornerPosition[3 * t + 2] - L.cornerPosition[3 * t]));
+  return a;
+}
+
+void expectError(const std::string& text, const std::string& needle) {
+  try {
+    load(text);
+    ADD_FAILURE() << "no error for: " << needle;
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find(needle), std::string::npos) << e.what();
+  }
+}
+
+// Six wall brushes, 16 thick, around an inner room [0, 256] x [0, 192] x [0, 128].
+std::string hollowRoom(bool hole = false) {
+  std::string b = box({-16, -16, -16}, {272, 208, 0}) + box({-16, -16, 128}, {272, 208, 144}) +
+                  box({-16, -16, 0}, {0, 208, 128}) + box({256, -16, 0}, {272, 208, 128}) +
+                  box({0, 192, 0}, {256, 208, 128});
+  if (hole)  // the wall y = 0 with a 32 x 32 window at x 112..144, z 48..80
+    b += box({0, -16, 0}, {112, 0, 128}) + box({144, -16, 0}, {256, 0, 128}) +
+         box({112, -16, 0}, {144, 0, 48}) + box({112, -16, 80}, {144, 0, 128});
+  else
+    b += box({0, -16, 0}, {256, 0, 128});
+  return world(b, light({128, 96, 64}));
+}
+
+}  // namespace
+
+TEST(QuakeMap, SyntaxErrorsNameTheLine) {
+  const std::string good = world(box({0, 0, 0}, {64, 64, 64}));
+  EXPECT_NO_THROW(load(good));
+  expectError("{\n\"classname\" \"worldspawn\"\n" + box({0, 0, 0}, {64, 64, 64}), "never closed");
+  expectError("{\n\"classname\" \"worldspawn\"\n{\n( 0 0 0 ) ( 1 0 0 ) ( 0 1 0 ) w 0 0 0 1 1\n",
+              "line 3: this brush's '{' is never closed");
+  expectError(world("{\n( 0 0 0 ) ( 1 0 0 ) ( 0 1 0 ) w 0 0 0 1 1\n}\n"), "distinct planes");
+  // Six planes that enclose nothing: x <= 0 and x >= 64 (a box's +x face put at 0 and its -x
+  // face at 64).
+  std::string empty = box({64, 0, 0}, {0, 64, 64});
+  expectError(world(empty), "enclose no volume");
+  std::string bad = good;
+  bad.replace(bad.find("( 0 64 64 )"), 11, "( 0 6x4 64 )");
+  expectError(bad, "is not a number: '6x4'");
+  expectError("{\n\"classname\" \"worldspawn\n}\n", "not closed");
+  expectError("{\n\"classname\" \"info_null\"\n}\n", "not worldspawn");
+  expectError("", "holds no entity");
+  expectError(
+      world(box({0, 0, 0}, {64, 64, 64})) + "{\n\"classname\" \"light\"\n\"origin\" \"1 2\"\n}\n",
+      "is not three numbers");
+  expectError(world("{\nbrushDef\n{\n}\n}\n"), "Quake 3");
+}
+
+TEST(QuakeMap, ABrushIsItsSixFacesFacingOut) {
+  const Level L = load(world(box({0, 0, 0}, {64, 32, 16})));
+  ASSERT_EQ(L.triangleCount(), 12u);
+  EXPECT_DOUBLE_EQ(totalArea(L), 2.0 * (64 * 32 + 64 * 16 + 32 * 16));
+  // Every triangle faces away from the centre (Quake (32, 16, 8) is the Level's (32, 8, -16)).
+  const glm::dvec3 centre(32, 8, -16);
+  for (size_t t = 0; t < L.triangleCount(); ++t) {
+    const glm::dvec3 a = L.cornerPosition[3 * t], b = L.cornerPosition[3 * t + 1],
+                     c = L.cornerPosition[3 * t + 2];
+    EXPECT_GT(glm::dot(glm::cross(b - a, c - a), (a + b + c) / 3.0 - centre), 0.0);
+  }
+  // Quake z up is the Level's y up; Quake y is the Level's -z.
+  EXPECT_DOUBLE_EQ(L.boundsMax.y, 16.0);
+  EXPECT_DOUBLE_EQ(L.boundsMin.z, -32.0);
+  EXPECT_EQ(L.stats.mapBrushes, 1u);
+  EXPECT_EQ(L.stats.mapFaces, 6u);
+}
+
+TEST(QuakeMap, Valve220FacesGiveTheSameBrush) {
+  std::string v = world(box({0, 0, 0}, {64, 32, 16}));
+  for (size_t at = v.find(" wall 0 0 0 1 1"); at != std::string::npos;
+       at = v.find(" wall 0 0 0 1 1", at + 1))
+    v.replace(at, 15, " wall [ 1 0 0 0 ] [ 0 -1 0 0 ] 0 1 1");
+  const Level L = load(v);
+  EXPECT_EQ(L.triangleCount(), 12u);
+  EXPECT_DOUBLE_EQ(totalArea(L), 2.0 * (64 * 32 + 64 * 16 + 32 * 16));
+}
+
+TEST(QuakeMap, TouchingAndOverlappingBrushesLeaveNoInnerFaces) {
+  // Two cubes touching at x = 64: the two faces there are hidden; 10 faces of 64^2 remain.
+  const Level touching = load(world(box({0, 0, 0}, {64, 64, 64}) + box({64, 0, 0}, {128, 64, 64})));
+  EXPECT_DOUBLE_EQ(totalArea(touching), 10.0 * 64 * 64);
+  // Overlapping by half, sharing the top, bottom and side planes: the union's surface, coplanar
+  // faces kept once: a 96 x 64 x 64 box.
+  const Level overlap = load(world(box({0, 0, 0}, {64, 64, 64}) + box({32, 0, 0}, {96, 64, 64})));
+  EXPECT_NEAR(totalArea(overlap), 2.0 * (96 * 64 + 96 * 64 + 64 * 64), 1e-6);
+  // A small brush inside a big one leaves nothing of itself.
+  const Level inside = load(world(box({0, 0, 0}, {64, 64, 64}) + box({16, 16, 16}, {32, 32, 32})));
+  EXPECT_DOUBLE_EQ(totalArea(inside), 6.0 * 64 * 64);
+  // Clip and trigger volumes are never drawn and hide nothing.
+  const Level clip =
+      load(world(box({0, 0, 0}, {64, 64, 64}) + box({32, 0, 0}, {96, 64, 64}, "clip")));
+  EXPECT_DOUBLE_EQ(totalArea(clip), 6.0 * 64 * 64);
+  EXPECT_EQ(clip.stats.mapSkippedBrushes, 1u);
+  const Level trigger =
+      load(world(box({0, 0, 0}, {64, 64, 64})) + "{\n\"classname\" \"trigger_once\"\n" +
+           box({32, 0, 0}, {96, 64, 64}, "wall") + "}\n");
+  EXPECT_DOUBLE_EQ(totalArea(trigger), 6.0 * 64 * 64);
+}
+
+// The outside fill: a sealed hollow room keeps exactly its inner faces (the walls' other faces
+// only the void sees); with a window, it leaks through the window and keeps everything.
+TEST(QuakeMap, OutsideFillKeepsTheRoomAndAWindowLeaks) {
+  const std::string dir = tempDir();
+  for (bool hole : {false, true}) {
+    const std::string path = dir + (hole ? "/window.map" : "/room.map");
+    std::ofstream(path) << hollowRoom(hole);
+    const Scene s = prepareScene(path, PatchSettings{});
+    if (!hole) {
+      EXPECT_DOUBLE_EQ(totalArea(s.level), 2.0 * (256 * 192 + 256 * 128 + 192 * 128));
+      EXPECT_GT(s.level.stats.mapOutsideTriangles, 0u);
+    } else {
+      bool warned = false;
+      for (const std::string& w : s.warnings) warned |= w.find("leaks") != std::string::npos;
+      EXPECT_TRUE(warned);
+      EXPECT_EQ(s.level.stats.mapOutsideTriangles, 0u);
+      const BakePlan plan = makePlan(s, PlanOptions{});
+      ASSERT_TRUE(plan.seal.result.leak);
+      bool throughWindow = false;  // a path point in the window's square (y = 0 in Quake)
+      for (const glm::dvec3& p : plan.seal.result.leak->path)
+        throughWindow |= std::abs(p.z) < 1e-6 && p.x >= 112 && p.x <= 144 && p.y >= 48 && p.y <= 80;
+      EXPECT_TRUE(throughWindow);
+    }
+  }
+}
+
+TEST(QuakeMap, Wad2TexturesAndAPalette) {
+  const std::string shared = std::getenv("BAKER_SHARED_DIR");
+  const std::vector<WadTexture> t = readWad2(shared + "/data/quake-id/gfx/start.wad");
+  EXPECT_EQ(t.size(), 73u);  // the directory's count: every lump is a miptex
+  for (const WadTexture& x : t) EXPECT_EQ(x.pixels.size(), size_t(x.width) * x.height) << x.name;
+  // A palette whose entry i is grey i / 255: the average is the mean of the decoded indices.
+  const std::string dir = tempDir();
+  std::string pal;
+  for (int i = 0; i < 256; ++i) pal += std::string(3, char(i));
+  std::ofstream(dir + "/palette.lmp", std::ios::binary) << pal;
+  const std::vector<glm::dvec3> p = readPalette(dir + "/palette.lmp");
+  EXPECT_DOUBLE_EQ(p[255].x, 1.0);
+  EXPECT_NEAR(p[128].x, 0.2158605, 1e-6);  // sRGB 128/255 decoded (IEC 61966-2-1)
+  double mean = 0.0;
+  for (uint8_t i : t[0].pixels) mean += p[i].x;
+  mean /= double(t[0].pixels.size());
+  EXPECT_NEAR(averageColour(t[0], p).x, mean, 1e-12);
+  std::ofstream(dir + "/short.lmp", std::ios::binary) << "abc";
+  EXPECT_THROW(readPalette(dir + "/short.lmp"), InputError);
+  std::ofstream(dir + "/bad.wad", std::ios::binary) << "WAD2\x05\0\0\0\xff\xff\0\0";
+  EXPECT_THROW(readWad2(dir + "/bad.wad"), InputError);
+}
+
+// id's maps: every brush and light entity read (counted here from the text: blocks opened at
+// brace depth 2, and classnames starting "light"), both sealed. The data README's 1,659 and
+// 1,626 are all brace blocks, entities included (1,274 + 385 and 1,257 + 369).
+TEST(QuakeMap, IdMapsAreReadAndSealed) {
+  const std::string shared = std::getenv("BAKER_SHARED_DIR");
+  for (const char* file : {"start.map", "e1m1.map"}) {
+    const std::string path = shared + "/data/quake-id/" + file;
+    std::ifstream in(path);
+    const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    uint64_t brushes = 0;
+    int depth = 0;
+    for (char ch : text) {  // the id maps have no braces inside strings or comments
+      if (ch == '{' && ++depth == 2) ++brushes;
+      if (ch == '}') --depth;
+    }
+    size_t lights = 0;
+    for (size_t at = text.find("\"classname\""); at != std::string::npos;
+         at = text.find("\"classname\"", at + 1)) {
+      const size_t q = text.find('"', at + 11);
+      lights += text.compare(q, 6, "\"light") == 0;
+    }
+    const Scene s = prepareScene(path, PatchSettings{});
+    EXPECT_EQ(s.level.stats.mapBrushes, brushes) << file;
+    EXPECT_EQ(s.level.stats.mapLightEntities, lights) << file;
+    EXPECT_GT(s.level.stats.mapOutsideTriangles, 0u) << file;
+    ASSERT_EQ(s.level.cameras.size(), 1u) << file;
+    const BakePlan plan = makePlan(s, PlanOptions{});
+    EXPECT_TRUE(plan.seal.sealed()) << file << ": " << plan.seal.reason;
+    EXPECT_FALSE(plan.seal.result.leak) << file;
+  }
+}
