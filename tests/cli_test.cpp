@@ -269,6 +269,23 @@ TEST(Cli, AutoPicksTheBspOnASealedLevelOfTouchingBoxes) {
     }
 }
 
+// Issue 14: a Quake .map through the CLI: id's start map bakes with the map's counts in the
+// report, BSP shadows (sealed after the outside fill), and a --wad that does not exist is exit 3.
+TEST(Cli, QuakeMapBakesAndReportsItsCounts) {
+  const std::string map = std::string(std::getenv("BAKER_SHARED_DIR")) + "/data/quake-id/start.map";
+  const std::string dir = tempDir();
+  CliRun r = run({"bake", map, "--texel-size", "32", "-o", dir, "--json", "--quiet"});
+  ASSERT_EQ(r.code, 0) << r.err;
+  const auto j = nlohmann::json::parse(r.out);
+  EXPECT_EQ(j["scene"]["map"]["entities"], 385);
+  EXPECT_EQ(j["scene"]["map"]["light_entities"], 267);
+  EXPECT_EQ(j["scene"]["lights"], 267);
+  EXPECT_EQ(j["plan"]["shadows"]["method"], "bsp");
+  EXPECT_TRUE(std::filesystem::exists(dir + "/baked.glb"));
+  EXPECT_TRUE(std::filesystem::exists(dir + "/preview.png"));
+  EXPECT_EQ(run({"info", map, "--wad", dir + "/none.wad"}).code, 3);
+}
+
 TEST(Cli, NothingEmitsSkipsTheSolveAndGivesTheSameZeros) {
   // Issue 7's first rule: a dark room bakes to all zeros without form factors or a solve; the
   // full computation (--simulate-all) gives the same zeros exactly (B = 0 is the unique

@@ -106,6 +106,14 @@ TEST(QuakeMap, SyntaxErrorsNameTheLine) {
       world(box({0, 0, 0}, {64, 64, 64})) + "{\n\"classname\" \"light\"\n\"origin\" \"1 2\"\n}\n",
       "is not three numbers");
   expectError(world("{\nbrushDef\n{\n}\n}\n"), "Quake 3");
+  // A WAD named with --wad must exist; one named by the map that is missing is a warning.
+  EXPECT_THROW(loadQuakeMapFromMemory("t.map", good, "/nonexistent", MapOptions{{"/no/such.wad"}}),
+               InputError);
+  const Level noWad = load(world(box({0, 0, 0}, {64, 64, 64}))
+                               .insert(std::string("{\n\"classname\" \"worldspawn\"\n").size(),
+                                       "\"wad\" \"gfx/none.wad\"\n"));
+  ASSERT_FALSE(noWad.warnings.empty());
+  EXPECT_NE(noWad.warnings[0].find("none.wad does not exist"), std::string::npos);
 }
 
 TEST(QuakeMap, ABrushIsItsSixFacesFacingOut) {

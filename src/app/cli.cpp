@@ -46,6 +46,7 @@ struct Options {
   double overshoot = kSolver.overshoot;
   std::string shadows = toString(ShadowMethod::Auto);
   std::string saveBsp, loadBsp;
+  std::vector<std::string> wads;
   bool simulateAll = false;
   double maxMatrixMemoryGB = 0.0;
   std::string outDir;
@@ -115,7 +116,10 @@ const CLI::Validator kFinitePositive(
     "POSITIVE");
 
 void addLevel(CLI::App* cmd, Options& o) {
-  cmd->add_option("LEVEL", o.level, "Level file (.gltf or .glb)")->required();
+  cmd->add_option("LEVEL", o.level, "Level file (.gltf, .glb, or a Quake .map)")->required();
+  cmd->add_option(
+      "--wad", o.wads,
+      "Quake .map: a texture WAD2 to use instead of the map's \"wad\" key (repeatable)");
 }
 void addPatchOptions(CLI::App* cmd, Options& o) {
   cmd->add_option("--patch-size", o.patchSize,
@@ -257,6 +261,7 @@ PatchSettings patchSettings(const Options& o) {
 BakeSettings bakeSettings(const Options& o) {
   BakeSettings b;
   b.level = o.level;
+  b.wads = o.wads;
   b.output.outDir = o.outDir;
   b.patch = patchSettings(o);
   b.formFactors = formFactorSettings(o);
@@ -325,7 +330,7 @@ struct Terminal {
 };
 
 int runInfo(const Options& o, Terminal& term, std::ostream& out) {
-  Scene scene = prepareScene(o.level, patchSettings(o));
+  Scene scene = prepareScene(o.level, patchSettings(o), o.wads);
   const RunContext ctx = term.context(o.threads);
   for (const std::string& w : scene.warnings) ctx.warning(w);
   printInfo(scene, o.json, out);
@@ -334,7 +339,7 @@ int runInfo(const Options& o, Terminal& term, std::ostream& out) {
 
 int runFormFactors(const Options& o, Terminal& term, std::ostream& out) {
   const FormFactorSettings fs = formFactorSettings(o);  // usage errors before any work
-  Scene scene = prepareScene(o.level, patchSettings(o));
+  Scene scene = prepareScene(o.level, patchSettings(o), o.wads);
   const RunContext ctx = term.context(o.threads);
   for (const std::string& w : scene.warnings) ctx.warning(w);
   FormFactorMatrix m = computeFormFactorMatrix(scene.patches, fs, scene.level.size(), ctx.threads,

@@ -57,6 +57,13 @@ void printInfo(const Scene& scene, bool asJson, std::ostream& out) {
   }
   const Level& L = scene.level;
   out << fmt::format("level      {}\n", L.path);
+  if (L.isQuakeMap)
+    out << fmt::format(
+        "map        {} entities ({} lights), {} brushes ({} clip/trigger volumes and {} liquids "
+        "not baked), {} faces after CSG, {} triangles only the void saw removed\n",
+        L.stats.mapEntities, L.stats.mapLightEntities, L.stats.mapBrushes,
+        L.stats.mapSkippedBrushes, L.stats.mapLiquidBrushes, L.stats.mapFaces,
+        L.stats.mapOutsideTriangles);
   out << fmt::format(
       "triangles  {} ({} degenerate dropped; {} point and {} line primitives skipped)\n",
       L.triangleCount(), L.stats.degenerateTriangles, L.stats.skippedPointPrimitives,

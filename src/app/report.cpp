@@ -75,7 +75,7 @@ nlohmann::json sceneJson(const Scene& scene) {
     area += scene.patches.area[p];
     if (emits(scene.patches.emission[p])) ++emitterPatches;
   }
-  return {
+  nlohmann::json j = {
       {"file", level.path},
       {"triangles", level.triangleCount()},
       {"surfaces", scene.surfaces.surfaces.size()},
@@ -96,6 +96,15 @@ nlohmann::json sceneJson(const Scene& scene) {
       {"non_manifold_faces", scene.surfaces.stats.nonManifoldFaces},
       {"merged_slivers", scene.patches.mergedSlivers},
   };
+  if (level.isQuakeMap)
+    j["map"] = {{"entities", level.stats.mapEntities},
+                {"light_entities", level.stats.mapLightEntities},
+                {"brushes", level.stats.mapBrushes},
+                {"skipped_brushes", level.stats.mapSkippedBrushes},
+                {"liquid_brushes", level.stats.mapLiquidBrushes},
+                {"faces", level.stats.mapFaces},
+                {"outside_triangles_removed", level.stats.mapOutsideTriangles}};
+  return j;
 }
 
 nlohmann::json nodesJson(const Scene& scene, const Radiosity* solution) {

@@ -17,10 +17,10 @@
 #include <set>
 
 #include "common/colour.h"
-#include "level/quake_map.h"
 #include "common/error.h"
 #include "common/numeric.h"
 #include "level/level.h"
+#include "level/quake_map.h"
 
 namespace baker {
 namespace {
@@ -666,7 +666,7 @@ Level loadLevelFromMemory(const std::string& name, const unsigned char* data, si
   return std::move(loader.level);
 }
 
-Level loadLevel(const std::string& path) {
+Level loadLevel(const std::string& path, const std::vector<std::string>& wads) {
   std::error_code ec;
   if (!std::filesystem::exists(path, ec)) throw InputError(path, "does not exist");
   if (std::filesystem::is_directory(path, ec))
@@ -681,7 +681,7 @@ Level loadLevel(const std::string& path) {
   for (char& c : ext) c = char(std::tolower(static_cast<unsigned char>(c)));
   if (ext == ".map")
     return loadQuakeMapFromMemory(path, std::string(bytes.begin(), bytes.end()),
-                                  dir.empty() ? "." : dir);
+                                  dir.empty() ? "." : dir, MapOptions{wads});
   return loadLevelFromMemory(path, bytes.data(), bytes.size(), dir.empty() ? "." : dir);
 }
 

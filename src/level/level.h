@@ -127,7 +127,8 @@ struct Level {
 // Reads a .gltf or .glb (or a Quake .map: level/quake_map.h). Throws InputError naming the file and
 // the element on anything that cannot be used; drops (and counts) degenerate triangles; skips
 // points and lines (counted).
-Level loadLevel(const std::string& path);
+// `wads`: for a Quake .map, texture WADs to use instead of its worldspawn "wad" key (--wad).
+Level loadLevel(const std::string& path, const std::vector<std::string>& wads = {});
 // The same from bytes already in memory (fuzzing, tests). `baseDir` resolves external URIs.
 Level loadLevelFromMemory(const std::string& name, const unsigned char* data, size_t size,
                           const std::string& baseDir);

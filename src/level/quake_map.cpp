@@ -478,6 +478,11 @@ Level loadQuakeMapFromMemory(const std::string& name, const std::string& text,
   // Texture WADs: --wad, else the worldspawn's "wad" key (';'-separated, relative to the map's
   // folder; absolute Quake-install paths fall back to their file name beside the map).
   std::vector<std::string> wads = options.wads;
+  for (const std::string& w : options.wads) {  // asked for by name: missing is an error
+    std::error_code ec;
+    if (!std::filesystem::is_regular_file(w, ec))
+      throw InputError(w, "(--wad) does not exist or is not a file");
+  }
   if (wads.empty())
     for (std::string w : [&] {
            std::vector<std::string> parts;

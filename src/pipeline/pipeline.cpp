@@ -74,7 +74,7 @@ struct Prepared {
 
 Prepared prepare(const BakeSettings& s, const RunContext& ctx, const PlanOptions& options,
                  bool bake) {
-  Prepared p{prepareScene(s.level, s.patch), {}, nullptr, {}};
+  Prepared p{prepareScene(s.level, s.patch, s.wads), {}, nullptr, {}};
   for (const std::string& w : p.scene.warnings) ctx.warning(w);
   p.plan = makePlan(p.scene, options);
   if (p.plan.shadows.needed) p.occluder = makeOccluder(&p.plan, &p.scene, options);

@@ -19,6 +19,7 @@ namespace baker {
 
 struct BakeSettings {
   std::string level;
+  std::vector<std::string> wads;  // Quake .map: texture WADs instead of the map's "wad" key
   PatchSettings patch;
   FormFactorSettings formFactors;
   SolverSettings solver;

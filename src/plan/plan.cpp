@@ -184,10 +184,11 @@ double PhaseTimer::total() const {
   return t;
 }
 
-Scene prepareScene(const std::string& path, const PatchSettings& settings) {
+Scene prepareScene(const std::string& path, const PatchSettings& settings,
+                   const std::vector<std::string>& wads) {
   Scene scene;
   auto t0 = Clock::now();
-  scene.level = loadLevel(path);
+  scene.level = loadLevel(path, wads);
   scene.timings.add("load", since(t0));
   t0 = Clock::now();
   scene.surfaces = buildSurfaces(scene.level);

@@ -47,7 +47,8 @@ struct Scene {
   PhaseTimer timings;
   std::vector<std::string> warnings;  // level's, then patches', then later stages'
 };
-Scene prepareScene(const std::string& path, const PatchSettings& settings);
+Scene prepareScene(const std::string& path, const PatchSettings& settings,
+                   const std::vector<std::string>& wads = {});
 
 enum class ShadowMethod : uint8_t { Auto, None, Bsp, Embree };
 const char* toString(ShadowMethod m);
