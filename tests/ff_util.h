@@ -7,10 +7,24 @@
 #include <string>
 #include <vector>
 
+#include "bspray/occluder.h"
 #include "gltf_builder.h"
 #include "hemicube/hemicube.h"
 
 namespace baker::test {
+
+// Whether the occluder's answer for the segment a-b changes when the whole segment moves by
+// delta along any axis: it grazes an edge or face, where two exact methods may differ.
+inline bool grazes(const Occluder& occ, const glm::dvec3& a, const glm::dvec3& b, double delta) {
+  const bool here = occ.occluded(a, b);
+  for (int axis = 0; axis < 3; ++axis)
+    for (double sgn : {-1.0, 1.0}) {
+      glm::dvec3 d(0.0);
+      d[axis] = sgn * delta;
+      if (occ.occluded(a + d, b + d) != here) return true;
+    }
+  return false;
+}
 
 // C-11: directly opposed parallel rectangles a x b at distance c.
 inline double ffParallelRectangles(double a, double b, double c) {

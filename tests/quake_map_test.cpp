@@ -8,10 +8,12 @@
 #include <gtest/gtest.h>
 
 #include <fstream>
+#include <random>
 
+#include "bspray/occluder.h"
 #include "bspray/seal.h"
 #include "common/error.h"
-#include "gltf_builder.h"
+#include "ff_util.h"
 #include "level/wad.h"
 #include "light/light.h"
 #include "plan/plan.h"
@@ -244,5 +246,48 @@ TEST(QuakeMap, IdMapsAreReadAndSealed) {
     const BakePlan plan = makePlan(s, PlanOptions{});
     EXPECT_TRUE(plan.seal.sealed()) << file << ": " << plan.seal.reason;
     EXPECT_FALSE(plan.seal.result.leak) << file;
+  }
+}
+
+// BSP shadows on id's maps equal Embree's: 20k segments per map from points 1 unit in front of
+// random surface points (kept only outside every solid brush, the map's own statement of what
+// is solid) to random light entities. Disagreements are allowed only where Embree's own answer
+// changes when the segment moves by 4 BSP epsilons (grazing an edge), counted.
+TEST(QuakeMap, BspShadowsEqualEmbreesOnIdMaps) {
+  const std::string shared = std::getenv("BAKER_SHARED_DIR");
+  for (const char* file : {"start.map", "e1m1.map"}) {
+    const Scene s = prepareScene(shared + "/data/quake-id/" + file, PatchSettings{});
+    PlanOptions o;
+    BakePlan plan = makePlan(s, o);
+    ASSERT_TRUE(plan.seal.bspExact()) << file << ": " << plan.seal.reason;
+    const SolidBsp& bsp = *plan.bsp;
+    const EmbreeOccluder embree(s.patches, s.level.size());
+    std::mt19937_64 rng(3);
+    std::uniform_real_distribution<double> u01(0.0, 1.0);
+    int tested = 0, disagree = 0, grazing = 0, occluded = 0;
+    const double delta = 4.0 * bsp.epsilon;
+    while (tested < 20000) {
+      const size_t t = rng() % s.level.triangleCount();
+      double a = u01(rng), b = u01(rng);
+      if (a + b > 1) a = 1 - a, b = 1 - b;
+      const glm::dvec3 p0 = s.level.cornerPosition[3 * t], p1 = s.level.cornerPosition[3 * t + 1],
+                       p2 = s.level.cornerPosition[3 * t + 2];
+      const glm::dvec3 n = glm::normalize(glm::cross(p1 - p0, p2 - p0));
+      const glm::dvec3 x = p0 + a * (p1 - p0) + b * (p2 - p0) + 1.0 * n;
+      bool inSolid = false;
+      for (const ConvexVolume& v : s.level.solids) inSolid = inSolid || v.contains(x);
+      if (inSolid) continue;
+      const glm::dvec3 y = s.level.lights[rng() % s.level.lights.size()].position;
+      ++tested;
+      const bool e = embree.occluded(x, y), o2 = bsp.occluded(x, y);
+      occluded += e;
+      const bool graze = grazes(embree, x, y, delta);
+      grazing += graze;
+      disagree += (e != o2 && !graze);
+    }
+    std::printf("%s: %d of %d occluded, %d grazing, %d disagree\n", file, occluded, tested, grazing,
+                disagree);
+    EXPECT_EQ(disagree, 0) << file;
+    EXPECT_LT(grazing, tested / 100) << file;
   }
 }

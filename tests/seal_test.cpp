@@ -245,13 +245,7 @@ TEST(Seal, RandomBoxLevelsAreSealedAndTheirBspShadowsAreEmbrees) {
       const glm::dvec3 a = air(), c = air();
       const bool e = embree.occluded(a, c), o = b.tree.occluded(a, c);
       occluded += e;
-      bool graze = false;
-      for (int axis = 0; axis < 3 && !graze; ++axis)
-        for (double sgn : {-1.0, 1.0}) {
-          glm::dvec3 d(0.0);
-          d[axis] = sgn * delta;
-          graze = graze || embree.occluded(a + d, c + d) != e;
-        }
+      const bool graze = grazes(embree, a, c, delta);
       grazing += graze;
       if (o != e && !graze) ++disagree;
     }

@@ -58,6 +58,7 @@ void edgePlanes(const Poly& q, const glm::dvec3& N, std::vector<glm::dvec4>* out
 
 struct Portal {
   uint32_t a, b;  // front leaf, back leaf
+  uint32_t node;  // whose plane it lies on
   glm::dvec3 centre;
   double covered;  // area of surface on it (either orientation)
   bool sealed;
@@ -116,7 +117,7 @@ struct Flood {
     const Poly* at = &piece;
     for (const Poly& r : residual)
       if (at == &piece || polyArea(r) > polyArea(*at)) at = &r;
-    portals.push_back({lf, lb, cells::polyCentroid(*at), covered, residual.empty()});
+    portals.push_back({lf, lb, uint32_t(n), cells::polyCentroid(*at), covered, residual.empty()});
   }
 };
 
@@ -243,6 +244,20 @@ Seal sealSolidBsp(SolidBsp* tree, const NodeFaces& onPlane, const Level& level,
     if (seed[l]) outside[r] = 1;
     inVote[r] += f.emptyVote[l];
     awayVote[r] += f.solidVote[l];
+  }
+  // Where the level knows its solids (a map's brushes), a region is solid when points just
+  // inside its leaves' portals lie in a brush, by count; the faces' votes only otherwise.
+  if (!level.solids.empty()) {
+    std::fill(inVote.begin(), inVote.end(), 0.0);
+    std::fill(awayVote.begin(), awayVote.end(), 0.0);
+    const double step = 4.0 * t.epsilon;
+    for (const Portal& p : f.portals)
+      for (const auto& [leaf, side] : {std::pair{p.a, 1.0}, std::pair{p.b, -1.0}}) {
+        const glm::dvec3 x = p.centre + side * step * glm::dvec3(t.plane[p.node]);
+        bool inSolid = false;
+        for (const ConvexVolume& v : level.solids) inSolid = inSolid || v.contains(x);
+        (inSolid ? awayVote : inVote)[regions.find(leaf)] += 1.0;
+      }
   }
   std::vector<uint8_t> empty(ids, 0);  // per leaf, from its region
   for (uint32_t l = 0; l < ids; ++l) {

@@ -98,6 +98,19 @@ struct LoadStats {
   uint64_t mapOutsideTriangles = 0;  // removed by the outside fill (only the void saw them)
 };
 
+// A convex solid (a Quake brush): inside where dot(n, x) <= d for every plane (n, d), n unit.
+struct ConvexVolume {
+  std::vector<glm::dvec4> planes;
+  glm::dvec3 lo{0.0}, hi{0.0};  // bounds of its corners
+  bool contains(const glm::dvec3& p) const {
+    if (p.x < lo.x || p.y < lo.y || p.z < lo.z || p.x > hi.x || p.y > hi.y || p.z > hi.z)
+      return false;
+    for (const glm::dvec4& q : planes)
+      if (glm::dot(glm::dvec3(q), p) > q.w) return false;
+    return true;
+  }
+};
+
 struct Level {
   std::string path;
   std::vector<Node> nodes;  // only nodes that are instanced in the scene
@@ -117,6 +130,9 @@ struct Level {
   glm::dvec3 boundsMin{0.0}, boundsMax{0.0};
   LoadStats stats;
   std::vector<std::string> warnings;
+  // Where the level says what is solid (a Quake map's solid brushes, world and brush entities):
+  // the seal flood labels cells by it instead of by the faces' orientation. Empty for glTF.
+  std::vector<ConvexVolume> solids;
   bool isQuakeMap = false;  // from a .map: z-up Quake units turned y up; faces facing the void
                             // are removed by the seal flood (bspray/seal.h fillOutside)
 

@@ -549,6 +549,16 @@ Level loadQuakeMapFromMemory(const std::string& name, const std::string& text,
     }
   }
   level.stats.mapBrushes = brushes.size();
+  for (const Brush& b : brushes) {
+    if (b.contents != Contents::Solid) continue;
+    ConvexVolume v;
+    for (const BrushFace& f : b.faces)
+      v.planes.push_back(glm::dvec4(toLevel(f.plane.n), f.plane.d));
+    const glm::dvec3 a = toLevel(b.lo), c = toLevel(b.hi);
+    v.lo = glm::min(a, c);
+    v.hi = glm::max(a, c);
+    level.solids.push_back(std::move(v));
+  }
   std::map<size_t, NodeId> entityNode;
   for (size_t b = 0; b < brushes.size(); ++b) {
     if (brushes[b].contents == Contents::NonVisual) {
