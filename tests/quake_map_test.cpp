@@ -291,3 +291,27 @@ TEST(QuakeMap, BspShadowsEqualEmbreesOnIdMaps) {
     EXPECT_LT(grazing, tested / 100) << file;
   }
 }
+
+// A spotlight aimed at an info_null 256 units below it, `angle` 60: the lit disc on the floor
+// has radius 256 tan 30 = 147.80 (the cone's geometry, exact); inside it the value is the
+// linear falloff times the angle factor, on the axis light - d (ericw-tools' delay 0 with
+// _anglescale 0.5 and cos 1).
+TEST(QuakeMap, SpotlightConeFromItsTarget) {
+  const Level L = load(world(box({-512, -512, -16}, {512, 512, 0})) +
+                       "{\n\"classname\" \"light\"\n\"origin\" \"0 0 256\"\n\"light\" \"400\"\n"
+                       "\"angle\" \"60\"\n\"target\" \"spot1\"\n}\n"
+                       "{\n\"classname\" \"info_null\"\n\"origin\" \"0 0 0\"\n"
+                       "\"targetname\" \"spot1\"\n}\n");
+  ASSERT_EQ(L.lights.size(), 1u);
+  const PunctualLight& l = L.lights[0];
+  EXPECT_EQ(l.type, LightType::Spot);
+  EXPECT_NEAR(l.direction.y, -1.0, 1e-12);  // Quake -z is the Level's -y
+  const glm::dvec3 up(0, 1, 0);
+  glm::dvec3 dir;
+  double dist;
+  EXPECT_NEAR(punctualIrradiance(l, {0, 0, 0}, up, &dir, &dist).x, 400.0 - 256.0, 1e-9);
+  const double edge = 256.0 * std::tan(30.0 * M_PI / 180.0);
+  EXPECT_GT(punctualIrradiance(l, {edge - 0.5, 0, 0}, up, &dir, &dist).x, 0.0);
+  EXPECT_EQ(punctualIrradiance(l, {edge + 0.5, 0, 0}, up, &dir, &dist).x, 0.0);
+  EXPECT_EQ(punctualIrradiance(l, {0, 0, edge + 0.5}, up, &dir, &dist).x, 0.0);
+}

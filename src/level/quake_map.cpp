@@ -638,6 +638,26 @@ Level loadQuakeMapFromMemory(const std::string& name, const std::string& text,
           std::clamp(int(parseNumber(ent.get("delay", "0"), name, ent.line, "delay")), 0, 5) + 1);
       l.wait = parseNumber(ent.get("wait", "1"), name, ent.line, "wait");
       l.angleScale = parseNumber(ent.get("_anglescale", "0.5"), name, ent.line, "_anglescale");
+      // Spotlights (ericw-tools light.rst): a `target` entity or a `mangle` (yaw pitch roll,
+      // degrees, pitch up) gives the direction; `angle` is the cone's full angle (default 40),
+      // `_softangle` the full-intensity inner cone (default 0: a hard edge).
+      glm::dvec3 dir(0.0);
+      if (const std::string* target = ent.find("target")) {
+        for (const MapEntity& other : entities)
+          if (other.get("targetname") == *target && other.find("origin"))
+            dir = parseVec3(*other.find("origin"), name, other.line, "origin") - o;
+      } else if (const std::string* mangle = ent.find("mangle")) {
+        const glm::dvec3 m = parseVec3(*mangle, name, ent.line, "mangle") * (M_PI / 180.0);
+        dir = {std::cos(m.y) * std::cos(m.x), std::cos(m.y) * std::sin(m.x), std::sin(m.y)};
+      }
+      if (glm::length(dir) > 0.0) {
+        l.type = LightType::Spot;
+        l.direction = glm::normalize(toLevel(dir));
+        const double angle = parseNumber(ent.get("angle", "40"), name, ent.line, "angle");
+        const double soft = parseNumber(ent.get("_softangle", "0"), name, ent.line, "_softangle");
+        l.outerCone = 0.5 * std::clamp(angle, 1.0, 359.0) * M_PI / 180.0;
+        l.innerCone = soft > 0.0 ? std::min(0.5 * soft * M_PI / 180.0, l.outerCone) : l.outerCone;
+      }
       level.lights.push_back(l);
     }
   }

@@ -50,8 +50,16 @@ glm::dvec3 punctualIrradiance(const PunctualLight& l, const glm::dvec3& x, const
   *distance = r;
   const double c = glm::dot(n, *toLight);
   if (c <= 0.0) return glm::dvec3(0.0);
-  if (l.falloff != Falloff::InverseSquare)
-    return quakeLightValue(l, r) * l.color * ((1.0 - l.angleScale) + l.angleScale * c);
+  if (l.falloff != Falloff::InverseSquare) {
+    double cone = 1.0;
+    if (l.type == LightType::Spot) {  // ericw-tools: full inside _softangle, linear to angle
+      const double cd = glm::dot(l.direction, -*toLight);
+      const double cosOuter = std::cos(l.outerCone), cosInner = std::cos(l.innerCone);
+      if (cd < cosOuter) return glm::dvec3(0.0);
+      if (cd < cosInner) cone = (cd - cosOuter) / (cosInner - cosOuter);
+    }
+    return quakeLightValue(l, r) * cone * l.color * ((1.0 - l.angleScale) + l.angleScale * c);
+  }
   double att = 1.0 / r2;
   if (l.range > 0.0) {
     const double q = r / l.range;
