@@ -6,6 +6,7 @@
 
 #include <fmt/format.h>
 #include <gtest/gtest.h>
+#include <tiny_gltf.h>
 
 #include <fstream>
 #include <random>
@@ -16,6 +17,7 @@
 #include "ff_util.h"
 #include "level/wad.h"
 #include "light/light.h"
+#include "pipeline/pipeline.h"
 #include "plan/plan.h"
 #include "surface/surface.h"
 
@@ -314,4 +316,28 @@ TEST(QuakeMap, SpotlightConeFromItsTarget) {
   EXPECT_GT(punctualIrradiance(l, {edge - 0.5, 0, 0}, up, &dir, &dist).x, 0.0);
   EXPECT_EQ(punctualIrradiance(l, {edge + 0.5, 0, 0}, up, &dir, &dist).x, 0.0);
   EXPECT_EQ(punctualIrradiance(l, {0, 0, edge + 0.5}, up, &dir, &dist).x, 0.0);
+}
+
+// baked.glb of a map is in metres: one root node scales Quake units by 0.0254, and the asset
+// says so.
+TEST(QuakeMap, BakedGlbIsScaledToMetres) {
+  const std::string dir = tempDir();
+  std::ofstream(dir + "/room.map") << hollowRoom();
+  const Scene s = prepareScene(dir + "/room.map", PatchSettings{});
+  EXPECT_DOUBLE_EQ(s.level.metresPerUnit, 0.0254);
+  BakeSettings b;
+  b.level = dir + "/room.map";
+  b.output.outDir = dir + "/out";
+  b.lightmap.texelSize = 16.0;
+  runBakePipeline(b, RunContext{});
+  tinygltf::TinyGLTF loader;
+  tinygltf::Model m;
+  std::string err, warn;
+  ASSERT_TRUE(loader.LoadBinaryFromFile(&m, &err, &warn, dir + "/out/baked.glb")) << err;
+  const tinygltf::Node* root = nullptr;
+  for (int n : m.scenes[0].nodes) root = &m.nodes[size_t(n)];
+  ASSERT_EQ(m.scenes[0].nodes.size(), 1u);
+  ASSERT_EQ(root->scale.size(), 3u);
+  EXPECT_DOUBLE_EQ(root->scale[0], 0.0254);
+  EXPECT_FALSE(root->children.empty());
 }

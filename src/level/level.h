@@ -133,8 +133,12 @@ struct Level {
   // Where the level says what is solid (a Quake map's solid brushes, world and brush entities):
   // the seal flood labels cells by it instead of by the faces' orientation. Empty for glTF.
   std::vector<ConvexVolume> solids;
-  bool isQuakeMap = false;  // from a .map: z-up Quake units turned y up; faces facing the void
-                            // are removed by the seal flood (bspray/seal.h fillOutside)
+  bool isQuakeMap = false;
+  // What one level unit is: 1 m for glTF (its spec's unit); a Quake unit for a .map, taken as
+  // 1 inch (0.0254 m, the usual reading of Quake's scale). baked.glb is scaled to metres by it.
+  double metresPerUnit = 1.0;
+  std::string unitName = "metre";  // from a .map: z-up Quake units turned y up; faces facing the
+                                   // void are removed by the seal flood (bspray/seal.h fillOutside)
 
   size_t triangleCount() const { return triangleNode.size(); }
   double size() const { return glm::length(boundsMax - boundsMin); }  // L in numeric.h

@@ -675,6 +675,8 @@ Level loadQuakeMapFromMemory(const std::string& name, const std::string& text,
   }
   level.positionNoise = 0.0;  // exact doubles from integer planes, snapped
   level.isQuakeMap = true;
+  level.metresPerUnit = 0.0254;
+  level.unitName = "Quake unit (taken as 1 inch)";
   return level;
 }
 

@@ -229,6 +229,14 @@ std::string bakedGlb(const Level& level, const Surfaces& surfaces, const Lightma
     m.nodes.push_back(n);
     scene.nodes.push_back(int(m.nodes.size() - 1));
   }
+  if (level.metresPerUnit != 1.0) {  // one root that scales the level's units to glTF's metres
+    tinygltf::Node root;
+    root.name = "level_units_to_metres";
+    root.scale = {level.metresPerUnit, level.metresPerUnit, level.metresPerUnit};
+    root.children = scene.nodes;
+    m.nodes.push_back(root);
+    scene.nodes = {int(m.nodes.size() - 1)};
+  }
   m.scenes.push_back(scene);
   m.defaultScene = 0;
   tinygltf::Value::Array exr;
@@ -240,7 +248,9 @@ std::string bakedGlb(const Level& level, const Surfaces& surfaces, const Lightma
                                "linear irradiance H per channel (SPEC.md); B = E + albedo * H"))},
       {"base_color", tinygltf::Value(std::string("B = E + rho H, sRGB, times the exposure"))},
       {"exposure", tinygltf::Value(exposure)},
-      {"texel_size", tinygltf::Value(maps.texelSize)}};
+      {"texel_size", tinygltf::Value(maps.texelSize)},
+      {"level_unit", tinygltf::Value(level.unitName)},
+      {"metres_per_level_unit", tinygltf::Value(level.metresPerUnit)}};
   m.asset.extras = tinygltf::Value(tinygltf::Value::Object{{"baker", tinygltf::Value(bakerInfo)}});
 
   tinygltf::TinyGLTF writer;
