@@ -247,6 +247,12 @@ TEST(QuakeMap, IdMapsAreReadAndSealed) {
     ASSERT_EQ(s.level.cameras.size(), 1u) << file;
     const BakePlan plan = makePlan(s, PlanOptions{});
     EXPECT_TRUE(plan.seal.sealed()) << file << ": " << plan.seal.reason;
+    // Every id light is delay 0 (linear): the plan says they end at a distance (ericw's
+    // culling by distance: no ray beyond it).
+    bool culling = false;
+    for (const std::string& e : plan.effects)
+      culling |= e.find(fmt::format("{} of them end at a distance", lights)) != std::string::npos;
+    EXPECT_TRUE(culling) << file;
     EXPECT_FALSE(plan.seal.result.leak) << file;
   }
 }

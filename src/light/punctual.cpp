@@ -125,9 +125,25 @@ std::vector<LightPoint> lightPoints(const Level& level) {
 LevelLights describeLevelLights(const Level& level) {
   LevelLights d;
   d.count = level.lights.size();
-  if (d.count) d.effect = fmt::format("punctual lights ({})", d.count);
-  for (const PunctualLight& l : level.lights)
+  size_t culled = 0;
+  double longest = 0.0;
+  for (const PunctualLight& l : level.lights) {
     d.grey = d.grey && l.color.x == l.color.y && l.color.y == l.color.z;
+    // Lights that end at a distance: glTF's range, a Quake light's linear falloff (light / wait).
+    const double reach = l.falloff == Falloff::QuakeLinear && l.wait > 0.0 ? l.intensity / l.wait
+                         : l.falloff == Falloff::InverseSquare && l.range > 0.0 ? l.range
+                                                                                : 0.0;
+    if (reach > 0.0) {
+      ++culled;
+      longest = std::max(longest, reach);
+    }
+  }
+  if (d.count) d.effect = fmt::format("punctual lights ({})", d.count);
+  if (culled)
+    d.effect += fmt::format(
+        "; {} of them end at a distance (glTF range, Quake linear falloff: at most {:.4g} units): "
+        "beyond it a point traces no ray to them",
+        culled, longest);
   return d;
 }
 
