@@ -347,3 +347,18 @@ TEST(QuakeMap, BakedGlbIsScaledToMetres) {
   EXPECT_DOUBLE_EQ(root->scale[0], 0.0254);
   EXPECT_FALSE(root->children.empty());
 }
+
+// The map fuzzer's first find (tests/data/deep_bsp.map): a brush soup whose solid BSP is deep
+// enough that the recursive builder overflowed the call stack under AddressSanitizer. It now
+// loads and floods, or is refused with an InputError or ComputeError; nothing else.
+TEST(QuakeMap, FuzzedDeepTreeDoesNotOverflowTheStack) {
+  const std::string path =
+      std::string(std::getenv("BAKER_SOURCE_DIR")) + "/tests/data/deep_bsp.map";
+  try {
+    const Scene s = prepareScene(path, PatchSettings{});
+    const BakePlan plan = makePlan(s, PlanOptions{});
+    EXPECT_TRUE(plan.seal.checked || plan.shadows.method == ShadowMethod::None);
+  } catch (const InputError&) {
+  } catch (const ComputeError&) {
+  }
+}

@@ -116,16 +116,43 @@ struct Builder {
     return bestPlane;
   }
 
-  int32_t build(std::vector<Poly>& polys, bool frontChild, uint32_t depth) {
-    out.stats.depth = std::max(out.stats.depth, depth);
-    if (depth > 10000)
+  // Without recursion (a deep tree must not overflow the call stack: the map fuzzer found one):
+  // a stack of pending sides, front popped before back, so nodes are numbered depth-first,
+  // front subtree first, exactly as the recursive build numbered them.
+  struct Task {
+    std::vector<Poly> polys;
+    int32_t parent;  // -1: the root
+    bool front;
+    uint32_t depth;
+  };
+
+  void build(std::vector<Poly> polys) {
+    std::vector<Task> tasks;
+    tasks.push_back({std::move(polys), -1, true, 0});
+    while (!tasks.empty()) {
+      Task t = std::move(tasks.back());
+      tasks.pop_back();
+      const int32_t child = side(t);
+      if (t.parent >= 0) (t.front ? out.front : out.back)[size_t(t.parent)] = child;
+      if (child < 0) continue;
+      tasks.push_back({std::move(back_), child, false, t.depth + 1});
+      tasks.push_back({std::move(front_), child, true, t.depth + 1});
+    }
+  }
+
+  // One side: a leaf, or a node whose polygons go to front_ and back_.
+  std::vector<Poly> front_, back_;
+  int32_t side(Task& t) {
+    out.stats.depth = std::max(out.stats.depth, t.depth);
+    if (t.depth > 10000)
       throw ComputeError("", "the BSP tree is deeper than 10000 levels (degenerate input?)");
+    std::vector<Poly>& polys = t.polys;
     if (std::none_of(polys.begin(), polys.end(), [](const Poly& q) { return !q.used; })) {
-      if (frontChild)
+      if (t.front)
         ++out.stats.emptyLeaves;
       else
         ++out.stats.solidLeaves;
-      return frontChild ? kEmptyLeaf : kSolidLeaf;
+      return t.front ? kEmptyLeaf : kSolidLeaf;
     }
     const uint32_t p = choose(polys);
     std::vector<Poly> F, B;
@@ -171,10 +198,8 @@ struct Builder {
       onPlane->resize(size_t(node) + 1);
       (*onPlane)[size_t(node)] = std::move(here);
     }
-    const int32_t f = build(F, true, depth + 1);
-    const int32_t b = build(B, false, depth + 1);
-    out.front[node] = f;
-    out.back[node] = b;
+    front_ = std::move(F);
+    back_ = std::move(B);
     return node;
   }
 };
@@ -280,7 +305,7 @@ std::string Closedness::describe() const {
 SolidBsp buildSolidBsp(const Level& level, const Surfaces& surfaces, const BspWeights& weights,
                        NodeFaces* onPlane) {
   const auto t0 = std::chrono::steady_clock::now();
-  Builder b{weights, {}, 0.0, {}, onPlane};
+  Builder b{weights, {}, 0.0, {}, onPlane, {}, {}};
   // Triangles may sit off their surface's fitted plane by up to the coplanarity tolerance.
   b.eps =
       std::max(2.0 * surfaces.stats.planeTolerance, eps::kBspEpsilonFloorRelative * level.size());
@@ -305,7 +330,7 @@ SolidBsp buildSolidBsp(const Level& level, const Surfaces& surfaces, const BspWe
     b.out.boundsMax.push_back(glm::dvec3(0.0));
     if (onPlane) onPlane->assign(1, {});
   } else {
-    b.build(polys, true, 0);
+    b.build(std::move(polys));
   }
   b.out.fingerprint = levelFingerprint(level, surfaces);
   b.out.stats.seconds =
