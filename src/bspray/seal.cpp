@@ -121,6 +121,67 @@ struct Flood {
   }
 };
 
+// Marks the leaves the faces of the box [lo, hi] touch (outside), with the centre of each
+// touching piece: where a leak path gets out.
+void seedBoxFaces(const SolidBsp& t, const glm::dvec3& lo, const glm::dvec3& hi, double minArea,
+                  std::vector<uint8_t>* seed, std::vector<glm::dvec3>* exitAt) {
+  const glm::dvec3 box[8] = {{lo.x, lo.y, lo.z}, {hi.x, lo.y, lo.z}, {hi.x, hi.y, lo.z},
+                             {lo.x, hi.y, lo.z}, {lo.x, lo.y, hi.z}, {hi.x, lo.y, hi.z},
+                             {hi.x, hi.y, hi.z}, {lo.x, hi.y, hi.z}};
+  const int quads[6][4] = {{0, 3, 7, 4}, {1, 2, 6, 5}, {0, 1, 5, 4},
+                           {3, 2, 6, 7}, {0, 1, 2, 3}, {4, 5, 6, 7}};
+  const glm::dvec3 outward[6] = {{-1, 0, 0}, {1, 0, 0},  {0, -1, 0},
+                                 {0, 1, 0},  {0, 0, -1}, {0, 0, 1}};
+  for (int k = 0; k < 6; ++k)
+    cells::descend(t, 0, -1, true,
+                   {box[quads[k][0]], box[quads[k][1]], box[quads[k][2]], box[quads[k][3]]},
+                   outward[k], [&](uint32_t leaf, bool, const Poly& piece) {
+                     if (leaf < seed->size() && polyArea(piece) > minArea && !(*seed)[leaf]) {
+                       (*seed)[leaf] = 1;
+                       (*exitAt)[leaf] = cells::polyCentroid(piece);
+                     }
+                   });
+}
+
+// The fewest-portal path through unsealed portals from leaf `start` (point `at`) to a seeded
+// leaf (breadth first), as qbsp's leak file: at, each portal's opening, the exit.
+LeakPath shortestLeak(const std::vector<Portal>& portals, const std::vector<uint8_t>& seed,
+                      const std::vector<glm::dvec3>& exitAt, uint32_t start, const glm::dvec3& at,
+                      const std::string& source) {
+  const size_t ids = seed.size();
+  std::vector<std::vector<std::pair<uint32_t, uint32_t>>> next(ids);  // (leaf, portal)
+  for (uint32_t k = 0; k < portals.size(); ++k)
+    if (!portals[k].sealed) {
+      next[portals[k].a].push_back({portals[k].b, k});
+      next[portals[k].b].push_back({portals[k].a, k});
+    }
+  std::vector<int64_t> via(ids, -1);  // portal that first reached a leaf
+  std::vector<uint8_t> seen(ids, 0);
+  std::deque<uint32_t> queue{start};
+  seen[start] = 1;
+  while (!queue.empty() && !seed[queue.front()]) {
+    const uint32_t l = queue.front();
+    queue.pop_front();
+    for (const auto& [m, k] : next[l])
+      if (!seen[m]) {
+        seen[m] = 1;
+        via[m] = k;
+        queue.push_back(m);
+      }
+  }
+  const uint32_t end = queue.empty() ? start : queue.front();
+  LeakPath leak{source, at, exitAt[end], {}};
+  for (uint32_t l = end; via[l] >= 0;) {
+    const Portal& p = portals[size_t(via[l])];
+    leak.path.push_back(p.centre);
+    l = p.a == l ? p.b : p.a;
+  }
+  leak.path.push_back(at);
+  std::reverse(leak.path.begin(), leak.path.end());
+  leak.path.push_back(leak.to);
+  return leak;
+}
+
 // The leaf a point is in (on a plane: front, the builder's rule).
 uint32_t leafAt(const SolidBsp& t, const glm::dvec3& p) {
   int32_t n = 0, parent = -1;
@@ -212,22 +273,7 @@ Seal sealSolidBsp(SolidBsp* tree, const NodeFaces& onPlane, const Level& level,
   // Leaves on the box's faces are outside; each keeps the point where a path gets out.
   std::vector<uint8_t> seed(ids, 0);
   std::vector<glm::dvec3> exitAt(ids, glm::dvec3(0.0));
-  const glm::dvec3 box[8] = {{lo.x, lo.y, lo.z}, {hi.x, lo.y, lo.z}, {hi.x, hi.y, lo.z},
-                             {lo.x, hi.y, lo.z}, {lo.x, lo.y, hi.z}, {hi.x, lo.y, hi.z},
-                             {hi.x, hi.y, hi.z}, {lo.x, hi.y, hi.z}};
-  const int quads[6][4] = {{0, 3, 7, 4}, {1, 2, 6, 5}, {0, 1, 5, 4},
-                           {3, 2, 6, 7}, {0, 1, 2, 3}, {4, 5, 6, 7}};
-  for (int k = 0; k < 6; ++k) {
-    const glm::dvec3 outward = -glm::dvec3(boxPlanes[k]);
-    cells::descend(t, 0, -1, true,
-                   {box[quads[k][0]], box[quads[k][1]], box[quads[k][2]], box[quads[k][3]]},
-                   outward, [&](uint32_t leaf, bool, const Poly& piece) {
-                     if (leaf < ids && polyArea(piece) > f.minArea && !seed[leaf]) {
-                       seed[leaf] = 1;
-                       exitAt[leaf] = cells::polyCentroid(piece);
-                     }
-                   });
-  }
+  seedBoxFaces(t, lo, hi, f.minArea, &seed, &exitAt);
 
   cells::UnionFind regions(ids);
   for (const Portal& p : f.portals) {
@@ -277,38 +323,7 @@ Seal sealSolidBsp(SolidBsp* tree, const NodeFaces& onPlane, const Level& level,
     const glm::dvec3 at = src.position + 2.0 * t.offset * src.normal;
     const uint32_t start = leafAt(t, at);
     if (!outside[regions.find(start)] || s.leak) continue;
-    std::vector<std::vector<std::pair<uint32_t, uint32_t>>> next(ids);  // (leaf, portal)
-    for (uint32_t k = 0; k < f.portals.size(); ++k)
-      if (!f.portals[k].sealed) {
-        next[f.portals[k].a].push_back({f.portals[k].b, k});
-        next[f.portals[k].b].push_back({f.portals[k].a, k});
-      }
-    std::vector<int64_t> via(ids, -1);  // portal that first reached a leaf
-    std::vector<uint8_t> seen(ids, 0);
-    std::deque<uint32_t> queue{start};
-    seen[start] = 1;
-    uint32_t end = start;
-    while (!queue.empty() && !seed[queue.front()]) {
-      const uint32_t l = queue.front();
-      queue.pop_front();
-      for (const auto& [m, k] : next[l])
-        if (!seen[m]) {
-          seen[m] = 1;
-          via[m] = k;
-          queue.push_back(m);
-        }
-    }
-    if (!queue.empty()) end = queue.front();
-    LeakPath leak{src.name, at, exitAt[end], {}};
-    for (uint32_t l = end; via[l] >= 0;) {
-      const Portal& p = f.portals[size_t(via[l])];
-      leak.path.push_back(p.centre);
-      l = p.a == l ? p.b : p.a;
-    }
-    leak.path.push_back(at);
-    std::reverse(leak.path.begin(), leak.path.end());
-    leak.path.push_back(leak.to);
-    s.leak = std::move(leak);
+    s.leak = shortestLeak(f.portals, seed, exitAt, start, at, src.name);
   }
   s.sealed = !s.leak && s.emptyRegions > 0;
   s.outsideLeaf.assign(ids, 0);
@@ -382,12 +397,7 @@ OutsideFill fillOutside(Level* level, const Surfaces& surfaces,
     if (!uv.empty()) uv.resize(3 * keep);
   level->triangleNode.resize(keep);
   level->triangleMaterial.resize(keep);
-  level->boundsMin = glm::dvec3(std::numeric_limits<double>::infinity());
-  level->boundsMax = -level->boundsMin;
-  for (const glm::dvec3& p : level->cornerPosition) {
-    level->boundsMin = glm::min(level->boundsMin, p);
-    level->boundsMax = glm::max(level->boundsMax, p);
-  }
+  level->updateBounds();
   return out;
 }
 

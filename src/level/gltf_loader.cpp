@@ -614,12 +614,7 @@ struct Loader {
     dropDegenerate();
     if (level.triangleNode.empty())
       fail("contains no triangles (after skipping points, lines and degenerate triangles)");
-    level.boundsMin = glm::dvec3(std::numeric_limits<double>::infinity());
-    level.boundsMax = -level.boundsMin;
-    for (const glm::dvec3& p : level.cornerPosition) {
-      level.boundsMin = glm::min(level.boundsMin, p);
-      level.boundsMax = glm::max(level.boundsMax, p);
-    }
+    level.updateBounds();
     if (!std::isfinite(level.size()))
       fail("world-space positions overflow double precision (absurd node transforms)");
     if (level.stats.skippedPointPrimitives || level.stats.skippedLinePrimitives)

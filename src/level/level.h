@@ -4,6 +4,7 @@
 #pragma once
 #include <cstdint>
 #include <glm/glm.hpp>
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -141,6 +142,15 @@ struct Level {
                                    // void are removed by the seal flood (bspray/seal.h fillOutside)
 
   size_t triangleCount() const { return triangleNode.size(); }
+  // boundsMin / boundsMax from the corners (infinite and inverted when there are none).
+  void updateBounds() {
+    boundsMin = glm::dvec3(std::numeric_limits<double>::infinity());
+    boundsMax = -boundsMin;
+    for (const glm::dvec3& p : cornerPosition) {
+      boundsMin = glm::min(boundsMin, p);
+      boundsMax = glm::max(boundsMax, p);
+    }
+  }
   double size() const { return glm::length(boundsMax - boundsMin); }  // L in numeric.h
 };
 

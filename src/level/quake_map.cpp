@@ -460,23 +460,10 @@ Textures loadTextures(const std::vector<std::string>& wads, std::vector<std::str
   return t;
 }
 
-}  // namespace
-
-std::vector<MapEntity> parseQuakeMap(const std::string& text, const std::string& path) {
-  return Parser(text, path).run();
-}
-
-Level loadQuakeMapFromMemory(const std::string& name, const std::string& text,
-                             const std::string& baseDir, const MapOptions& options) {
-  Level level;
-  level.path = name;
-  const std::vector<MapEntity> entities = parseQuakeMap(text, name);
-  const MapEntity& world = entities[0];
-  if (world.get("classname") != "worldspawn")
-    throw InputError(name, fmt::format("line {}: the first entity is '{}', not worldspawn",
-                                       world.line, world.get("classname")));
-  // Texture WADs: --wad, else the worldspawn's "wad" key (';'-separated, relative to the map's
-  // folder; absolute Quake-install paths fall back to their file name beside the map).
+// Texture WADs: --wad, else the worldspawn's "wad" key (';'-separated, relative to the map's
+// folder; absolute Quake-install paths fall back to their file name beside the map).
+std::vector<std::string> textureWads(const MapEntity& world, const std::string& baseDir,
+                                     const MapOptions& options) {
   std::vector<std::string> wads = options.wads;
   for (const std::string& w : options.wads) {  // asked for by name: missing is an error
     std::error_code ec;
@@ -503,6 +490,94 @@ Level loadQuakeMapFromMemory(const std::string& name, const std::string& text,
         candidate = std::filesystem::path(baseDir) / p.filename();
       wads.push_back(candidate.string());
     }
+  return wads;
+}
+
+// Point entities: the player start's view and the light entities.
+void readPointEntities(const std::vector<MapEntity>& entities, const std::string& name,
+                       Level* out) {
+  Level& level = *out;
+  std::vector<std::string> surfaceTemplates;
+  for (const MapEntity& ent : entities) {
+    const std::string cls = ent.get("classname");
+    const std::string* origin = ent.find("origin");
+    if (!origin) continue;
+    const glm::dvec3 o = parseVec3(*origin, name, ent.line, "origin");
+    if (cls == "info_player_start" && level.cameras.empty()) {
+      Camera c;
+      c.name = "info_player_start";
+      c.position = toLevel(o + glm::dvec3(0, 0, 22));  // Quake's eye height above the origin
+      const double yaw = parseNumber(ent.get("angle", "0"), name, ent.line, "angle") * M_PI / 180.0;
+      c.forward = toLevel({std::cos(yaw), std::sin(yaw), 0.0});
+      c.up = {0, 1, 0};
+      c.yfov = 1.2;
+      c.znear = 1.0;
+      level.cameras.push_back(c);
+    } else if (cls.rfind("light", 0) == 0 && ent.find("_surface")) {
+      // ericw-tools' surface-light template: its texture's faces emit, its own origin is
+      // nowhere in particular (often outside the map). Not a point light.
+      surfaceTemplates.push_back(ent.get("_surface"));
+    } else if (cls.rfind("light", 0) == 0) {
+      PunctualLight l;
+      l.name = fmt::format("{}@{}", cls, ent.line);
+      l.position = toLevel(o);
+      l.intensity = parseNumber(ent.get("light", "300"), name, ent.line, "light");
+      if (const std::string* c = ent.find("_color")) {
+        glm::dvec3 col = parseVec3(*c, name, ent.line, "_color");
+        if (std::max({col.x, col.y, col.z}) > 1.0) col /= 255.0;
+        l.color = col;
+      }
+      l.falloff = Falloff(
+          std::clamp(int(parseNumber(ent.get("delay", "0"), name, ent.line, "delay")), 0, 5) + 1);
+      l.wait = parseNumber(ent.get("wait", "1"), name, ent.line, "wait");
+      l.angleScale = parseNumber(ent.get("_anglescale", "0.5"), name, ent.line, "_anglescale");
+      // Spotlights (ericw-tools light.rst): a `target` entity or a `mangle` (yaw pitch roll,
+      // degrees, pitch up) gives the direction; `angle` is the cone's full angle (default 40),
+      // `_softangle` the full-intensity inner cone (default 0: a hard edge).
+      glm::dvec3 dir(0.0);
+      if (const std::string* target = ent.find("target")) {
+        for (const MapEntity& other : entities)
+          if (other.get("targetname") == *target && other.find("origin"))
+            dir = parseVec3(*other.find("origin"), name, other.line, "origin") - o;
+      } else if (const std::string* mangle = ent.find("mangle")) {
+        const glm::dvec3 m = parseVec3(*mangle, name, ent.line, "mangle") * (M_PI / 180.0);
+        dir = {std::cos(m.y) * std::cos(m.x), std::cos(m.y) * std::sin(m.x), std::sin(m.y)};
+      }
+      if (glm::length(dir) > 0.0) {
+        l.type = LightType::Spot;
+        l.direction = glm::normalize(toLevel(dir));
+        const double angle = parseNumber(ent.get("angle", "40"), name, ent.line, "angle");
+        const double soft = parseNumber(ent.get("_softangle", "0"), name, ent.line, "_softangle");
+        l.outerCone = 0.5 * std::clamp(angle, 1.0, 359.0) * M_PI / 180.0;
+        l.innerCone = soft > 0.0 ? std::min(0.5 * soft * M_PI / 180.0, l.outerCone) : l.outerCone;
+      }
+      level.lights.push_back(l);
+    }
+  }
+
+  if (!surfaceTemplates.empty())
+    level.warnings.push_back(fmt::format(
+        "{} surface-light templates (_surface: {}) are not simulated yet: those textures do not "
+        "emit",
+        surfaceTemplates.size(), fmt::join(surfaceTemplates, ", ")));
+}
+
+}  // namespace
+
+std::vector<MapEntity> parseQuakeMap(const std::string& text, const std::string& path) {
+  return Parser(text, path).run();
+}
+
+Level loadQuakeMapFromMemory(const std::string& name, const std::string& text,
+                             const std::string& baseDir, const MapOptions& options) {
+  Level level;
+  level.path = name;
+  const std::vector<MapEntity> entities = parseQuakeMap(text, name);
+  const MapEntity& world = entities[0];
+  if (world.get("classname") != "worldspawn")
+    throw InputError(name, fmt::format("line {}: the first entity is '{}', not worldspawn",
+                                       world.line, world.get("classname")));
+  const std::vector<std::string> wads = textureWads(world, baseDir, options);
   const Textures textures = loadTextures(wads, &level.warnings);
 
   std::map<std::string, MaterialId> materialOf;
@@ -603,76 +678,8 @@ Level loadQuakeMapFromMemory(const std::string& name, const std::string& text,
     level.warnings.push_back(fmt::format("{} textures are in none of the WADs ({}): grey 0.5",
                                          missing.size(), fmt::join(missing, ", ")));
 
-  // Point entities: the player start's view and the light entities.
-  std::vector<std::string> surfaceTemplates;
-  for (const MapEntity& ent : entities) {
-    const std::string cls = ent.get("classname");
-    const std::string* origin = ent.find("origin");
-    if (!origin) continue;
-    const glm::dvec3 o = parseVec3(*origin, name, ent.line, "origin");
-    if (cls == "info_player_start" && level.cameras.empty()) {
-      Camera c;
-      c.name = "info_player_start";
-      c.position = toLevel(o + glm::dvec3(0, 0, 22));  // Quake's eye height above the origin
-      const double yaw = parseNumber(ent.get("angle", "0"), name, ent.line, "angle") * M_PI / 180.0;
-      c.forward = toLevel({std::cos(yaw), std::sin(yaw), 0.0});
-      c.up = {0, 1, 0};
-      c.yfov = 1.2;
-      c.znear = 1.0;
-      level.cameras.push_back(c);
-    } else if (cls.rfind("light", 0) == 0 && ent.find("_surface")) {
-      // ericw-tools' surface-light template: its texture's faces emit, its own origin is
-      // nowhere in particular (often outside the map). Not a point light.
-      surfaceTemplates.push_back(ent.get("_surface"));
-    } else if (cls.rfind("light", 0) == 0) {
-      PunctualLight l;
-      l.name = fmt::format("{}@{}", cls, ent.line);
-      l.position = toLevel(o);
-      l.intensity = parseNumber(ent.get("light", "300"), name, ent.line, "light");
-      if (const std::string* c = ent.find("_color")) {
-        glm::dvec3 col = parseVec3(*c, name, ent.line, "_color");
-        if (std::max({col.x, col.y, col.z}) > 1.0) col /= 255.0;
-        l.color = col;
-      }
-      l.falloff = Falloff(
-          std::clamp(int(parseNumber(ent.get("delay", "0"), name, ent.line, "delay")), 0, 5) + 1);
-      l.wait = parseNumber(ent.get("wait", "1"), name, ent.line, "wait");
-      l.angleScale = parseNumber(ent.get("_anglescale", "0.5"), name, ent.line, "_anglescale");
-      // Spotlights (ericw-tools light.rst): a `target` entity or a `mangle` (yaw pitch roll,
-      // degrees, pitch up) gives the direction; `angle` is the cone's full angle (default 40),
-      // `_softangle` the full-intensity inner cone (default 0: a hard edge).
-      glm::dvec3 dir(0.0);
-      if (const std::string* target = ent.find("target")) {
-        for (const MapEntity& other : entities)
-          if (other.get("targetname") == *target && other.find("origin"))
-            dir = parseVec3(*other.find("origin"), name, other.line, "origin") - o;
-      } else if (const std::string* mangle = ent.find("mangle")) {
-        const glm::dvec3 m = parseVec3(*mangle, name, ent.line, "mangle") * (M_PI / 180.0);
-        dir = {std::cos(m.y) * std::cos(m.x), std::cos(m.y) * std::sin(m.x), std::sin(m.y)};
-      }
-      if (glm::length(dir) > 0.0) {
-        l.type = LightType::Spot;
-        l.direction = glm::normalize(toLevel(dir));
-        const double angle = parseNumber(ent.get("angle", "40"), name, ent.line, "angle");
-        const double soft = parseNumber(ent.get("_softangle", "0"), name, ent.line, "_softangle");
-        l.outerCone = 0.5 * std::clamp(angle, 1.0, 359.0) * M_PI / 180.0;
-        l.innerCone = soft > 0.0 ? std::min(0.5 * soft * M_PI / 180.0, l.outerCone) : l.outerCone;
-      }
-      level.lights.push_back(l);
-    }
-  }
-
-  if (!surfaceTemplates.empty())
-    level.warnings.push_back(fmt::format(
-        "{} surface-light templates (_surface: {}) are not simulated yet: those textures do not "
-        "emit",
-        surfaceTemplates.size(), fmt::join(surfaceTemplates, ", ")));
-  level.boundsMin = glm::dvec3(std::numeric_limits<double>::infinity());
-  level.boundsMax = -level.boundsMin;
-  for (const glm::dvec3& p : level.cornerPosition) {
-    level.boundsMin = glm::min(level.boundsMin, p);
-    level.boundsMax = glm::max(level.boundsMax, p);
-  }
+  readPointEntities(entities, name, &level);
+  level.updateBounds();
   level.positionNoise = 0.0;  // exact doubles from integer planes, snapped
   level.isQuakeMap = true;
   level.metresPerUnit = 0.0254;
