@@ -68,6 +68,7 @@ add_library(baker_core STATIC
   src/hemicube/raycast.cpp
   src/solver/solver.cpp
   src/light/punctual.cpp
+  src/light/sun.cpp
   src/light/emitter.cpp
   src/light/sources.cpp
   src/common/contour.cpp

@@ -362,3 +362,201 @@ TEST(QuakeMap, FuzzedDeepTreeDoesNotOverflowTheStack) {
   } catch (const ComputeError&) {
   }
 }
+
+// --- light as ericw-tools' `light` computes it ------------------------------------------------
+//
+// The unit mapping (docs/quake.md): a map's irradiance H is in ericw-tools' light units, the
+// value its `light` sums at a luxel. Its Q1 lightmap stores min(255, 0.5 H) (-rangescale 0.5,
+// gamma 1), its HDR lightmap H / 255. ericw's lightmaps are direct light only unless _bounce is
+// on (none of the maps below turns it on), so each check below takes baker's direct light at the
+// test's point, through the same sources and shadow rays the texels use.
+
+namespace {
+
+glm::dvec3 quakeToLevel(glm::dvec3 q) { return {q.x, q.z, -q.y}; }
+
+std::string ericwMap(const std::string& file) {
+  return std::string(std::getenv("BAKER_SHARED_DIR")) + "/data/quake-ericw/" + file;
+}
+
+// The surface of `s` whose plane holds x (level axes) with normal n, and whose triangles
+// contain it; kInvalidId when none does.
+SurfaceId surfaceAt(const Scene& s, const glm::dvec3& x, const glm::dvec3& n) {
+  for (SurfaceId sid = 0; sid < s.surfaces.surfaces.size(); ++sid) {
+    const Surface& f = s.surfaces.surfaces[sid];
+    if (glm::dot(f.normal, n) < 0.999 || std::abs(glm::dot(f.normal, x) - f.offset) > 1e-6)
+      continue;
+    const glm::dvec2 q = f.toPlane(x);
+    for (uint32_t t = f.firstTriangle; t < f.firstTriangle + f.triangleCount; ++t) {
+      glm::dvec2 p[3];
+      for (int k = 0; k < 3; ++k) p[k] = f.toPlane(s.surfaces.corner(s.level, t, k));
+      auto side = [&](int a, int b) {
+        const glm::dvec2 e = p[b] - p[a], d = q - p[a];
+        return e.x * d.y - e.y * d.x;
+      };
+      if (side(0, 1) >= -1e-9 && side(1, 2) >= -1e-9 && side(2, 0) >= -1e-9) return sid;
+    }
+  }
+  return kInvalidId;
+}
+
+// Direct light at a point of a map (Quake coordinates and normal) with the bake's own plan,
+// occluder and sources; lights with a light style are left out when `staticOnly` (ericw's
+// style-0 lightmap). Also gives the emission of the surface there.
+glm::dvec3 directLightAt(const std::string& path, glm::dvec3 point, glm::dvec3 normal,
+                         bool staticOnly, glm::dvec3* emission = nullptr) {
+  Scene s = prepareScene(path, PatchSettings{});
+  if (staticOnly)
+    std::erase_if(s.level.lights, [](const PunctualLight& l) { return l.style != 0; });
+  PlanOptions o;
+  o.simulateAll = true;  // every emitter lit per texel: the sources a texel sums, all of them
+  BakePlan plan = makePlan(s, o);
+  const std::unique_ptr<Occluder> occ = makeOccluder(&plan, &s, o);
+  const glm::dvec3 x = quakeToLevel(point), n = quakeToLevel(normal);
+  const SurfaceId sid = surfaceAt(s, x, n);
+  EXPECT_NE(sid, kInvalidId) << "no surface at the test point";
+  if (sid == kInvalidId) return glm::dvec3(NAN);
+  if (emission) *emission = s.level.materials[s.surfaces.surfaces[sid].material].emission;
+  const LightSources lights = makeLightSources(s.level, s.surfaces, s.patches, plan.split,
+                                               SourceRegions{}, o.emitterPoints);
+  Receiver receiver;
+  selectForSurface(lights, sid, &receiver);
+  ShadowRays rays{*occ, 2.0 * s.level.size() + 1.0};
+  LightScratch scratch;
+  glm::dvec3 H(0.0);
+  addDirectIrradiance(lights, receiver, x, n, rays, scratch, &H);
+  return H;
+}
+
+// ericw's Q1 luxel byte for a light value (rangescale 0.5, brightest channel clamped to 255 with
+// the hue kept, rounded).
+glm::ivec3 ericwLuxel(glm::dvec3 v) {
+  v *= 0.5;
+  const double top = std::max({v.x, v.y, v.z});
+  if (top > 255.0) v *= 255.0 / top;
+  return glm::ivec3(glm::round(v));
+}
+
+}  // namespace
+
+// ericw-tools test_ltface.cc "lightBlack": q1_light_black.map's only light is a spotlight (light
+// 1000, angle 30) aimed away from the wall at x = 1056; the luxel at (1056, 1300, 972) facing -x
+// is black. Exact: the point is outside the cone.
+TEST(EricwLuxels, LightBlackSpotlightLeavesTheWallBlack) {
+  const glm::dvec3 H =
+      directLightAt(ericwMap("q1_light_black.map"), {1056, 1300, 972}, {-1, 0, 0}, true);
+  EXPECT_EQ(ericwLuxel(H), glm::ivec3(0));
+  EXPECT_EQ(H, glm::dvec3(0.0));
+}
+
+// ericw-tools test_ltface.cc "hdr": q1_hdrtest.map, the floor at (0, 0, 48): black in the 8-bit
+// lightmap, (0.00215912, 0.0018692, 0.00126648) in the HDR one (the style-5 light is in another
+// lightmap). Tolerance 1%: ericw checks its E5BGR9 output to 1e-5 absolute; those values are
+// whole multiples of that format's step here (2^-17 = 7.63e-6, 0.35% of red), and its luxel is
+// the nearest sample of its own 16-unit grid, not our exact point. Our value at the point is
+// 0.57% above theirs in every channel alike (an inverse-square light 412 units away, an 8-unit
+// height difference: a few tenths of a unit of sample position or one quantisation step).
+TEST(EricwLuxels, HdrTestFloorMatchesTheHdrLightmap) {
+  const glm::dvec3 H = directLightAt(ericwMap("q1_hdrtest.map"), {0, 0, 48}, {0, 0, 1}, true);
+  const glm::dvec3 expected(0.00215912, 0.0018692, 0.00126648);
+  for (int c = 0; c < 3; ++c)
+    EXPECT_NEAR(H[c] / 255.0, expected[c], 0.01 * expected[c]) << c << ": " << H[c] / 255.0;
+  EXPECT_EQ(ericwLuxel(H), glm::ivec3(0));
+}
+
+// ericw-tools test_ltface.cc "surface lights minlight": the faces of q1_surflight_minlight.map's
+// surface light (texture "light", light 100, _color 255 127.5 0) read 50-75, 25-35, 0: a
+// surface light's own face is lit to its light value (its "minlight"), halved by rangescale.
+// Ours: the face's exitance (100, 50, 0) plus the direct light arriving there. The second half
+// of that test (the same on a liquid face) is not reproduced: liquids are not baked here.
+TEST(EricwLuxels, SurfaceLightFaceIsLitToItsValue) {
+  glm::dvec3 E(0.0);
+  const glm::dvec3 H = directLightAt(ericwMap("q1_surflight_minlight.map"), {-3264, -1664, -560},
+                                     {-1, 0, 0}, true, &E);
+  EXPECT_EQ(E, glm::dvec3(100, 50, 0));
+  const glm::ivec3 v = ericwLuxel(E + H);
+  EXPECT_GE(v.x, 50);
+  EXPECT_LE(v.x, 75);
+  EXPECT_GE(v.y, 25);
+  EXPECT_LE(v.y, 35);
+  EXPECT_EQ(v.z, 0);
+}
+
+namespace {
+
+// The hollow room of hollowRoom() with its ceiling (z 128..144) split: `sky` over x 96..160,
+// y 64..128 (a 64 x 64 skylight), wall elsewhere; worldspawn keys added.
+std::string skylightRoom(const std::string& worldKeys, const std::string& sky = "sky1") {
+  const std::string b = box({-16, -16, -16}, {272, 208, 0}) + box({-16, -16, 0}, {0, 208, 128}) +
+                        box({256, -16, 0}, {272, 208, 128}) + box({0, 192, 0}, {256, 208, 128}) +
+                        box({0, -16, 0}, {256, 0, 128}) + box({-16, -16, 128}, {96, 208, 144}) +
+                        box({160, -16, 128}, {272, 208, 144}) +
+                        box({96, -16, 128}, {160, 64, 144}) + box({96, 128, 128}, {160, 208, 144}) +
+                        box({96, 64, 128}, {160, 128, 144}, sky);
+  return "{\n\"classname\" \"worldspawn\"\n" + worldKeys + b + "}\n";
+}
+
+}  // namespace
+
+// A sun enters only through sky (ericw-tools light.rst, _sunlight): straight down (the default
+// _sun_mangle), the floor under the skylight gets _sunlight times the angle factor, 1 at normal
+// incidence; under the opaque ceiling nothing. Tilted 45 degrees toward +x, the lit patch moves
+// 128 units (the room's height) toward +x and the value is 200 (0.5 + 0.5 cos 45). Exact: the
+// points are 16+ units from any shadow edge.
+TEST(QuakeSun, SunlightEntersThroughSkyFacesOnly) {
+  const std::string dir = tempDir();
+  std::ofstream(dir + "/down.map") << skylightRoom("\"_sunlight\" \"200\"\n");
+  std::ofstream(dir + "/tilted.map")
+      << skylightRoom("\"_sunlight\" \"200\"\n\"_sun_mangle\" \"0 -45 0\"\n");
+  const glm::dvec3 up(0, 0, 1);
+  EXPECT_NEAR(directLightAt(dir + "/down.map", {128, 96, 0}, up, false).x, 200.0, 1e-9);
+  EXPECT_EQ(directLightAt(dir + "/down.map", {32, 32, 0}, up, false).x, 0.0);
+  EXPECT_EQ(directLightAt(dir + "/down.map", {240, 96, 0}, up, false).x, 0.0);
+  const double tilted = 200.0 * (0.5 + 0.5 * std::cos(M_PI / 4));
+  EXPECT_NEAR(directLightAt(dir + "/tilted.map", {240, 96, 0}, up, false).x, tilted, 1e-9);
+  EXPECT_EQ(directLightAt(dir + "/tilted.map", {128, 96, 0}, up, false).x, 0.0);
+  // The same sun with the skylight made an ordinary wall: no way in, and the plan says so.
+  std::ofstream(dir + "/nosky.map") << skylightRoom("\"_sunlight\" \"200\"\n", "wall");
+  Scene s = prepareScene(dir + "/nosky.map", PatchSettings{});
+  const BakePlan plan = makePlan(s, PlanOptions{});
+  bool said = false;
+  for (const auto& k : plan.skipped) said = said || k.name == "sun";
+  EXPECT_TRUE(said);
+  EXPECT_EQ(directLightAt(dir + "/nosky.map", {128, 96, 0}, up, false).x, 0.0);
+}
+
+// The dome (_sunlight2) as sky faces emitting: under the 64 x 64 skylight 128 units up, the
+// floor's centre receives _sunlight2 times the form factor from a point to that square (Howell
+// B-3, four corner rectangles of 32 x 32 at height 128), exactly as a uniform sky seen through
+// the opening would give. Tolerance 1e-9 relative: the per-texel emitter light is Lambert's
+// contour integral, exact for an unoccluded polygon. A vertical sky face takes the dome's
+// average: (_sunlight2 + _sunlight3) / 2.
+TEST(QuakeSun, DomeLightIsTheSkyFacesEmitting) {
+  const std::string dir = tempDir();
+  std::ofstream(dir + "/dome.map")
+      << skylightRoom("\"_sunlight2\" \"100\"\n\"_sunlight3\" \"20\"\n");
+  const double F = 4.0 * ffPointToCornerRectangle(32, 32, 128);
+  const glm::dvec3 H = directLightAt(dir + "/dome.map", {128, 96, 0}, {0, 0, 1}, false);
+  EXPECT_NEAR(H.x, 100.0 * F, 1e-9 * 100.0 * F);
+  Scene s = prepareScene(dir + "/dome.map", PatchSettings{});
+  size_t skyPatches = 0;
+  for (PatchId p = 0; p < s.patches.size(); ++p) {
+    if (!s.patches.sky[p]) continue;
+    ++skyPatches;
+    // Only the face looking down is left; a patch's emission is an area average (rounding).
+    EXPECT_NEAR(s.patches.emission[p].x, 100.0, 1e-12);
+  }
+  EXPECT_GT(skyPatches, 0u);
+  const Level cube = load(
+      "{\n\"classname\" \"worldspawn\"\n\"_sunlight2\" \"100\"\n"
+      "\"_sunlight3\" \"20\"\n" +
+      box({0, 0, 0}, {64, 64, 64}, "sky4") + "}\n");
+  ASSERT_EQ(cube.materials.size(), 6u);  // one per face direction
+  std::vector<double> e;
+  for (const Material& m : cube.materials) {
+    EXPECT_TRUE(m.sky);
+    e.push_back(m.emission.x);
+  }
+  std::sort(e.begin(), e.end());  // looking up (the top), sideways (4), down (the bottom)
+  EXPECT_EQ(e, (std::vector<double>{20, 60, 60, 60, 60, 100}));
+}

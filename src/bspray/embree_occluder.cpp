@@ -19,6 +19,27 @@ struct EmbreeOccluder::Impl {
   RTCScene scene = nullptr;
   glm::dvec3 centre{0.0};
   std::vector<glm::dvec3> triangleNormal;  // per Embree primitive: its patch's front normal
+  std::vector<PatchId> trianglePatch;      // per Embree primitive: its patch
+  // The closest surface along the ray from a (moved on by the offset) in unit direction d:
+  // its Embree primitive, or RTC_INVALID_GEOMETRY_ID when the ray leaves the level.
+  unsigned closest(const glm::dvec3& a, const glm::dvec3& d, float tnear) const {
+    RTCIntersectContext ctx;
+    rtcInitIntersectContext(&ctx);
+    RTCRayHit rh{};
+    const glm::dvec3 o = a - centre;
+    rh.ray.org_x = float(o.x);
+    rh.ray.org_y = float(o.y);
+    rh.ray.org_z = float(o.z);
+    rh.ray.dir_x = float(d.x);
+    rh.ray.dir_y = float(d.y);
+    rh.ray.dir_z = float(d.z);
+    rh.ray.tnear = tnear;
+    rh.ray.tfar = std::numeric_limits<float>::infinity();
+    rh.ray.mask = ~0u;
+    rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
+    rtcIntersect1(scene, &ctx, &rh);
+    return rh.hit.geomID == RTC_INVALID_GEOMETRY_ID ? RTC_INVALID_GEOMETRY_ID : rh.hit.primID;
+  }
   ~Impl() {
     if (scene) rtcReleaseScene(scene);
     if (device) rtcReleaseDevice(device);
@@ -62,6 +83,7 @@ EmbreeOccluder::EmbreeOccluder(const Patches& patches, double L)
     for (uint32_t v = patches.vertexOffsets[q] + 1; v + 1 < patches.vertexOffsets[q + 1];
          ++v, ++t) {
       impl_->triangleNormal.push_back(patches.normal[pieceOwner[q]]);
+      impl_->trianglePatch.push_back(pieceOwner[q]);
       ib[3 * t] = patches.vertexOffsets[q];
       ib[3 * t + 1] = v;
       ib[3 * t + 2] = v + 1;
@@ -150,27 +172,17 @@ bool EmbreeOccluder::enclosed(const glm::dvec3& p, const glm::dvec3& n) const {
   const glm::dvec3 b = glm::cross(n, t);
   const double c = 0.5, sn = 0.8660254037844386;  // cos and sin of 60 degrees
   const glm::dvec3 dirs[5] = {n, c * n + sn * t, c * n - sn * t, c * n + sn * b, c * n - sn * b};
-  const glm::dvec3 o = p - impl_->centre;
   for (const glm::dvec3& d : dirs) {
-    RTCIntersectContext ctx;
-    rtcInitIntersectContext(&ctx);
-    RTCRayHit rh{};
-    rh.ray.org_x = float(o.x);
-    rh.ray.org_y = float(o.y);
-    rh.ray.org_z = float(o.z);
-    rh.ray.dir_x = float(d.x);
-    rh.ray.dir_y = float(d.y);
-    rh.ray.dir_z = float(d.z);
-    rh.ray.tnear = float(offset_);
-    rh.ray.tfar = std::numeric_limits<float>::infinity();
-    rh.ray.mask = ~0u;
-    rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
-    rtcIntersect1(impl_->scene, &ctx, &rh);
-    if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) return false;  // escapes: open space
-    if (glm::dot(d, impl_->triangleNormal[rh.hit.primID]) <= 0.0)
-      return false;  // a front face: open space
+    const unsigned prim = impl_->closest(p, d, float(offset_));
+    if (prim == RTC_INVALID_GEOMETRY_ID) return false;                  // escapes: open space
+    if (glm::dot(d, impl_->triangleNormal[prim]) <= 0.0) return false;  // a front face: open
   }
   return true;
+}
+
+PatchId EmbreeOccluder::firstHit(const glm::dvec3& a, const glm::dvec3& dir) const {
+  const unsigned prim = impl_->closest(a, dir, float(offset_));
+  return prim == RTC_INVALID_GEOMETRY_ID ? kInvalidId : impl_->trianglePatch[prim];
 }
 
 }  // namespace baker

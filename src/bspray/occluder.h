@@ -97,6 +97,9 @@ class EmbreeOccluder final : public Occluder {
   bool enclosed(const glm::dvec3& p, const glm::dvec3& n) const override;
   const char* name() const override { return "embree"; }
   double offset() const { return offset_; }
+  // The patch the ray from a (unit direction dir) meets first, beyond the offset; kInvalidId
+  // when it leaves the level (a sun's test for sky, light/sun.cpp).
+  PatchId firstHit(const glm::dvec3& a, const glm::dvec3& dir) const;
 
  private:
   struct Impl;

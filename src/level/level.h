@@ -45,6 +45,7 @@ struct Material {
   glm::dvec3 emission{0.0};  // emissiveFactor * emissiveStrength: exitance E
   TextureRef emissionTexture;
   bool doubleSided = false;
+  bool sky = false;  // a Quake sky texture: a sun's light enters the level only through it
 };
 
 enum class LightType : uint8_t { Point, Spot, Directional };
@@ -74,7 +75,14 @@ struct PunctualLight {
   glm::dvec3 direction{0.0, 0.0, -1.0};  // where it shines (node's -Z)
   NodeId node = kInvalidId;
   Falloff falloff = Falloff::InverseSquare;
-  double wait = 1.0, angleScale = 0.5;  // Quake falloffs only
+  double wait = 1.0, angleScale = 0.5;  // Quake falloffs (and a Quake sun's angle factor)
+  // A Quake sun (worldspawn _sunlight, or a light with _sun 1): directional, no falloff, the
+  // angle factor above, and it lights a point only where the first surface toward it is sky.
+  bool throughSky = false;
+  // A Quake light's `style` (0: static; 1-63 animated or switchable). Baked at its nominal
+  // brightness like any light; ericw-tools keeps styles apart in their own lightmaps, so a
+  // comparison with its style-0 lightmap leaves these out.
+  int style = 0;
 };
 
 struct Camera {

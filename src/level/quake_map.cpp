@@ -493,73 +493,209 @@ std::vector<std::string> textureWads(const MapEntity& world, const std::string& 
   return wads;
 }
 
-// Point entities: the player start's view and the light entities.
-void readPointEntities(const std::vector<MapEntity>& entities, const std::string& name,
-                       Level* out) {
+// ericw-tools' colours: "r g b", 0..255 or 0..1 (light.rst: "between 0 and 1 is also
+// accepted"), read as 0..1.
+glm::dvec3 parseColour(const std::string& s, const std::string& path, int line, const char* key) {
+  glm::dvec3 c = parseVec3(s, path, line, key);
+  if (std::max({c.x, c.y, c.z}) > 1.0) c /= 255.0;
+  return c;
+}
+
+// A `mangle` (yaw pitch roll, degrees; pitch up, roll ignored) as the direction it points in,
+// Quake axes (light.rst: "0 -90 0" is straight down).
+glm::dvec3 mangleDirection(const std::string& s, const std::string& path, int line,
+                           const char* key) {
+  const glm::dvec3 m = parseVec3(s, path, line, key) * (M_PI / 180.0);
+  return {std::cos(m.y) * std::cos(m.x), std::cos(m.y) * std::sin(m.x), std::sin(m.y)};
+}
+
+// The light a map asks for beyond its point lights: surface-light templates by texture, and the
+// sky dome (_sunlight2 from above the horizon, _sunlight3 from below), both made emission of
+// the faces by the caller.
+struct MapLighting {
+  std::vector<std::pair<std::string, glm::dvec3>> surfaceEmission;  // texture, exitance
+  glm::dvec3 domeAbove{0.0}, domeBelow{0.0};  // _sunlight2 * colour, _sunlight3 * colour
+};
+
+// A light entity's direction when it has one: toward its `target` entity, or its `mangle`.
+glm::dvec3 entityAim(const MapEntity& ent, const std::vector<MapEntity>& entities,
+                     const glm::dvec3& o, const std::string& name) {
+  if (const std::string* target = ent.find("target")) {
+    for (const MapEntity& other : entities)
+      if (other.get("targetname") == *target && other.find("origin"))
+        return parseVec3(*other.find("origin"), name, other.line, "origin") - o;
+  } else if (const std::string* mangle = ent.find("mangle")) {
+    return mangleDirection(*mangle, name, ent.line, "mangle");
+  }
+  return glm::dvec3(0.0);
+}
+
+// A point or spot light entity as ericw-tools' light reads it (light.rst, "Light Entity Keys").
+PunctualLight pointLight(const MapEntity& ent, const std::vector<MapEntity>& entities,
+                         const glm::dvec3& o, const std::string& name) {
+  PunctualLight l;
+  l.name = fmt::format("{}@{}", ent.get("classname"), ent.line);
+  l.position = toLevel(o);
+  l.intensity = parseNumber(ent.get("light", "300"), name, ent.line, "light");
+  if (const std::string* c = ent.find("_color"))
+    l.color = parseColour(*c, name, ent.line, "_color");
+  l.falloff = Falloff(
+      std::clamp(int(parseNumber(ent.get("delay", "0"), name, ent.line, "delay")), 0, 5) + 1);
+  l.wait = parseNumber(ent.get("wait", "1"), name, ent.line, "wait");
+  l.angleScale = parseNumber(ent.get("_anglescale", "0.5"), name, ent.line, "_anglescale");
+  l.style = int(parseNumber(ent.get("style", "0"), name, ent.line, "style"));
+  // Spotlights: `angle` is the cone's full angle (default 40), `_softangle` the full-intensity
+  // inner cone (default 0: a hard edge).
+  const glm::dvec3 dir = entityAim(ent, entities, o, name);
+  if (glm::length(dir) > 0.0) {
+    l.type = LightType::Spot;
+    l.direction = glm::normalize(toLevel(dir));
+    const double angle = parseNumber(ent.get("angle", "40"), name, ent.line, "angle");
+    const double soft = parseNumber(ent.get("_softangle", "0"), name, ent.line, "_softangle");
+    l.outerCone = 0.5 * std::clamp(angle, 1.0, 359.0) * M_PI / 180.0;
+    l.innerCone = soft > 0.0 ? std::min(0.5 * soft * M_PI / 180.0, l.outerCone) : l.outerCone;
+  }
+  return l;
+}
+
+// A sun (light.rst: worldspawn _sunlight, _sun_mangle, _sunlight_color, _anglescale; or a light
+// entity with _sun 1, its light, mangle or target and _color): directional, through sky only.
+PunctualLight sunLight(double value, const glm::dvec3& colour, const glm::dvec3& shinesToward,
+                       double angleScale, std::string lightName) {
+  PunctualLight l;
+  l.name = std::move(lightName);
+  l.type = LightType::Directional;
+  l.intensity = value;
+  l.color = colour;
+  l.direction = glm::normalize(toLevel(shinesToward));
+  l.angleScale = angleScale;
+  l.falloff = Falloff::QuakeInfinite;
+  l.throughSky = true;
+  return l;
+}
+
+// Worldspawn's sun and dome keys.
+void readWorldspawnSky(const MapEntity& w, const std::string& name, Level* level,
+                       MapLighting* out) {
+  auto number = [&](const char* key, const char* otherwise) {
+    return parseNumber(w.get(key, otherwise), name, w.line, key);
+  };
+  auto colour = [&](const char* key, const char* alias) {
+    const std::string* c = w.find(key);
+    if (!c && alias) c = w.find(alias);
+    return c ? parseColour(*c, name, w.line, key) : glm::dvec3(1.0);
+  };
+  const double angleScale = w.find("_anglesense") && !w.find("_anglescale")
+                                ? number("_anglesense", "0.5")
+                                : number("_anglescale", "0.5");
+  if (const double sun = number("_sunlight", "0"); sun != 0.0) {
+    const std::string* m = w.find("_sun_mangle");
+    if (!m) m = w.find("_sunlight_mangle");
+    const glm::dvec3 dir =
+        m ? mangleDirection(*m, name, w.line, "_sun_mangle") : glm::dvec3(0, 0, -1);
+    level->lights.push_back(
+        sunLight(sun, colour("_sunlight_color", nullptr), dir, angleScale, "sun (worldspawn)"));
+    if (number("_sunlight_penumbra", "0") > 0.0)
+      level->warnings.push_back(
+          "_sunlight_penumbra is not simulated: the sun is a hard-edged directional light");
+  }
+  out->domeAbove = number("_sunlight2", "0") * colour("_sunlight_color2", "_sunlight2_color");
+  out->domeBelow = number("_sunlight3", "0") * colour("_sunlight_color3", "_sunlight3_color");
+}
+
+// Point entities: the player start's view, the light entities, the surface-light templates.
+MapLighting readPointEntities(const std::vector<MapEntity>& entities, const std::string& name,
+                              Level* out) {
   Level& level = *out;
-  std::vector<std::string> surfaceTemplates;
+  MapLighting lighting;
+  readWorldspawnSky(entities[0], name, out, &lighting);
   for (const MapEntity& ent : entities) {
     const std::string cls = ent.get("classname");
     const std::string* origin = ent.find("origin");
-    if (!origin) continue;
+    if (!origin || cls.rfind("light", 0) != 0) {
+      if (origin && cls == "info_player_start" && level.cameras.empty()) {
+        const glm::dvec3 o = parseVec3(*origin, name, ent.line, "origin");
+        Camera c;
+        c.name = "info_player_start";
+        c.position = toLevel(o + glm::dvec3(0, 0, 22));  // Quake's eye height above the origin
+        const double yaw =
+            parseNumber(ent.get("angle", "0"), name, ent.line, "angle") * M_PI / 180.0;
+        c.forward = toLevel({std::cos(yaw), std::sin(yaw), 0.0});
+        c.up = {0, 1, 0};
+        c.yfov = 1.2;
+        c.znear = 1.0;
+        level.cameras.push_back(c);
+      }
+      continue;
+    }
     const glm::dvec3 o = parseVec3(*origin, name, ent.line, "origin");
-    if (cls == "info_player_start" && level.cameras.empty()) {
-      Camera c;
-      c.name = "info_player_start";
-      c.position = toLevel(o + glm::dvec3(0, 0, 22));  // Quake's eye height above the origin
-      const double yaw = parseNumber(ent.get("angle", "0"), name, ent.line, "angle") * M_PI / 180.0;
-      c.forward = toLevel({std::cos(yaw), std::sin(yaw), 0.0});
-      c.up = {0, 1, 0};
-      c.yfov = 1.2;
-      c.znear = 1.0;
-      level.cameras.push_back(c);
-    } else if (cls.rfind("light", 0) == 0 && ent.find("_surface")) {
-      // ericw-tools' surface-light template: its texture's faces emit, its own origin is
-      // nowhere in particular (often outside the map). Not a point light.
-      surfaceTemplates.push_back(ent.get("_surface"));
-    } else if (cls.rfind("light", 0) == 0) {
-      PunctualLight l;
-      l.name = fmt::format("{}@{}", cls, ent.line);
-      l.position = toLevel(o);
-      l.intensity = parseNumber(ent.get("light", "300"), name, ent.line, "light");
-      if (const std::string* c = ent.find("_color")) {
-        glm::dvec3 col = parseVec3(*c, name, ent.line, "_color");
-        if (std::max({col.x, col.y, col.z}) > 1.0) col /= 255.0;
-        l.color = col;
-      }
-      l.falloff = Falloff(
-          std::clamp(int(parseNumber(ent.get("delay", "0"), name, ent.line, "delay")), 0, 5) + 1);
-      l.wait = parseNumber(ent.get("wait", "1"), name, ent.line, "wait");
-      l.angleScale = parseNumber(ent.get("_anglescale", "0.5"), name, ent.line, "_anglescale");
-      // Spotlights (ericw-tools light.rst): a `target` entity or a `mangle` (yaw pitch roll,
-      // degrees, pitch up) gives the direction; `angle` is the cone's full angle (default 40),
-      // `_softangle` the full-intensity inner cone (default 0: a hard edge).
-      glm::dvec3 dir(0.0);
-      if (const std::string* target = ent.find("target")) {
-        for (const MapEntity& other : entities)
-          if (other.get("targetname") == *target && other.find("origin"))
-            dir = parseVec3(*other.find("origin"), name, other.line, "origin") - o;
-      } else if (const std::string* mangle = ent.find("mangle")) {
-        const glm::dvec3 m = parseVec3(*mangle, name, ent.line, "mangle") * (M_PI / 180.0);
-        dir = {std::cos(m.y) * std::cos(m.x), std::cos(m.y) * std::sin(m.x), std::sin(m.y)};
-      }
-      if (glm::length(dir) > 0.0) {
-        l.type = LightType::Spot;
-        l.direction = glm::normalize(toLevel(dir));
-        const double angle = parseNumber(ent.get("angle", "40"), name, ent.line, "angle");
-        const double soft = parseNumber(ent.get("_softangle", "0"), name, ent.line, "_softangle");
-        l.outerCone = 0.5 * std::clamp(angle, 1.0, 359.0) * M_PI / 180.0;
-        l.innerCone = soft > 0.0 ? std::min(0.5 * soft * M_PI / 180.0, l.outerCone) : l.outerCone;
-      }
-      level.lights.push_back(l);
+    const double value = parseNumber(ent.get("light", "300"), name, ent.line, "light");
+    const glm::dvec3 colour = ent.find("_color")
+                                  ? parseColour(ent.get("_color"), name, ent.line, "_color")
+                                  : glm::dvec3(1.0);
+    if (ent.get("_nostaticlight") == "1") continue;
+    if (const std::string* tex = ent.find("_surface")) {
+      // ericw-tools' surface-light template: the faces of its texture emit. Its own origin is
+      // nowhere in particular (often outside the map); it is not a point light.
+      std::string t = *tex;
+      std::transform(t.begin(), t.end(), t.begin(),
+                     [](unsigned char ch) { return std::tolower(ch); });
+      lighting.surfaceEmission.push_back({t, value * colour});
+    } else if (ent.get("_sun") == "1") {
+      glm::dvec3 dir = entityAim(ent, entities, o, name);
+      if (!(glm::length(dir) > 0.0)) dir = {0, 0, -1};
+      level.lights.push_back(
+          sunLight(value, colour, dir,
+                   parseNumber(ent.get("_anglescale", "0.5"), name, ent.line, "_anglescale"),
+                   fmt::format("sun {}@{}", cls, ent.line)));
+    } else if (ent.get("_sunlight2") == "1") {
+      lighting.domeAbove = value * colour;
+    } else if (ent.get("_sunlight3") == "1") {
+      lighting.domeBelow = value * colour;
+    } else {
+      level.lights.push_back(pointLight(ent, entities, o, name));
     }
   }
+  return lighting;
+}
 
-  if (!surfaceTemplates.empty())
-    level.warnings.push_back(fmt::format(
-        "{} surface-light templates (_surface: {}) are not simulated yet: those textures do not "
-        "emit",
-        surfaceTemplates.size(), fmt::join(surfaceTemplates, ", ")));
+// Emission of the faces the map makes emit, in its light units as exitance:
+// - a surface-light template's texture: exitance light * _color, so that a point just in front
+//   of a large emitting face receives irradiance equal to the template's `light` (ericw-tools
+//   scatters copies of the template over the faces instead; an area emitter is what those copies
+//   approximate, and the radiosity solve bounces it like any emitter);
+// - sky faces under a dome (_sunlight2 above the horizon, _sunlight3 below): a uniform sky seen
+//   through a window gives exactly the light of the window emitting that radiance (radiance is
+//   constant along rays), so a sky face of inward normal n emits what comes from its part of the
+//   sky: of a Lambertian emitter's flux, the share travelling downward (coming from above the
+//   horizon) is (1 - n.y) / 2, the rest (1 + n.y) / 2 (y up). A point under a large sky ceiling
+//   then receives _sunlight2.
+void applySkyAndSurfaceLights(const MapLighting& lighting, const std::vector<glm::dvec3>& skyNormal,
+                              Level* level) {
+  std::vector<std::string> liquid, absent;
+  for (const auto& [tex, e] : lighting.surfaceEmission) {
+    bool found = false;
+    for (Material& m : level->materials)
+      if (m.name == tex) {
+        m.emission += e;
+        found = true;
+      }
+    if (!found) (tex.rfind('*', 0) == 0 ? liquid : absent).push_back(tex);
+  }
+  for (size_t k = 0; k < level->materials.size(); ++k) {
+    Material& m = level->materials[k];
+    if (!m.sky) continue;
+    const double down = 0.5 * (1.0 - skyNormal[k].y);
+    m.emission += down * lighting.domeAbove + (1.0 - down) * lighting.domeBelow;
+  }
+  if (!liquid.empty())
+    level->warnings.push_back(
+        fmt::format("surface lights on liquid textures ({}) emit nothing: liquids are not baked",
+                    fmt::join(liquid, ", ")));
+  if (!absent.empty())
+    level->warnings.push_back(
+        fmt::format("surface lights name textures no visible face has ({}): they emit nothing",
+                    fmt::join(absent, ", ")));
 }
 
 }  // namespace
@@ -583,8 +719,14 @@ Level loadQuakeMapFromMemory(const std::string& name, const std::string& text,
   std::map<std::string, MaterialId> materialOf;
   std::map<std::string, NodeId> worldNodeOf;
   std::vector<std::string> missing;
-  auto material = [&](const std::string& tex) {
-    auto it = materialOf.find(tex);
+  // Sky faces get one material per plane normal: the dome's emission depends on which way a
+  // face looks (applySkyAndSurfaceLights).
+  std::vector<glm::dvec3> skyNormal;  // per material
+  auto material = [&](const std::string& tex, const glm::dvec3& normal) {
+    const bool sky = tex.rfind("sky", 0) == 0;
+    const std::string key =
+        sky ? fmt::format("{}|{},{},{}", tex, normal.x, normal.y, normal.z) : tex;
+    auto it = materialOf.find(key);
     if (it != materialOf.end()) return it->second;
     Material m;
     m.name = tex;
@@ -595,9 +737,13 @@ Level loadQuakeMapFromMemory(const std::string& name, const std::string& text,
       m.reflectance = glm::dvec3(0.5);
       if (!wads.empty()) missing.push_back(tex);
     }
-    if (tex.rfind("sky", 0) == 0) m.reflectance = glm::dvec3(0.0);  // sky absorbs: light leaves
+    if (sky) {  // sky absorbs: light leaves the level there
+      m.reflectance = glm::dvec3(0.0);
+      m.sky = true;
+    }
     level.materials.push_back(m);
-    return materialOf[tex] = MaterialId(level.materials.size() - 1);
+    skyNormal.push_back(sky ? normal : glm::dvec3(0.0));
+    return materialOf[key] = MaterialId(level.materials.size() - 1);
   };
   auto node = [&](const std::string& nodeName) {
     level.nodes.push_back({nodeName, uint32_t(level.nodes.size()), glm::dmat4(1.0)});
@@ -647,7 +793,7 @@ Level loadQuakeMapFromMemory(const std::string& name, const std::string& text,
     const size_t e = brushEntity[b];
     for (const BrushFace& f : brushes[b].faces) {
       if (f.winding.empty() || nonVisualTexture(f.texture)) continue;
-      const MaterialId m = material(f.texture);
+      const MaterialId m = material(f.texture, toLevel(f.plane.n));
       NodeId n = 0;
       if (e == 0) {
         auto it = worldNodeOf.find(f.texture);
@@ -678,7 +824,7 @@ Level loadQuakeMapFromMemory(const std::string& name, const std::string& text,
     level.warnings.push_back(fmt::format("{} textures are in none of the WADs ({}): grey 0.5",
                                          missing.size(), fmt::join(missing, ", ")));
 
-  readPointEntities(entities, name, &level);
+  applySkyAndSurfaceLights(readPointEntities(entities, name, &level), skyNormal, &level);
   level.updateBounds();
   level.positionNoise = 0.0;  // exact doubles from integer planes, snapped
   level.isQuakeMap = true;

@@ -45,6 +45,7 @@ struct LevelLights {
   size_t count = 0;
   std::string effect;  // "punctual lights (3)"; empty when there are none
   bool grey = true;
+  std::string sunSkipped;  // why a map's sun does no work (no sky faces), or empty
 };
 LevelLights describeLevelLights(const Level& level);
 

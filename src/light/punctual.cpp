@@ -124,10 +124,16 @@ std::vector<LightPoint> lightPoints(const Level& level) {
 
 LevelLights describeLevelLights(const Level& level) {
   LevelLights d;
-  d.count = level.lights.size();
-  size_t culled = 0;
+  size_t culled = 0, suns = 0;
   double longest = 0.0;
+  const bool sky = std::any_of(level.materials.begin(), level.materials.end(),
+                               [](const Material& m) { return m.sky; });
   for (const PunctualLight& l : level.lights) {
+    if (l.throughSky) {
+      ++suns;
+      if (!sky) continue;
+    }
+    ++d.count;
     d.grey = d.grey && l.color.x == l.color.y && l.color.y == l.color.z;
     // Lights that end at a distance: glTF's range, a Quake light's linear falloff (light / wait).
     const double reach = l.falloff == Falloff::QuakeLinear && l.wait > 0.0 ? l.intensity / l.wait
@@ -138,19 +144,26 @@ LevelLights describeLevelLights(const Level& level) {
       longest = std::max(longest, reach);
     }
   }
-  if (d.count) d.effect = fmt::format("punctual lights ({})", d.count);
+  const size_t points = d.count - (sky ? suns : 0);
+  if (points) d.effect = fmt::format("punctual lights ({})", points);
   if (culled)
     d.effect += fmt::format(
         "; {} of them end at a distance (glTF range, Quake linear falloff: at most {:.4g} units): "
         "beyond it a point traces no ray to them",
         culled, longest);
+  if (suns && sky)
+    d.effect += fmt::format("{}sun ({}): lights a point where the first surface toward it is sky",
+                            d.effect.empty() ? "" : "; ", suns);
+  if (suns && !sky)
+    d.sunSkipped = "the map has a sun but no sky faces: no light can enter, no sun rays traced";
   return d;
 }
 
 void addPunctualSources(const Level& level, const std::shared_ptr<const SourceRegions>& regions,
                         LightSources* out) {
   for (size_t k = 0; k < level.lights.size(); ++k)
-    out->sources.push_back(std::make_unique<PunctualSource>(level.lights[k], k, regions));
+    if (!level.lights[k].throughSky)
+      out->sources.push_back(std::make_unique<PunctualSource>(level.lights[k], k, regions));
 }
 
 }  // namespace baker

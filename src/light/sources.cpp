@@ -14,13 +14,14 @@ LightSources makeLightSources(const Level& level, const Surfaces& surfaces, cons
   auto shared = std::make_shared<const SourceRegions>(std::move(regions));
   LightSources out;
   addEmitterSources(level, surfaces, patches, split, shared, emitterPoints, &out);
-  addLevelLights(level, shared, &out);
+  addLevelLights(level, patches, shared, &out);
   return out;
 }
 
-void addLevelLights(const Level& level, const std::shared_ptr<const SourceRegions>& regions,
-                    LightSources* out) {
+void addLevelLights(const Level& level, const Patches& patches,
+                    const std::shared_ptr<const SourceRegions>& regions, LightSources* out) {
   addPunctualSources(level, regions, out);
+  addSunSources(level, patches, out);
 }
 
 void selectForSurface(const LightSources& lights, SurfaceId s, Receiver* out) {
@@ -38,7 +39,7 @@ void addDirectIrradiance(const LightSources& lights, const Receiver& receiver, c
 std::vector<glm::dvec3> patchDirectIrradiance(const Level& level, const Patches& P,
                                               const Occluder& occ, int samples, unsigned threads) {
   LightSources all;
-  addLevelLights(level, std::make_shared<const SourceRegions>(), &all);
+  addLevelLights(level, P, std::make_shared<const SourceRegions>(), &all);
   std::vector<const LightSource*> direct;
   for (const auto& src : all.sources)
     if (!src->carriedByFormFactors()) direct.push_back(src.get());

@@ -19,12 +19,17 @@ void addEmitterSources(const Level& level, const Surfaces& surfaces, const Patch
                        const DirectSplit& split,
                        const std::shared_ptr<const SourceRegions>& regions, int emitterPoints,
                        LightSources* out);
-// Every light source of the level that is not a surface, in a fixed order (today: its punctual
-// lights). A new kind of source is added here.
-void addLevelLights(const Level& level, const std::shared_ptr<const SourceRegions>& regions,
-                    LightSources* out);
-// One source per KHR_lights_punctual light, in the level's order.
+// Every light source of the level that is not a surface, in a fixed order (its punctual lights,
+// then its suns). A new kind of source is added here.
+void addLevelLights(const Level& level, const Patches& patches,
+                    const std::shared_ptr<const SourceRegions>& regions, LightSources* out);
+// One source per KHR_lights_punctual light (or Quake light entity), in the level's order; suns
+// (PunctualLight::throughSky) are not among them.
 void addPunctualSources(const Level& level, const std::shared_ptr<const SourceRegions>& regions,
                         LightSources* out);
+// One source per Quake sun, in the level's order, when some patch is sky (none otherwise: no
+// light can enter).
+void addSunSources(const Level& level, const Patches& patches, LightSources* out);
+bool hasSkyPatches(const Patches& patches);
 
 }  // namespace baker

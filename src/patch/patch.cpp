@@ -390,6 +390,9 @@ Patches buildPatches(const Level& level, const Surfaces& surfaces, const PatchSe
     mergeSlivers(g, (ext.x / g.x) * (ext.y / g.y), &cells, &out);
     appendPatches(sid, s, g, cells, &out);
   }
+  out.sky.reserve(out.size());
+  for (PatchId p = 0; p < out.size(); ++p)
+    out.sky.push_back(level.materials[surfaces.surfaces[out.surface[p]].material].sky);
   return out;
 }
 
@@ -410,6 +413,7 @@ Patches subsetPatches(const Patches& from, const std::vector<uint8_t>& keep,
     to.normal.push_back(from.normal[p]);
     to.reflectance.push_back(from.reflectance[p]);
     to.emission.push_back(from.emission[p]);
+    to.sky.push_back(from.sky[p]);
     for (uint32_t q = from.pieceOffsets[p]; q < from.pieceOffsets[p + 1]; ++q) {
       to.vertices.insert(to.vertices.end(), from.vertices.begin() + from.vertexOffsets[q],
                          from.vertices.begin() + from.vertexOffsets[q + 1]);

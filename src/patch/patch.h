@@ -30,6 +30,7 @@ struct Patches {
   std::vector<double> area;
   std::vector<glm::dvec3> centroid, normal;
   std::vector<glm::dvec3> reflectance, emission;  // rho (clamped), E
+  std::vector<uint8_t> sky;                       // 1: a Quake sky face (Material::sky)
 
   // Geometry in CSR form: patch p owns pieces [pieceOffsets[p], pieceOffsets[p+1]); piece q
   // owns vertices [vertexOffsets[q], vertexOffsets[q+1]) of `vertices` (world space, convex,

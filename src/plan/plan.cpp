@@ -50,6 +50,7 @@ void planEffects(const Scene& scene, BakePlan* plan) {
   bool anyReflectance = false;
   for (const glm::dvec3& r : scene.patches.reflectance) anyReflectance = anyReflectance || emits(r);
   plan->noReflection = !anyReflectance;
+  if (!levelLights.sunSkipped.empty()) plan->skipped.push_back({"sun", levelLights.sunSkipped});
   if (emitterPatches == 0 && lights == 0) {
     plan->skipped.push_back({"lighting",
                              "nothing emits light: no emissive material and no "
