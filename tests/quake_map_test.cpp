@@ -560,3 +560,23 @@ TEST(QuakeSun, DomeLightIsTheSkyFacesEmitting) {
   std::sort(e.begin(), e.end());  // looking up (the top), sideways (4), down (the bottom)
   EXPECT_EQ(e, (std::vector<double>{20, 60, 60, 60, 60, 100}));
 }
+
+// start.map under a sky dome: its sky faces emit, and the map must stay sealed. It did not when
+// an emitting patch stood for itself by its centroid: a patch of several pieces can be L-shaped
+// (start's sky slab at Quake z 368 has one), its centroid off the patch and inside the sky brush
+// next to it, which is the void, and the flood then reported a leak from there.
+TEST(QuakeSun, IdMapUnderADomeStaysSealed) {
+  const std::string shared = std::getenv("BAKER_SHARED_DIR");
+  std::ifstream in(shared + "/data/quake-id/start.map");
+  std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  const size_t at = text.find('\n', text.find("\"worldspawn\""));
+  ASSERT_NE(at, std::string::npos);
+  text.insert(at + 1, "\"_sunlight2\" \"60\"\n");
+  const std::string dir = tempDir();
+  std::ofstream(dir + "/start_dome.map") << text;
+  Scene s = prepareScene(dir + "/start_dome.map", PatchSettings{},
+                         {shared + "/data/quake-id/gfx/start.wad"});
+  const BakePlan plan = makePlan(s, PlanOptions{});
+  EXPECT_TRUE(plan.seal.sealed()) << plan.seal.reason;
+  EXPECT_EQ(plan.shadows.method, ShadowMethod::Bsp);
+}

@@ -11,6 +11,7 @@
 #include "common/enum_names.h"
 #include "common/error.h"
 #include "common/numeric.h"
+#include "common/polygon3.h"
 
 namespace baker {
 namespace {
@@ -69,6 +70,31 @@ void planEffects(const Scene& scene, BakePlan* plan) {
         "grey (all channels equal; solved together, since channels share every form factor)");
 }
 
+// A point of patch p: its centroid when it is one convex piece; else the centroid of its largest
+// piece (a patch of several pieces can be L-shaped, its centroid off the patch and, on a brush
+// level, inside the brush next to it, which is the void).
+glm::dvec3 pointOnPatch(const Patches& P, PatchId p) {
+  if (P.pieceOffsets[p + 1] - P.pieceOffsets[p] == 1) return P.centroid[p];
+  double best = -1.0;
+  glm::dvec3 at = P.centroid[p];
+  for (uint32_t q = P.pieceOffsets[p]; q < P.pieceOffsets[p + 1]; ++q) {
+    const Polygon3 piece(P.vertices.begin() + P.vertexOffsets[q],
+                         P.vertices.begin() + P.vertexOffsets[q + 1]);
+    const double a = polygonArea(piece);
+    if (a <= best) continue;
+    best = a;
+    glm::dvec3 c(0.0);
+    double w = 0.0;
+    for (size_t k = 1; k + 1 < piece.size(); ++k) {  // area centroid of the convex fan
+      const double t = 0.5 * glm::length(glm::cross(piece[k] - piece[0], piece[k + 1] - piece[0]));
+      c += t * (piece[0] + piece[k] + piece[k + 1]) / 3.0;
+      w += t;
+    }
+    if (w > 0.0) at = c / w;
+  }
+  return at;
+}
+
 // What the outside flood starts against: every punctual light at a position and every emitting
 // patch's front.
 std::vector<SealSource> sealSources(const Scene& scene) {
@@ -78,7 +104,8 @@ std::vector<SealSource> sealSources(const Scene& scene) {
   const Patches& P = scene.patches;
   for (PatchId p = 0; p < P.size(); ++p)
     if (emits(P.emission[p]))
-      out.push_back({"emitter " + scene.level.nodes[P.node[p]].name, P.centroid[p], P.normal[p]});
+      out.push_back(
+          {"emitter " + scene.level.nodes[P.node[p]].name, pointOnPatch(P, p), P.normal[p]});
   return out;
 }
 
