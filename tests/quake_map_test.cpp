@@ -454,8 +454,8 @@ TEST(EricwLuxels, LightBlackSpotlightLeavesTheWallBlack) {
 // lightmap). Tolerance 1%: ericw checks its E5BGR9 output to 1e-5 absolute; those values are
 // whole multiples of that format's step here (2^-17 = 7.63e-6, 0.35% of red), and its luxel is
 // the nearest sample of its own 16-unit grid, not our exact point. Our value at the point is
-// 0.57% above theirs in every channel alike (an inverse-square light 412 units away, an 8-unit
-// height difference: a few tenths of a unit of sample position or one quantisation step).
+// 0.58%, 0.69%, 0.59% above theirs (an inverse-square light 412 units away, an 8-unit
+// height difference: a few tenths of a unit of sample position, or one quantisation step).
 TEST(EricwLuxels, HdrTestFloorMatchesTheHdrLightmap) {
   const glm::dvec3 H = directLightAt(ericwMap("q1_hdrtest.map"), {0, 0, 48}, {0, 0, 1}, true);
   const glm::dvec3 expected(0.00215912, 0.0018692, 0.00126648);
