@@ -89,6 +89,8 @@ add_library(baker_core STATIC
   src/app/bake.cpp
   src/app/plot.cpp
   src/app/sweep.cpp
+  src/app/reference_cmd.cpp
+  src/reference/pathtrace.cpp
   src/common/atomic_file.cpp
   src/lightmap/lightmap.cpp
   src/lightmap/layout.cpp

@@ -514,3 +514,27 @@ TEST(Cli, QualityPresetsSetDefaultsAndExplicitOptionsWin) {
   EXPECT_EQ(j["settings"]["tolerance"].get<double>(), 1e-2);  // the preset's
   EXPECT_EQ(run({"bake", cornell(), "--quality", "best", "--quiet"}).code, 2);
 }
+
+// `baker reference`: the SPEC's node keys with standard errors, reference.json written, the
+// same answer for the same seed, and bad options refused as usage errors.
+TEST(Cli, ReferenceReportsNodesWithStandardErrors) {
+  const std::string dir = tempDir();
+  CliRun r = run(
+      {"reference", cornell(), "--samples", "2000", "--seed", "3", "-o", dir, "--json", "--quiet"});
+  ASSERT_EQ(r.code, 0) << r.err;
+  const auto j = nlohmann::json::parse(r.out);
+  ASSERT_EQ(j["nodes"].size(), 8u);
+  for (const auto& n : j["nodes"]) {
+    for (const char* key : {"irradiance", "radiosity", "irradiance_stderr", "radiosity_stderr"})
+      ASSERT_EQ(n[key].size(), 3u) << key;
+    EXPECT_EQ(n["samples"], 2000);
+  }
+  EXPECT_EQ(j["reference"]["seed"], 3);
+  EXPECT_TRUE(std::filesystem::exists(dir + "/reference.json"));
+  CliRun again = run({"reference", cornell(), "--samples", "2000", "--seed", "3", "--json",
+                      "--quiet", "--threads", "1"});
+  const auto k = nlohmann::json::parse(again.out);
+  EXPECT_EQ(k["nodes"][0]["radiosity"], j["nodes"][0]["radiosity"]);
+  EXPECT_EQ(run({"reference", cornell(), "--samples", "-3"}).code, 2);
+  EXPECT_EQ(run({"reference", cornell() + ".missing"}).code, 3);
+}

@@ -13,6 +13,7 @@
 #include "app/bake.h"
 #include "app/info.h"
 #include "app/progress.h"
+#include "app/reference_cmd.h"
 #include "common/error.h"
 #include "hemicube/hemicube.h"
 #include "pipeline/pipeline.h"
@@ -62,6 +63,7 @@ struct Options {
   std::vector<std::string> vary;
   std::string quality = "production";
   double patchesPerLevel = kPatch.patchesPerLevel, texelsPerLevel = kLightmap.texelsPerLevel;
+  uint64_t referenceSamples = 0;  // 0: until 0.1% standard error per node
 };
 
 // --quality presets (docs/measurements.md, "Presets", shows the sweeps they come from). A
@@ -438,6 +440,24 @@ void applySweepValue(BakeSettings& s, const std::string& name, double v) {
   throw UsageError("--vary: '" + name + "' cannot be varied");
 }
 
+int runReferenceCmd(const Options& o, Terminal& term, std::ostream& out) {
+  ReferenceRun run;
+  run.level = o.level;
+  run.wads = o.wads;
+  run.settings.samplesPerNode = o.referenceSamples;
+  run.settings.seed = o.seed;
+  run.settings.maxReflectance = o.maxReflectance;
+  run.outDir = o.outDir;
+  const nlohmann::json report = runReference(run, term.context(o.threads));
+  term.bars.finish();
+  if (o.json)
+    out << report.dump(2) << "\n";
+  else
+    printReferenceSummary(report, out);
+  if (!o.outDir.empty() && !o.json) out << "wrote " << o.outDir << "/reference.json\n";
+  return 0;
+}
+
 int runSweepCmd(const Options& o, Terminal& term, std::ostream& out) {
   std::vector<SweepAxis> axes;
   for (const std::string& v : o.vary) axes.push_back(parseSweepAxis(v));
@@ -502,6 +522,26 @@ int runCli(int argc, char** argv, std::ostream& out, std::ostream& err) {
   sweep->add_option("-o,--output", o.outDir, "Output directory for sweep.json and sweep.svg");
   sweep->add_flag("--json", o.json, "Print the sweep report as JSON");
 
+  CLI::App* reference = app.add_subcommand(
+      "reference", "Ground truth by path tracing: per node H and B with standard errors");
+  addLevel(reference, o);
+  reference
+      ->add_option("--samples", o.referenceSamples,
+                   "Paths per node, each from its own uniform point on the node (default 0: "
+                   "until every node's B has a relative standard error of 0.1%, at most 2^24)")
+      ->check(CLI::Range(uint64_t(0), uint64_t(1) << 40));
+  reference->add_option("--seed", o.seed, "Seed of the random numbers")->capture_default_str();
+  reference->add_option("--threads", o.threads, "Worker threads (0 = all cores)")
+      ->check(CLI::Range(0, 1024));
+  reference
+      ->add_option("--max-reflectance", o.maxReflectance,
+                   "Reflectance above this is clamped, as the bake clamps it")
+      ->check(CLI::Range(0.0, 0.999999))
+      ->capture_default_str();
+  reference->add_flag("--quiet", o.quiet, "No progress output and no warnings on stderr");
+  reference->add_option("-o,--output", o.outDir, "Output directory for reference.json");
+  reference->add_flag("--json", o.json, "Print the report as JSON");
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {
@@ -521,7 +561,7 @@ int runCli(int argc, char** argv, std::ostream& out, std::ostream& err) {
   }
 
   FlagNames names;
-  for (CLI::App* cmd : {info, ff, bake, compare, sweep})
+  for (CLI::App* cmd : {info, ff, bake, compare, sweep, reference})
     for (const CLI::Option* opt : cmd->get_options())
       for (const std::string& n : opt->get_lnames()) names.flags.insert("--" + n);
   Terminal term{err, names, o.quiet, o.level};
@@ -533,6 +573,7 @@ int runCli(int argc, char** argv, std::ostream& out, std::ostream& err) {
     if (bake->parsed()) return runBakeCmd(o, term, out, true);
     if (compare->parsed()) return runBakeCmd(o, term, out, false);
     if (sweep->parsed()) return runSweepCmd(o, term, out);
+    if (reference->parsed()) return runReferenceCmd(o, term, out);
   } catch (const BakerError& e) {
     term.bars.finish();
     err << names(e.formatted()) << "\n";

@@ -8,6 +8,7 @@
 #include <limits>
 #include <vector>
 
+#include "bspray/embree_rays.h"
 #include "bspray/occluder.h"
 #include "common/error.h"
 #include "common/numeric.h"
@@ -23,21 +24,7 @@ struct EmbreeOccluder::Impl {
   // The closest surface along the ray from a (moved on by the offset) in unit direction d:
   // its Embree primitive, or RTC_INVALID_GEOMETRY_ID when the ray leaves the level.
   unsigned closest(const glm::dvec3& a, const glm::dvec3& d, float tnear) const {
-    RTCIntersectContext ctx;
-    rtcInitIntersectContext(&ctx);
-    RTCRayHit rh{};
-    const glm::dvec3 o = a - centre;
-    rh.ray.org_x = float(o.x);
-    rh.ray.org_y = float(o.y);
-    rh.ray.org_z = float(o.z);
-    rh.ray.dir_x = float(d.x);
-    rh.ray.dir_y = float(d.y);
-    rh.ray.dir_z = float(d.z);
-    rh.ray.tnear = tnear;
-    rh.ray.tfar = std::numeric_limits<float>::infinity();
-    rh.ray.mask = ~0u;
-    rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
-    rtcIntersect1(scene, &ctx, &rh);
+    const RTCRayHit rh = embreeClosest(scene, a, centre, d, tnear);
     return rh.hit.geomID == RTC_INVALID_GEOMETRY_ID ? RTC_INVALID_GEOMETRY_ID : rh.hit.primID;
   }
   ~Impl() {
@@ -100,21 +87,8 @@ EmbreeOccluder::~EmbreeOccluder() = default;
 bool EmbreeOccluder::occludedRay(const glm::dvec3& a, const glm::dvec3& dir,
                                  double maxDistance) const {
   if (maxDistance <= offset_) return false;
-  RTCIntersectContext ctx;
-  rtcInitIntersectContext(&ctx);
-  RTCRay ray{};
-  const glm::dvec3 o = a - impl_->centre;
-  ray.org_x = float(o.x);
-  ray.org_y = float(o.y);
-  ray.org_z = float(o.z);
-  ray.dir_x = float(dir.x);
-  ray.dir_y = float(dir.y);
-  ray.dir_z = float(dir.z);
-  ray.tnear = float(offset_);
-  ray.tfar = float(maxDistance - offset_);
-  ray.mask = ~0u;
-  rtcOccluded1(impl_->scene, &ctx, &ray);
-  return !(ray.tfar >= 0.0f);  // Embree sets tfar to -inf on a hit
+  return embreeOccluded(impl_->scene, a, impl_->centre, dir, float(offset_),
+                        float(maxDistance - offset_));
 }
 
 bool EmbreeOccluder::occluded(const glm::dvec3& a, const glm::dvec3& b) const {
