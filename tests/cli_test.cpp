@@ -538,3 +538,50 @@ TEST(Cli, ReferenceReportsNodesWithStandardErrors) {
   EXPECT_EQ(run({"reference", cornell(), "--samples", "-3"}).code, 2);
   EXPECT_EQ(run({"reference", cornell() + ".missing"}).code, 3);
 }
+
+// `sweep --reference pathtrace`: node errors against the path tracer, exactly what `baker
+// reference` (same paths: seed 1, the same count) and a bake give when compared by hand over the
+// non-emitting nodes; the report says which reference it used.
+TEST(Cli, SweepAgainstThePathTracer) {
+  const std::vector<std::string> common = {"--patch-size", "0.1",     "--texel-size",
+                                           "0.02",         "--quiet", "--json"};
+  std::vector<std::string> args = {"sweep",
+                                   cornell(),
+                                   "--vary",
+                                   "hemicube-res=64",
+                                   "--reference",
+                                   "pathtrace",
+                                   "--reference-samples",
+                                   "3000"};
+  args.insert(args.end(), common.begin(), common.end());
+  CliRun sw = run(args);
+  ASSERT_EQ(sw.code, 0) << sw.err;
+  const auto j = nlohmann::json::parse(sw.out);
+  EXPECT_EQ(j["sweep"]["reference_method"], "pathtrace");
+  const auto& r0 = j["sweep"]["runs"][0];
+  EXPECT_FALSE(r0["reference"].get<bool>());
+  EXPECT_TRUE(r0.contains("texel_error_p95"));
+  CliRun ref =
+      run({"reference", cornell(), "--samples", "3000", "--seed", "1", "--json", "--quiet"});
+  ASSERT_EQ(ref.code, 0) << ref.err;
+  std::vector<std::string> b = {"bake", cornell(), "--hemicube-res", "64"};
+  b.insert(b.end(), common.begin(), common.end());
+  CliRun bk = run(b);
+  ASSERT_EQ(bk.code, 0) << bk.err;
+  const auto rj = nlohmann::json::parse(ref.out), bj = nlohmann::json::parse(bk.out);
+  double worst = 0.0;
+  for (const auto& rn : rj["nodes"]) {
+    if (rn["emission"][0].get<double>() > 0.0) continue;
+    for (const auto& bn : bj["nodes"])
+      if (bn["name"] == rn["name"])
+        for (int c = 0; c < 3; ++c) {
+          const double t = rn["radiosity"][c].get<double>();
+          worst = std::max(worst, std::abs(bn["radiosity"][c].get<double>() - t) / t);
+        }
+  }
+  EXPECT_NEAR(r0["node_error_max"].get<double>(), worst, 1e-12 * worst);
+  EXPECT_EQ(
+      run({"sweep", cornell(), "--vary", "hemicube-res=64", "--reference", "exact", "--quiet"})
+          .code,
+      2);
+}

@@ -64,6 +64,7 @@ struct Options {
   std::string quality = "production";
   double patchesPerLevel = kPatch.patchesPerLevel, texelsPerLevel = kLightmap.texelsPerLevel;
   uint64_t referenceSamples = 0;  // 0: until 0.1% standard error per node
+  std::string sweepReference = "finest";
 };
 
 // --quality presets (docs/measurements.md, "Presets", shows the sweeps they come from). A
@@ -462,8 +463,11 @@ int runSweepCmd(const Options& o, Terminal& term, std::ostream& out) {
   std::vector<SweepAxis> axes;
   for (const std::string& v : o.vary) axes.push_back(parseSweepAxis(v));
   const RunContext ctx = term.context(o.threads);
+  SweepReference reference;
+  reference.pathTrace = o.sweepReference == "pathtrace";
+  reference.samples = o.referenceSamples;
   const nlohmann::json report =
-      runSweep(bakeSettings(o), axes, applySweepValue, ctx, o.quiet, term.err);
+      runSweep(bakeSettings(o), axes, applySweepValue, ctx, o.quiet, term.err, reference);
   if (o.json)
     out << report.dump(2) << "\n";
   else {
@@ -519,6 +523,15 @@ int runCli(int argc, char** argv, std::ostream& out, std::ostream& err) {
                    "texel-size, supersample, samples, "
                    "emitter-points; several make a grid")
       ->required();
+  sweep
+      ->add_option("--reference", o.sweepReference,
+                   "What errors are measured against: finest (the finest combination) or "
+                   "pathtrace (ground truth by the path tracer, as `baker reference`)")
+      ->check(CLI::IsMember({"finest", "pathtrace"}))
+      ->capture_default_str();
+  sweep->add_option("--reference-samples", o.referenceSamples,
+                    "With --reference pathtrace: paths per node and per probe (default 0: nodes "
+                    "to 0.1% standard error, 65536 per probe)");
   sweep->add_option("-o,--output", o.outDir, "Output directory for sweep.json and sweep.svg");
   sweep->add_flag("--json", o.json, "Print the sweep report as JSON");
 

@@ -15,6 +15,7 @@
 #include "common/atomic_file.h"
 #include "common/error.h"
 #include "common/numeric.h"
+#include "reference/pathtrace.h"
 
 namespace baker {
 namespace {
@@ -74,27 +75,33 @@ std::vector<Probe> makeProbes(const BakeResult& ref) {
   return probes;
 }
 
-// Node B error of one run against the reference: relative, with a floor of 1e-3 of the
-// brightest non-emitting node's B, so a node that is all but black (pandora has some at 1e-7)
-// does not turn rounding into 1e4 %. Returns (max, mean).
-std::pair<double, double> nodeError(const BakeResult& run, const BakeResult& ref) {
-  const std::vector<NodeSolution> a = nodeSolutions(run.scene, run.solution),
-                                  b = nodeSolutions(ref.scene, ref.solution);
-  std::vector<uint8_t> emitting(b.size(), 0);
-  for (PatchId p = 0; p < ref.scene.patches.size(); ++p)
-    if (ref.scene.patches.emission[p] != glm::dvec3(0.0)) emitting[ref.scene.patches.node[p]] = 1;
+// The truth a sweep measures against: node B (and which nodes count: those with area, not
+// emitting) and H at the probes (channel sums), from the finest run or the path tracer.
+struct Truth {
+  std::vector<glm::dvec3> nodeB;
+  std::vector<uint8_t> counts;  // per node: has area in the reference and does not emit
+  std::vector<double> probe;
+  std::string name;
+  double nodeStderrMax = 0.0, probeStderrMedian = 0.0;  // the path tracer's own noise
+};
+
+// Node B error of one run against the truth: relative, with a floor of 1e-3 of the brightest
+// counted node's B, so a node that is all but black (pandora has some at 1e-7) does not turn
+// rounding into 1e4 %. Returns (max, mean).
+std::pair<double, double> nodeError(const BakeResult& run, const Truth& truth) {
+  const std::vector<NodeSolution> a = nodeSolutions(run.scene, run.solution);
   double maxB = 0.0;
-  for (size_t n = 0; n < b.size(); ++n)
-    if (b[n].area > 0 && !emitting[n])
-      for (int c = 0; c < 3; ++c) maxB = std::max(maxB, b[n].radiosity[c]);
+  for (size_t n = 0; n < truth.nodeB.size(); ++n)
+    if (truth.counts[n])
+      for (int c = 0; c < 3; ++c) maxB = std::max(maxB, truth.nodeB[n][c]);
   double nodeMax = 0.0, nodeSum = 0.0;
   int count = 0;
-  for (size_t n = 0; n < a.size() && n < b.size(); ++n) {
-    if (!(a[n].area > 0) || !(b[n].area > 0)) continue;
+  for (size_t n = 0; n < a.size() && n < truth.nodeB.size(); ++n) {
+    if (!(a[n].area > 0) || !truth.counts[n]) continue;
     for (int c = 0; c < 3; ++c) {
       const double e =
-          std::abs(a[n].radiosity[c] - b[n].radiosity[c]) /
-          std::max(std::abs(b[n].radiosity[c]), kNodeErrorFloor * maxB + eps::kTinyPositive);
+          std::abs(a[n].radiosity[c] - truth.nodeB[n][c]) /
+          std::max(std::abs(truth.nodeB[n][c]), kNodeErrorFloor * maxB + eps::kTinyPositive);
       nodeMax = std::max(nodeMax, e);
       nodeSum += e;
       ++count;
@@ -103,12 +110,86 @@ std::pair<double, double> nodeError(const BakeResult& run, const BakeResult& ref
   return {nodeMax, count ? nodeSum / count : 0.0};
 }
 
+// Which nodes emit, from the patches.
+std::vector<uint8_t> emittingNodes(const BakeResult& r) {
+  std::vector<uint8_t> emitting(r.scene.level.nodes.size(), 0);
+  for (PatchId p = 0; p < r.scene.patches.size(); ++p)
+    if (r.scene.patches.emission[p] != glm::dvec3(0.0)) emitting[r.scene.patches.node[p]] = 1;
+  return emitting;
+}
+
+// The finest run as the truth.
+Truth finestTruth(const BakeResult& ref, const std::vector<Probe>& probes,
+                  const std::string& settings) {
+  Truth t;
+  t.name = "the finest combination: " + settings;
+  const std::vector<NodeSolution> b = nodeSolutions(ref.scene, ref.solution);
+  const std::vector<uint8_t> emitting = emittingNodes(ref);
+  for (size_t n = 0; n < b.size(); ++n) {
+    t.nodeB.push_back(b[n].radiosity);
+    t.counts.push_back(b[n].area > 0 && !emitting[n]);
+  }
+  for (const Probe& p : probes) {
+    const glm::dvec3 h = lookup(ref.maps, p.surface, p.q);
+    t.probe.push_back(h.x + h.y + h.z);
+  }
+  return t;
+}
+
+// The path tracer as the truth: nodes to its default 0.1% standard error (or `samples` paths
+// each), probes from `samples` paths each (65536 when 0).
+Truth pathTracedTruth(const BakeResult& ref, const std::vector<Probe>& probes,
+                      const BakeSettings& base, uint64_t samples, const RunContext& ctx) {
+  Truth t;
+  const PathTracer tracer(ref.scene.level, base.patch.maxReflectance);
+  const uint64_t seed = 1;
+  const ReferenceResult r =
+      samples ? tracer.traceNodes(samples, seed, ctx.threads, ctx.phase("reference paths"))
+              : tracer.traceNodesTo(kDefaultReferenceError, kReferencePilot, kReferenceCap, seed,
+                                    ctx.threads, ctx.phase("reference paths"));
+  const std::vector<uint8_t> emitting = emittingNodes(ref);
+  for (size_t n = 0; n < r.nodes.size(); ++n) {
+    const NodeReference& nr = r.nodes[n];
+    t.nodeB.push_back(nr.radiosity.mean);
+    t.counts.push_back(nr.samples > 0 && !emitting[n]);
+    if (t.counts.back())
+      for (int c = 0; c < 3; ++c)
+        if (nr.radiosity.mean[c] > 0.0)
+          t.nodeStderrMax =
+              std::max(t.nodeStderrMax, nr.radiosity.stderr_[c] / nr.radiosity.mean[c]);
+  }
+  std::vector<ReferencePoint> points;
+  for (const Probe& p : probes) {
+    const Surface& f = ref.scene.surfaces.surfaces[p.surface];
+    points.push_back({f.fromPlane(p.q), f.normal});
+  }
+  const std::vector<Estimate> H = tracer.tracePoints(points, samples ? samples : 65536, seed,
+                                                     ctx.threads, ctx.phase("reference probes"));
+  std::vector<double> rel;
+  for (const Estimate& e : H) {
+    const double sum = e.mean.x + e.mean.y + e.mean.z;
+    t.probe.push_back(sum);
+    const glm::dvec3& se = e.stderr_;
+    if (sum > 0.0) rel.push_back(std::sqrt(glm::dot(se, se)) / sum);  // channels independent-ish
+  }
+  if (!rel.empty()) {
+    std::nth_element(rel.begin(), rel.begin() + long(rel.size() / 2), rel.end());
+    t.probeStderrMedian = rel[rel.size() / 2];
+  }
+  t.name =
+      fmt::format("the path tracer (node B standard error at most {:.3g}%, probe H median {:.3g}%)",
+                  100.0 * t.nodeStderrMax, 100.0 * t.probeStderrMedian);
+  return t;
+}
+
 // Texels: channel sums at the probes, relative with a floor of 1e-3 of the mean (so a probe deep
 // in a shadow does not dominate by dividing by almost nothing). Probes the reference leaves unlit
 // (below that floor) are left out: they lie where nothing can see (the floor under a block), and
 // the patch interpolation puts arbitrary light there.
 void texelError(const Lightmaps& maps, const std::vector<Probe>& probes,
-                const std::vector<double>& refProbe, double probeMean, nlohmann::json* run) {
+                const std::vector<double>& refProbe, nlohmann::json* run) {
+  double probeMean = 0.0;
+  for (double v : refProbe) probeMean += v / double(refProbe.size());
   double sq = 0.0, mx = 0.0;
   size_t used = 0;
   std::vector<double> errors;
@@ -126,8 +207,9 @@ void texelError(const Lightmaps& maps, const std::vector<Probe>& probes,
   (*run)["texel_error_max"] = mx;
   // The median is what most of a lightmap shows; RMS and max are led by the few probes near
   // contact shadows, where patch-grid interpolation of the indirect light is coarsest.
-  std::nth_element(errors.begin(), errors.begin() + long(errors.size() / 2), errors.end());
+  std::sort(errors.begin(), errors.end());
   (*run)["texel_error_median"] = errors.empty() ? 0.0 : errors[errors.size() / 2];
+  (*run)["texel_error_p95"] = errors.empty() ? 0.0 : errors[(errors.size() * 95) / 100];
   (*run)["texels"] = maps.H.size();
 }
 
@@ -219,7 +301,8 @@ SweepAxis parseSweepAxis(const std::string& spec) {
 }
 
 nlohmann::json runSweep(const BakeSettings& base, const std::vector<SweepAxis>& axes,
-                        SweepApply apply, const RunContext& ctx, bool quiet, std::ostream& err) {
+                        SweepApply apply, const RunContext& ctx, bool quiet, std::ostream& err,
+                        const SweepReference& reference) {
   if (axes.empty()) throw UsageError("sweep needs at least one --vary NAME=V1,V2,...");
   for (size_t a = 0; a < axes.size(); ++a)
     for (size_t b = a + 1; b < axes.size(); ++b)
@@ -253,37 +336,35 @@ nlohmann::json runSweep(const BakeSettings& base, const std::vector<SweepAxis>& 
 
   const BakeResult& ref = results[refIndex];
   const std::vector<Probe> probes = base.lightmaps ? makeProbes(ref) : std::vector<Probe>{};
-  std::vector<double> refProbe(probes.size());
-  double probeMean = 0.0;
-  for (size_t p = 0; p < probes.size(); ++p) {
-    const glm::dvec3 h = lookup(ref.maps, probes[p].surface, probes[p].q);
-    refProbe[p] = h.x + h.y + h.z;
-    probeMean += refProbe[p] / double(probes.size());
-  }
+  nlohmann::json refSettings;
+  for (size_t a = 0; a < axes.size(); ++a) refSettings[axes[a].name] = combos[refIndex][a];
+  const Truth truth = reference.pathTrace
+                          ? pathTracedTruth(ref, probes, base, reference.samples, ctx)
+                          : finestTruth(ref, probes, refSettings.dump());
   nlohmann::json runs = nlohmann::json::array();
   for (size_t k = 0; k < combos.size(); ++k) {
     const BakeResult& r = results[k];
     nlohmann::json settings;
     for (size_t a = 0; a < axes.size(); ++a) settings[axes[a].name] = combos[k][a];
-    const auto [nodeMax, nodeMean] = nodeError(r, ref);
+    const auto [nodeMax, nodeMean] = nodeError(r, truth);
     nlohmann::json run = {{"settings", settings},
                           {"timings_s", timingsJson(r.scene.timings, r.seconds)},
                           {"patches", r.scene.patches.size()},
                           {"node_error_max", nodeMax},
                           {"node_error_mean", nodeMean},
-                          {"reference", k == refIndex}};
-    if (!probes.empty()) texelError(r.maps, probes, refProbe, probeMean, &run);
+                          {"reference", !reference.pathTrace && k == refIndex}};
+    if (!probes.empty()) texelError(r.maps, probes, truth.probe, &run);
     runs.push_back(run);
   }
   nlohmann::json vary = nlohmann::json::object();
   for (const SweepAxis& ax : axes) vary[ax.name] = ax.values;
-  nlohmann::json report = {
-      {"scene", sceneJson(ref.scene)},
-      {"sweep",
-       {{"vary", vary},
-        {"reference", "the finest combination: " + runs[refIndex]["settings"].dump()},
-        {"probes", probes.size()},
-        {"runs", runs}}}};
+  nlohmann::json report = {{"scene", sceneJson(ref.scene)},
+                           {"sweep",
+                            {{"vary", vary},
+                             {"reference", truth.name},
+                             {"reference_method", reference.pathTrace ? "pathtrace" : "finest"},
+                             {"probes", probes.size()},
+                             {"runs", runs}}}};
   if (!base.output.outDir.empty())
     writeSweepFiles(base.output.outDir, report, axes, combos, !probes.empty());
   return report;
@@ -297,9 +378,9 @@ void printSweepSummary(const nlohmann::json& r, std::ostream& out) {
   std::string head;
   for (const auto& [k, v] : sw["runs"][0]["settings"].items()) head += fmt::format("{:>14} ", k);
   out << head
-      << fmt::format("{:>8} {:>9} {:>9} {:>9} {:>9} {:>11} {:>11} {:>10} {:>10} {:>10}\n",
+      << fmt::format("{:>8} {:>9} {:>9} {:>9} {:>9} {:>11} {:>11} {:>10} {:>10} {:>10} {:>10}\n",
                      "patches", "total_s", "ff_s", "solve_s", "lmaps_s", "node_B_max",
-                     "node_B_mean", "texel_med", "texel_rms", "texel_max");
+                     "node_B_mean", "texel_med", "texel_p95", "texel_rms", "texel_max");
   for (const auto& run : sw["runs"]) {
     std::string line;
     for (const auto& [k, v] : run["settings"].items())
@@ -312,7 +393,8 @@ void printSweepSummary(const nlohmann::json& r, std::ostream& out) {
                         run["node_error_mean"].get<double>());
     if (run.contains("texel_error_rms"))
       line +=
-          fmt::format(" {:>10.3g} {:>10.3g} {:>10.3g}", run["texel_error_median"].get<double>(),
+          fmt::format(" {:>10.3g} {:>10.3g} {:>10.3g} {:>10.3g}",
+                      run["texel_error_median"].get<double>(), run["texel_error_p95"].get<double>(),
                       run["texel_error_rms"].get<double>(), run["texel_error_max"].get<double>());
     out << line << (run["reference"].get<bool>() ? "   (reference)" : "") << "\n";
   }
