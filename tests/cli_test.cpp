@@ -519,8 +519,8 @@ TEST(Cli, QualityPresetsSetDefaultsAndExplicitOptionsWin) {
 // same answer for the same seed, and bad options refused as usage errors.
 TEST(Cli, ReferenceReportsNodesWithStandardErrors) {
   const std::string dir = tempDir();
-  CliRun r = run(
-      {"reference", cornell(), "--samples", "2000", "--seed", "3", "-o", dir, "--json", "--quiet"});
+  CliRun r = run({"reference", cornell(), "--samples", "2000", "--seed", "3", "-o", dir, "--json",
+                  "--quiet", "--texel-samples", "2"});
   ASSERT_EQ(r.code, 0) << r.err;
   const auto j = nlohmann::json::parse(r.out);
   ASSERT_EQ(j["nodes"].size(), 8u);
@@ -531,6 +531,12 @@ TEST(Cli, ReferenceReportsNodesWithStandardErrors) {
   }
   EXPECT_EQ(j["reference"]["seed"], 3);
   EXPECT_TRUE(std::filesystem::exists(dir + "/reference.json"));
+  // The reference lightmaps: one H and one standard-error page per atlas page of a default bake.
+  const auto& lm = j["reference"]["lightmap"];
+  EXPECT_GT(lm["texels"].get<uint64_t>(), 100000u);
+  EXPECT_EQ(lm["paths_per_texel"], 2);
+  EXPECT_TRUE(std::filesystem::exists(dir + "/reference_0.exr"));
+  EXPECT_TRUE(std::filesystem::exists(dir + "/reference_stderr_0.exr"));
   CliRun again = run({"reference", cornell(), "--samples", "2000", "--seed", "3", "--json",
                       "--quiet", "--threads", "1"});
   const auto k = nlohmann::json::parse(again.out);

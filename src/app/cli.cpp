@@ -65,6 +65,7 @@ struct Options {
   double patchesPerLevel = kPatch.patchesPerLevel, texelsPerLevel = kLightmap.texelsPerLevel;
   uint64_t referenceSamples = 0;  // 0: until 0.1% standard error per node
   std::string sweepReference = "finest";
+  uint64_t texelSamples = 64;
 };
 
 // --quality presets (docs/measurements.md, "Presets", shows the sweeps they come from). A
@@ -449,13 +450,18 @@ int runReferenceCmd(const Options& o, Terminal& term, std::ostream& out) {
   run.settings.seed = o.seed;
   run.settings.maxReflectance = o.maxReflectance;
   run.outDir = o.outDir;
+  run.texelSamples = o.texelSamples;
   const nlohmann::json report = runReference(run, term.context(o.threads));
   term.bars.finish();
   if (o.json)
     out << report.dump(2) << "\n";
   else
     printReferenceSummary(report, out);
-  if (!o.outDir.empty() && !o.json) out << "wrote " << o.outDir << "/reference.json\n";
+  if (!o.outDir.empty() && !o.json)
+    out << "wrote " << o.outDir << "/reference.json"
+        << (report["reference"].contains("lightmap") ? ", reference_N.exr, reference_stderr_N.exr"
+                                                     : "")
+        << "\n";
   return 0;
 }
 
@@ -552,7 +558,13 @@ int runCli(int argc, char** argv, std::ostream& out, std::ostream& err) {
       ->check(CLI::Range(0.0, 0.999999))
       ->capture_default_str();
   reference->add_flag("--quiet", o.quiet, "No progress output and no warnings on stderr");
-  reference->add_option("-o,--output", o.outDir, "Output directory for reference.json");
+  reference->add_option("-o,--output", o.outDir,
+                        "Output directory for reference.json and the reference lightmaps "
+                        "(reference_N.exr, reference_stderr_N.exr, a default bake's atlas)");
+  reference
+      ->add_option("--texel-samples", o.texelSamples,
+                   "With -o: paths per lightmap texel (0: no reference lightmaps)")
+      ->capture_default_str();
   reference->add_flag("--json", o.json, "Print the report as JSON");
 
   try {

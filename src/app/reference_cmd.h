@@ -15,7 +15,10 @@ struct ReferenceRun {
   std::string level;
   std::vector<std::string> wads;
   ReferenceSettings settings;
-  std::string outDir;  // reference.json goes here when given
+  std::string outDir;  // reference.json goes here when given, with the reference images
+  // With outDir: paths per lightmap texel of a default bake's atlas (reference_N.exr of H and
+  // reference_stderr_N.exr of its standard error), and that bake's texels compared.
+  uint64_t texelSamples = 64;
 };
 
 nlohmann::json runReference(const ReferenceRun& run, const RunContext& ctx);

@@ -110,6 +110,8 @@ Lightmaps bakeLightmaps(const Level& level, const Surfaces& surfaces, const Patc
 // An atlas page as linear float RGB, atlasSize x pageHeight[page], row 0 at the top (image order).
 // `which`: the H or the B texels. Texels no surface uses are black.
 std::vector<float> atlasPage(const Lightmaps& maps, uint32_t page, bool radiosity);
+// Writes w x h linear float RGB (row 0 at the top) as EXR (zip), atomically.
+void writeRgbImage(const std::string& path, int w, int h, const float* rgb);
 
 // The exposure that maps the 99th percentile of covered non-emitting texels' B luminance to 0.8
 // (tone-mapped PNGs, the baked .glb, the preview); 1 when everything is black.

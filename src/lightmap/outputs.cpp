@@ -367,4 +367,8 @@ double autoExposure(const Lightmaps& maps, const Patches& P, const Surfaces& sur
   return lum[k] > 0.0f ? 0.8 / lum[k] : 1.0;
 }
 
+void writeRgbImage(const std::string& path, int w, int h, const float* rgb) {
+  writeImage(path, w, h, rgb, true);
+}
+
 }  // namespace baker

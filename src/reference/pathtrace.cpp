@@ -182,6 +182,9 @@ void PathTracer::Impl::build() {
   device = rtcNewDevice("verbose=0");
   if (!device) throw ComputeError(level.path, "Embree could not create a device");
   scene = rtcNewScene(device);
+  // Watertight: a ray through the shared edge of two triangles hits one of them, never slips
+  // between (a path that escaped a closed room there would take its light with it).
+  rtcSetSceneFlags(scene, RTC_SCENE_FLAG_ROBUST);
   const size_t n = level.triangleCount();
   centre = 0.5 * (level.boundsMin + level.boundsMax);
   offset = eps::kRayOffsetRelative * level.size();
@@ -466,18 +469,26 @@ std::vector<Estimate> PathTracer::tracePoints(const std::vector<ReferencePoint>&
   return out;
 }
 
-ReferenceResult traceReference(const Level& level, const ReferenceSettings& settings,
-                               const RunContext& ctx) {
-  const auto t0 = std::chrono::steady_clock::now();
-  const PathTracer tracer(level, settings.maxReflectance);
-  ReferenceResult r =
-      settings.samplesPerNode
-          ? tracer.traceNodes(settings.samplesPerNode, settings.seed, ctx.threads,
-                              ctx.phase("paths"))
-          : tracer.traceNodesTo(kDefaultReferenceError, kReferencePilot, kReferenceCap,
-                                settings.seed, ctx.threads, ctx.phase("paths"));
-  r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  return r;
+Estimate PathTracer::traceArea(const std::function<bool(double, double, glm::dvec3*)>& pointAt,
+                               const glm::dvec3& n, uint64_t samples, uint64_t seed,
+                               uint64_t stream, uint64_t* rays) const {
+  Sums s;
+  for (uint64_t k = 0; k < samples; ++k) {
+    Rng rng(seed, stream, k);
+    glm::dvec3 x(0.0);
+    bool inside = false;
+    for (int attempt = 0; attempt < 64 && !inside; ++attempt) {
+      const double u1 = rng.next(), u2 = rng.next();
+      inside = pointAt(u1, u2, &x);
+    }
+    if (!inside) continue;
+    const glm::dvec3 H = impl_->irradiance(x, n, rng, &s.rays);
+    s.h += H;
+    s.h2 += H * H;
+    ++s.n;
+  }
+  *rays += s.rays;
+  return estimate(s.h, s.h2, s.n);
 }
 
 }  // namespace baker

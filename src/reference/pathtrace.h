@@ -17,6 +17,7 @@
 // with standard errors; H at given points with standard errors.
 #pragma once
 #include <cstdint>
+#include <functional>
 #include <glm/glm.hpp>
 #include <memory>
 #include <vector>
@@ -76,6 +77,13 @@ class PathTracer {
   ReferenceResult traceNodesTo(double relativeStderr, uint64_t pilot, uint64_t cap, uint64_t seed,
                                unsigned threads, const ProgressFn& progress = {}) const;
 
+  // H averaged over a region of one surface (unit normal n): `samples` paths, each from the
+  // point pointAt(u1, u2) makes of two uniform numbers (false: not in the region, drawn again,
+  // at most 64 times per path). On the calling thread; stream and k make the random numbers.
+  Estimate traceArea(const std::function<bool(double, double, glm::dvec3*)>& pointAt,
+                     const glm::dvec3& n, uint64_t samples, uint64_t seed, uint64_t stream,
+                     uint64_t* rays) const;
+
   struct Impl;
   // H at each point from `samplesPerPoint` paths; `seed` as above (a different stream from the
   // nodes' for the same seed).
@@ -86,8 +94,5 @@ class PathTracer {
  private:
   std::unique_ptr<Impl> impl_;
 };
-
-ReferenceResult traceReference(const Level& level, const ReferenceSettings& settings,
-                               const RunContext& ctx);
 
 }  // namespace baker
