@@ -8,7 +8,10 @@
 #include <set>
 #include <sstream>
 
+#include "bspray/occluder.h"
 #include "gltf_builder.h"
+#include "light/light.h"
+#include "plan/plan.h"
 
 using namespace baker::test;
 
@@ -247,26 +250,33 @@ TEST(Cli, ShadowsFromTheBspMatchEmbreeAndOpenLevelsFallBack) {
 }
 
 // Issue 13: the shipped level of touching boxes (open edges everywhere) is sealed, so auto picks
-// the solid BSP; node H through it equals Embree's (the patch solution traces its punctual
-// light's shadow rays through whichever is chosen). 1e-9: the same rays, answered alike.
+// the solid BSP. Its punctual light's direct term H0 per patch, traced through the BSP and
+// through Embree, is equal to 1e-9 (the same rays, answered alike). Node H of the two bakes is
+// not compared: the hemicubes of patches in contact stand on their exposed part, and "exposed"
+// is the BSP's exact solidAt on one side and Embree's five-ray guess on the other, which takes
+// the ceiling above this level's stacked divider boxes for open air (the boxes have no inner
+// faces, so a ray from inside them reaches the floor's front).
 TEST(Cli, AutoPicksTheBspOnASealedLevelOfTouchingBoxes) {
   const std::string level =
       std::string(std::getenv("BAKER_SOURCE_DIR")) + "/data/blocks/blocks.gltf";
-  auto bake = [&](const std::string& shadows) {
-    CliRun r = run({"bake", level, "--shadows", shadows, "--no-lightmaps", "--json", "--quiet"});
-    EXPECT_EQ(r.code, 0) << r.err;
-    return nlohmann::json::parse(r.out);
-  };
-  const auto viaAuto = bake("auto"), viaEmbree = bake("embree");
+  CliRun r = run({"bake", level, "--no-lightmaps", "--json", "--quiet"});
+  ASSERT_EQ(r.code, 0) << r.err;
+  const auto viaAuto = nlohmann::json::parse(r.out);
   EXPECT_EQ(viaAuto["plan"]["shadows"]["method"], "bsp") << viaAuto["plan"]["shadows"];
   EXPECT_TRUE(viaAuto["plan"]["seal"]["sealed"].get<bool>());
   EXPECT_FALSE(viaAuto["plan"].contains("leak"));
-  for (size_t n = 0; n < viaAuto["nodes"].size(); ++n)
-    for (int c = 0; c < 3; ++c) {
-      const double x = viaAuto["nodes"][n]["irradiance"][c],
-                   y = viaEmbree["nodes"][n]["irradiance"][c];
-      EXPECT_NEAR(x, y, 1e-9 * std::max(y, 1e-12)) << viaAuto["nodes"][n]["name"];
-    }
+  baker::Scene s = baker::prepareScene(level, baker::PatchSettings{});
+  baker::PlanOptions o;
+  baker::BakePlan plan = baker::makePlan(s, o);
+  const std::unique_ptr<baker::Occluder> bsp = baker::makeOccluder(&plan, &s, o);
+  ASSERT_STREQ(bsp->name(), "bsp");
+  const baker::EmbreeOccluder embree(s.patches, s.level.size());
+  const auto viaBsp = baker::patchDirectIrradiance(s.level, s.patches, *bsp, 1, 0),
+             viaEmbree = baker::patchDirectIrradiance(s.level, s.patches, embree, 1, 0);
+  ASSERT_EQ(viaBsp.size(), s.patches.size());
+  for (size_t p = 0; p < viaBsp.size(); ++p)
+    for (int c = 0; c < 3; ++c)
+      EXPECT_NEAR(viaBsp[p][c], viaEmbree[p][c], 1e-9 * std::max(viaEmbree[p][c], 1e-12)) << p;
 }
 
 // Issue 14: a Quake .map through the CLI: id's start map bakes with the map's counts in the

@@ -7,6 +7,7 @@
 #include <cmath>
 
 #include "ff_util.h"
+#include "pipeline/pipeline.h"
 
 using namespace baker;
 using namespace baker::test;
@@ -402,4 +403,50 @@ TEST(Solvers, OpenLevelToleranceCountsOnlyLightThatCanStillLand) {
               T * exact.energy.emitted[c] * (1 + 1e-9));
     EXPECT_GE(exact.energy.absorbed[c] - rule.energy.absorbed[c], -1e-12 * exact.energy.emitted[c]);
   }
+}
+
+namespace {
+
+std::string cornellPath(const char* file) {
+  return std::string(std::getenv("BAKER_SOURCE_DIR")) + "/data/cornell/" + file;
+}
+
+baker::BakeResult bakeCornell(const char* file, SolverMethod method, double tolerance) {
+  BakeSettings b;
+  b.level = cornellPath(file);
+  b.solver.method = method;
+  b.solver.tolerance = tolerance;
+  b.lightmap.texelSize = 0.02;  // coarse: the patch solution is what is checked
+  return runBakePipeline(b, RunContext{});
+}
+
+}  // namespace
+
+// Patches in contact (the closed Cornell box's floor under its blocks, which have no bottoms)
+// shoot from their exposed part: before, a hemicube whose centre was under a block sent that
+// patch's light into the block's inside, where it was absorbed by back faces (0.36% of all the
+// light emitted). Conservation is the truth: in a closed room nothing escapes, and nothing but
+// the lamp's own back (facing the ceiling 0.1 mm away) faces a back. Bound: 1e-4 of the emitted
+// light, twenty times below what the old placement lost.
+TEST(Solvers, ContactPatchesShootFromTheirExposedPart) {
+  const BakeResult r = bakeCornell("cornell_box_closed.gltf", SolverMethod::Progressive, 1e-3);
+  for (int c = 0; c < 3; ++c)
+    EXPECT_LT(r.solution.energy.absorbedBackFaces[c], 1e-4 * r.solution.energy.emitted[c]) << c;
+}
+
+// Gauss-Seidel stops when the largest change is `tolerance` of the largest *reflected* light,
+// not of the largest B: the Cornell box's lamp (B 109) made the walls (B about 1) stop 10% short
+// at 1e-3 before. Truth: the same solve run to 1e-10; every node within 2e-3 relative (the
+// tolerance, with a factor of 2 for the slowest-converging node's remaining geometric tail).
+TEST(Solvers, GaussSeidelToleranceIsRelativeToReflectedLight) {
+  const BakeResult coarse = bakeCornell("cornell_box.gltf", SolverMethod::GaussSeidel, 1e-3);
+  const BakeResult tight = bakeCornell("cornell_box.gltf", SolverMethod::GaussSeidel, 1e-10);
+  const auto a = nodeSolutions(coarse.scene, coarse.solution),
+             b = nodeSolutions(tight.scene, tight.solution);
+  for (size_t n = 0; n < a.size(); ++n)
+    for (int c = 0; c < 3; ++c)
+      if (b[n].radiosity[c] > 0.0) {
+        EXPECT_NEAR(a[n].radiosity[c], b[n].radiosity[c], 2e-3 * b[n].radiosity[c])
+            << coarse.scene.level.nodes[n].name;
+      }
 }

@@ -32,6 +32,16 @@ HemicubeFrame hemicubeFrame(const glm::dvec3& n, const FormFactorSettings& setti
 // value depends on the patch and pass, never on the thread that asks.
 double hashUniform(uint64_t seed, uint64_t a, uint64_t b);
 
+// The points patch i's hemicubes stand at (settings.eyes, else the plain k x k sub-grid).
+inline void hemicubeSamples(const Patches& P, const FormFactorSettings& s, PatchId i,
+                            std::vector<SubSample>* out) {
+  if (s.eyes && i < s.eyes->points.size() && !s.eyes->points[i].empty()) {
+    *out = s.eyes->points[i];
+    return;
+  }
+  patchSubSamples(P, i, subSampleGrid(s.samples), out);
+}
+
 // What every engine is made from (makeFormFactorEngine's arguments).
 struct EngineArgs {
   const Patches& patches;

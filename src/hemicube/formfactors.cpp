@@ -119,16 +119,68 @@ void MatrixRowEngine::row(PatchId i, unsigned, FormFactorRow* out) {
   last_ = m_.back.empty() ? 0.0 : m_.back[i];
 }
 
-void balanceReciprocity(const Patches& P, FormFactorMatrix* m, double tolerance) {
+HemicubeEyes exposedEyes(const Patches& P, const Occluder& occluder, int samples,
+                         unsigned threads) {
+  HemicubeEyes eyes;
+  eyes.points.resize(P.size());
+  eyes.share.assign(P.size(), 1.0);
+  const int k = subSampleGrid(samples);
+  parallelFor(P.size(), threads, [&](size_t p, unsigned) {
+    std::vector<SubSample> sub;
+    patchSubSamples(P, PatchId(p), 4, &sub);
+    std::vector<uint8_t> open(sub.size());
+    size_t exposed = 0;
+    glm::dvec3 centroid(0.0);
+    double w = 0.0;
+    for (size_t q = 0; q < sub.size(); ++q) {
+      open[q] = !occluder.enclosed(sub[q].point, P.normal[p]);
+      if (!open[q]) continue;
+      ++exposed;
+      centroid += sub[q].weight * sub[q].point;
+      w += sub[q].weight;
+    }
+    if (exposed == 0 || exposed == sub.size()) return;  // the plain grid
+    eyes.share[p] = w;
+    centroid /= w;
+    std::vector<SubSample>& out = eyes.points[p];
+    if (k > 1) {
+      std::vector<SubSample> grid;
+      patchSubSamples(P, PatchId(p), k, &grid);
+      double sum = 0.0;
+      for (const SubSample& g : grid)
+        if (!occluder.enclosed(g.point, P.normal[p])) {
+          out.push_back(g);
+          sum += g.weight;
+        }
+      for (SubSample& g : out) g.weight /= sum;
+      if (!out.empty()) return;
+    }
+    size_t best = 0;
+    double bestD = INFINITY;
+    for (size_t q = 0; q < sub.size(); ++q) {
+      const double d = glm::length(sub[q].point - centroid);
+      if (open[q] && d < bestD) {
+        bestD = d;
+        best = q;
+      }
+    }
+    out = {{sub[best].point, 1.0}};
+  });
+  return eyes;
+}
+
+void balanceReciprocity(const Patches& P, FormFactorMatrix* m, double tolerance,
+                        const std::vector<double>& share) {
   const auto t0 = std::chrono::steady_clock::now();
   const size_t n = P.size();
+  auto area = [&](PatchId i) { return share.empty() ? P.area[i] : P.area[i] * share[i]; };
   // Symmetric exchange K_ij = (A_i F_ij + A_j F_ji) / 2, on the union pattern of F and F^T.
   std::vector<std::vector<std::pair<PatchId, double>>> K(n);
   std::vector<double> target(n, 0.0), colsum(n, 0.0);
   for (PatchId i = 0; i < n; ++i)
     for (uint64_t k = m->offsets[i]; k < m->offsets[i + 1]; ++k) {
       const PatchId j = m->columns[k];
-      const double x = P.area[i] * m->values[k];
+      const double x = area(i) * m->values[k];
       target[i] += x;
       colsum[j] += x;
       K[i].push_back({j, 0.5 * x});
@@ -171,7 +223,7 @@ void balanceReciprocity(const Patches& P, FormFactorMatrix* m, double tolerance)
   for (PatchId i = 0; i < n; ++i) {
     for (const auto& [j, v] : K[i]) {
       out.columns.push_back(j);
-      out.values.push_back(d[i] * v * d[j] / P.area[i]);
+      out.values.push_back(d[i] * v * d[j] / area(i));
     }
     out.offsets.push_back(out.columns.size());
   }

@@ -15,6 +15,7 @@
 #include <utility>
 #include <vector>
 
+#include "bspray/occluder.h"
 #include "common/numeric.h"
 #include "common/parallel.h"
 #include "patch/patch.h"
@@ -44,6 +45,17 @@ struct FormFactorSettings {
                          // proximity error of one centre sample); for raycast: points on
                          // the receiver and on each source, each
   uint64_t seed = 1;
+  // Where each patch's hemicubes stand when not on its plain sub-grid (exposedEyes); null: the
+  // plain grid everywhere. Not owned.
+  const struct HemicubeEyes* eyes = nullptr;
+};
+
+// Per patch, the points (weights summing to 1) its hemicubes stand at, or an empty list for the
+// plain sub-grid.
+struct HemicubeEyes {
+  std::vector<std::vector<SubSample>> points;
+  // Per patch, the share of its area that is exposed (1 outside contact; empty: all 1).
+  std::vector<double> share;
 };
 
 using FormFactorRow = std::vector<std::pair<PatchId, double>>;  // (j, F_ij), j ascending
@@ -86,15 +98,29 @@ FormFactorMatrix computeFormFactorMatrix(const Patches& patches, const FormFacto
                                          double sceneSize, unsigned threads = 0,
                                          const ProgressFn& progress = {});
 
-// Makes the matrix exactly reciprocal (A_i F_ij = A_j F_ji) while keeping every row's sum (its
+// Eyes on the exposed part of patches partly inside a solid (Occluder::enclosed at 4 x 4
+// sub-points, as the lightmaps' exposed share): a patch half under a block holds its reflected
+// light on its visible half (B averages over the whole patch, the hidden half at zero), so that
+// light must leave from there. From the plain centre it left into the block's inside (all lost
+// on back faces) whenever the centre was covered; from a plain sub-grid, the covered share of it.
+// One hemicube: the exposed sub-point nearest the exposed part's centroid; k x k: the exposed
+// ones among them, weights renormalised. Patches wholly exposed or wholly enclosed keep the plain
+// grid (an empty list), so levels without contact are unchanged.
+HemicubeEyes exposedEyes(const Patches& patches, const Occluder& occluder, int samples,
+                         unsigned threads);
+
+// Makes the matrix exactly reciprocal (a_i F_ij = a_j F_ji) while keeping every row's sum (its
 // measured share of energy reaching front faces), by symmetric Sinkhorn-Knopp scaling of the
-// exchange matrix X_ij = A_i F_ij (Knight 2008, "The Sinkhorn-Knopp algorithm: convergence and
-// applications"): S = D K D with K = (X + X^T) / 2 and D diagonal, iterated until every row sum
-// is within `tolerance` of its target. A hemicube guarantees row sums but only approximates
-// reciprocity; with both, gathering and shooting solve one system, energy is conserved and a
-// furnace is exact. Rows with nothing in them are left alone.
+// exchange matrix X_ij = a_i F_ij, a_i the exposed area A_i share_i (`share` from exposedEyes;
+// empty: a = A). Exposed, not whole: a patch half under a block sees and is seen with its visible
+// half, so it is that half's area for which a_i F_ij = a_j F_ji holds (Knight 2008, "The
+// Sinkhorn-Knopp algorithm: convergence and applications"): S = D K D with K = (X + X^T) / 2 and D
+// diagonal, iterated until every row sum is within `tolerance` of its target. A hemicube guarantees
+// row sums but only approximates reciprocity; with both, gathering and shooting solve one system,
+// energy is conserved and a furnace is exact. Rows with nothing in them are left alone.
 void balanceReciprocity(const Patches& patches, FormFactorMatrix* m,
-                        double tolerance = eps::kBalanceTolerance);
+                        double tolerance = eps::kBalanceTolerance,
+                        const std::vector<double>& share = {});
 
 // Rows read from a matrix: lets progressive refinement run on exactly Gauss-Seidel's F.
 class MatrixRowEngine final : public FormFactorEngine {

@@ -95,7 +95,7 @@ class OsmesaHemicube final : public FormFactorEngine {
     glClearColor(0, 0, 0, 0);
     touched_.clear();
     back_fraction_ = 0.0;
-    patchSubSamples(geo_.patches, i, subSampleGrid(settings_.samples), &samples_);
+    hemicubeSamples(geo_.patches, settings_, i, &samples_);
     const SurfaceId own = geo_.patches.surface[i];
     const GLint skipBegin = GLint(surfaceFirstVertex_[own]),
                 skipEnd = GLint(surfaceFirstVertex_[own + 1]);

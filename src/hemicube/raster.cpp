@@ -72,7 +72,7 @@ class SoftwareHemicube final : public FormFactorEngine {
     Scratch& w = scratch_[worker];
     w.touched.clear();
     w.back = 0.0;
-    patchSubSamples(geo_.patches, i, subSampleGrid(settings_.samples), &w.samples);
+    hemicubeSamples(geo_.patches, settings_, i, &w.samples);
     for (size_t s = 0; s < w.samples.size(); ++s) {
       const HemicubeFrame frame = hemicubeFrame(geo_.patches.normal[i], settings_, i, int(s));
       render(i, w.samples[s].point, frame, w);

@@ -23,11 +23,10 @@ class RaycastEngine final : public FormFactorEngine {
  public:
   RaycastEngine(const Patches& patches, const FormFactorSettings& s, double L, unsigned threads)
       : geo_(patches, L), occluder_(patches, L), threads_(resolveThreads(threads)) {
-    const int k = subSampleGrid(s.samples);
     std::vector<SubSample> sub;
     sampleOffsets_.push_back(0);
     for (PatchId p = 0; p < patches.size(); ++p) {
-      patchSubSamples(patches, p, k, &sub);
+      hemicubeSamples(patches, s, p, &sub);
       points_.insert(points_.end(), sub.begin(), sub.end());
       sampleOffsets_.push_back(uint32_t(points_.size()));
     }

@@ -35,6 +35,11 @@ struct SolverSettings {
   // Per patch: 1 where its emission counts as "direct" in Radiosity::Hdirect (the emitters a
   // lightmap recomputes per texel); empty = every emitter.
   std::vector<uint8_t> directEmitters;
+  // Per patch, the part of directH that is the directEmitters' light (light/light.h
+  // patchEmitterIrradiance); empty: their emission is shot through form factors instead. When
+  // given, their emission has reached the patches already and is never propagated again: only
+  // what patches reflect is.
+  std::vector<glm::dvec3> emitterDirectH;
 };
 
 struct HistoryPoint {
