@@ -137,16 +137,4 @@ std::vector<glm::dvec3> patchDirectIrradiance(const Level& level, const Patches&
                                               const Occluder& occluder, int samples,
                                               unsigned threads);
 
-// H0 of the texel emitters (split) per patch: their direct light, with visibility, averaged over
-// `samples` sub-patch points, by the same sources the texels use (Lambert's contour integral
-// times the visible share of points on the emitter). The patch solution then starts from this
-// first bounce instead of shooting those emitters through their hemicube rows, whose point
-// sampling at the emitter's patch centres, and the receivers' coherent aliasing of a small
-// bright source, cost up to a few percent of the direct light (docs/measurements.md, "Ground
-// truth"). Empty when the split has no texel emitters.
-std::vector<glm::dvec3> patchEmitterIrradiance(const Level& level, const Surfaces& surfaces,
-                                               const Patches& patches, const DirectSplit& split,
-                                               const Occluder& occluder, int emitterPoints,
-                                               int samples, unsigned threads);
-
 }  // namespace baker

@@ -66,33 +66,4 @@ std::vector<glm::dvec3> patchDirectIrradiance(const Level& level, const Patches&
   return H;
 }
 
-std::vector<glm::dvec3> patchEmitterIrradiance(const Level& level, const Surfaces& surfaces,
-                                               const Patches& P, const DirectSplit& split,
-                                               const Occluder& occ, int emitterPoints, int samples,
-                                               unsigned threads) {
-  LightSources emitters;
-  addEmitterSources(level, surfaces, P, split, std::make_shared<const SourceRegions>(),
-                    emitterPoints, &emitters);
-  if (emitters.sources.empty()) return {};
-  std::vector<glm::dvec3> H(P.size(), glm::dvec3(0.0));
-  const int k = subSampleGrid(samples);
-  const double far = 2.0 * level.size() + 1.0;
-  parallelFor(P.size(), threads, [&](size_t i, unsigned) {
-    std::vector<SubSample> pts;
-    patchSubSamples(P, PatchId(i), k, &pts);
-    Receiver receiver;
-    selectForSurface(emitters, P.surface[i], &receiver);
-    ShadowRays rays{occ, far};
-    LightScratch scratch;
-    glm::dvec3 sum(0.0);
-    for (const SubSample& s : pts) {
-      glm::dvec3 e(0.0);
-      addDirectIrradiance(emitters, receiver, s.point, P.normal[i], rays, scratch, &e);
-      sum += s.weight * e;
-    }
-    H[i] = sum;
-  });
-  return H;
-}
-
 }  // namespace baker

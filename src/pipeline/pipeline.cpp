@@ -65,23 +65,17 @@ void scatter(Radiosity* r, const std::vector<PatchId>& oldOf, size_t all) {
 
 // The front of every computing command: scene, plan, shadow structure, direct light of the
 // punctual sources. `bake` false: compare, which runs both solvers whatever the plan's rules.
-// Sub-patch points per patch for the texel emitters' H0 (2 x 2): the direct light varies over a
-// patch, and its centre alone misses that curvature (under a small lamp, a 0.4% bias on the
-// Cornell box's floor).
-constexpr int kEmitterH0Samples = 4;
-
 struct Prepared {
   Scene scene;
   BakePlan plan;
   std::unique_ptr<Occluder> occluder;  // null when nothing needed shadows
   std::vector<glm::dvec3> directH;     // H0 per patch; empty without punctual sources
-  std::vector<glm::dvec3> emitterH;    // the texel emitters' part of directH (or empty)
   HemicubeEyes eyes;                   // hemicubes on the exposed part of patches in contact
 };
 
 Prepared prepare(const BakeSettings& s, const RunContext& ctx, const PlanOptions& options,
                  bool bake) {
-  Prepared p{prepareScene(s.level, s.patch, s.wads), {}, nullptr, {}, {}, {}};
+  Prepared p{prepareScene(s.level, s.patch, s.wads), {}, nullptr, {}, {}};
   for (const std::string& w : p.scene.warnings) ctx.warning(w);
   p.plan = makePlan(p.scene, options);
   if (p.plan.shadows.needed) p.occluder = makeOccluder(&p.plan, &p.scene, options);
@@ -89,19 +83,6 @@ Prepared prepare(const BakeSettings& s, const RunContext& ctx, const PlanOptions
     const auto t0 = Clock::now();
     p.directH = patchDirectIrradiance(p.scene.level, p.scene.patches, *p.occluder, 1, ctx.threads);
     p.scene.timings.add("lights", since(t0));
-  }
-  // The texel emitters' first bounce as the patch solution's H0 too (light.h
-  // patchEmitterIrradiance): the same light the texels get, not the emitters' hemicube rows.
-  if (bake && p.occluder && s.lightmaps) {
-    const auto t0 = Clock::now();
-    p.emitterH = patchEmitterIrradiance(p.scene.level, p.scene.surfaces, p.scene.patches,
-                                        p.plan.split, *p.occluder, s.lightmap.emitterPoints,
-                                        kEmitterH0Samples, ctx.threads);
-    if (!p.emitterH.empty()) {
-      if (p.directH.empty()) p.directH.assign(p.scene.patches.size(), glm::dvec3(0.0));
-      for (size_t i = 0; i < p.directH.size(); ++i) p.directH[i] += p.emitterH[i];
-    }
-    p.scene.timings.add("emitters", since(t0));
   }
   if (p.occluder && p.occluder->canBlock()) {
     const auto t0 = Clock::now();
@@ -167,12 +148,10 @@ Radiosity solveReachable(const BakeSettings& s, const RunContext& ctx, Prepared&
   std::vector<PatchId> oldOf;
   Patches reachable;
   std::vector<glm::dvec3> directH = prep.directH;
-  solverSettings.emitterDirectH = prep.emitterH;
   if (cut) {
     reachable = subsetPatches(scene.patches, reach.reachable, &oldOf);
     directH = gather(prep.directH, oldOf);
     solverSettings.directEmitters = gather(prep.plan.split.texelEmitter, oldOf);
-    solverSettings.emitterDirectH = gather(prep.emitterH, oldOf);
   }
   const auto t0 = Clock::now();
   double ffSeconds = 0.0;

@@ -76,23 +76,6 @@ Energy frontBalance(const Patches& P, const std::vector<glm::dvec3>& directH,
   return e;
 }
 
-// directH without the emitters' part (SolverSettings::emitterDirectH): the punctual lights' H0,
-// which the energy balance counts as emitted (the emitters' light is counted as their E).
-std::vector<glm::dvec3> punctualPart(const std::vector<glm::dvec3>& directH,
-                                     const SolverSettings& s) {
-  if (s.emitterDirectH.empty() || directH.empty()) return directH;
-  std::vector<glm::dvec3> out(directH.size());
-  for (size_t i = 0; i < out.size(); ++i) out[i] = directH[i] - s.emitterDirectH[i];
-  return out;
-}
-
-// The emission of patch i that its form factors carry: all of it, unless it is a direct emitter
-// whose light is already in directH.
-glm::dvec3 propagatedEmission(const Patches& P, const SolverSettings& s, PatchId i) {
-  const bool direct = s.directEmitters.empty() || s.directEmitters[i];
-  return !s.emitterDirectH.empty() && direct ? glm::dvec3(0.0) : P.emission[i];
-}
-
 }  // namespace
 
 namespace {
@@ -165,18 +148,14 @@ class Shooter {
 };
 
 void Shooter::start() {
-  double startUnshot = 0.0;
   unshot_.assign(n_, glm::dvec3(0.0));
   unshotEmission_.assign(n_, glm::dvec3(0.0));
   for (PatchId i = 0; i < n_; ++i) {
     if (!directH_.empty()) r_.H[i] = r_.Hdirect[i] = directH_[i];
     r_.B[i] = P_.emission[i] + P_.reflectance[i] * r_.H[i];
-    const glm::dvec3 shotE = propagatedEmission(P_, s_, i);
-    unshot_[i] = shotE + P_.reflectance[i] * r_.H[i];
-    if ((s_.directEmitters.empty() || s_.directEmitters[i]) && shotE != glm::dvec3(0.0))
-      unshotEmission_[i] = shotE;
-    emitted_ += P_.area[i] * sum3(r_.B[i]);
-    startUnshot += P_.area[i] * sum3(unshot_[i]);
+    unshot_[i] = r_.B[i];
+    if (s_.directEmitters.empty() || s_.directEmitters[i]) unshotEmission_[i] = P_.emission[i];
+    emitted_ += P_.area[i] * sum3(unshot_[i]);
     totalArea_ += P_.area[i];
     rhoArea_ += P_.area[i] * P_.reflectance[i];
   }
@@ -185,7 +164,7 @@ void Shooter::start() {
   cachedBack_.assign(n_, 0.0);
   lands_.assign(n_, 1.0);
   cached_.assign(n_, 0);
-  unshotFlux_ = landing_ = startUnshot;
+  unshotFlux_ = landing_ = emitted_;
 }
 
 // The shooters: the kBatch patches with the most unshot flux (ties by id). Their missing rows are
@@ -292,7 +271,7 @@ void Shooter::finish() {
   r_.absorbableUnshot = emitted_ > 0 ? measure(true) / emitted_ : 0.0;
   if (r_.history.empty() || r_.history.back().iteration != r_.iterations) record(r_.iterations);
   // Energy before the ambient term: the ambient estimate is light not yet delivered.
-  r_.energy = frontBalance(P_, punctualPart(directH_, s_), r_.H);
+  r_.energy = frontBalance(P_, directH_, r_.H);
   r_.energy.absorbedBackFaces = backFlux_;
   r_.energy.absorbed += backFlux_;
   for (PatchId i = 0; i < n_; ++i) r_.energy.unshot += unshot_[i] * P_.area[i];
@@ -367,23 +346,17 @@ Radiosity solveGaussSeidel(const Patches& P, const FormFactorMatrix& F,
         gVal[fill[i]++] = F.values[k] * P.area[j] / P.area[i];
       }
   }
-  // What each patch's B holds that its form factors do not carry (the direct emitters' E when
-  // their light is in H0 already).
-  std::vector<glm::dvec3> held(n);
-  for (PatchId j = 0; j < n; ++j) held[j] = P.emission[j] - propagatedEmission(P, s, j);
   for (PatchId i = 0; i < n; ++i)
     for (uint64_t k = gOff[i]; k < gOff[i + 1]; ++k) {
       const PatchId j = gCol[k];
-      if (s.directEmitters.empty() || s.directEmitters[j])
-        r.Hdirect[i] += gVal[k] * propagatedEmission(P, s, j);
+      if (s.directEmitters.empty() || s.directEmitters[j]) r.Hdirect[i] += gVal[k] * P.emission[j];
     }
   const uint64_t maxIter = s.maxIterations ? s.maxIterations : 100000;
   for (uint64_t it = 1; it <= maxIter; ++it) {
     double maxChange = 0.0, maxB = 0.0;
     for (PatchId i = 0; i < n; ++i) {
       glm::dvec3 gathered(0.0);
-      for (uint64_t k = gOff[i]; k < gOff[i + 1]; ++k)
-        gathered += gVal[k] * (r.B[gCol[k]] - held[gCol[k]]);
+      for (uint64_t k = gOff[i]; k < gOff[i + 1]; ++k) gathered += gVal[k] * r.B[gCol[k]];
       const glm::dvec3 H = H0[i] + gathered;
       const glm::dvec3 B = P.emission[i] + P.reflectance[i] * H;
       const glm::dvec3 d = glm::abs(B - r.B[i]);
@@ -410,10 +383,9 @@ Radiosity solveGaussSeidel(const Patches& P, const FormFactorMatrix& F,
       throw Cancelled();
   }
   // Flux leaving patch i is A_i B_i; the row's back share of it hits black backs.
-  r.energy = frontBalance(P, punctualPart(directH, s), r.H);
+  r.energy = frontBalance(P, directH, r.H);
   if (!F.back.empty())
-    for (PatchId i = 0; i < n; ++i)
-      r.energy.absorbedBackFaces += P.area[i] * (r.B[i] - held[i]) * F.back[i];
+    for (PatchId i = 0; i < n; ++i) r.energy.absorbedBackFaces += P.area[i] * r.B[i] * F.back[i];
   r.energy.absorbed += r.energy.absorbedBackFaces;
   r.energy.escaped = r.energy.emitted - r.energy.absorbed;
   r.seconds = seconds(t0);

@@ -22,7 +22,7 @@ SolverMethod parseSolverMethod(const std::string& s);  // throws UsageError
 
 struct SolverSettings {
   SolverMethod method = SolverMethod::Progressive;
-  double tolerance = 1e-3;     // progressive: unshot / emitted flux; Gauss-Seidel: max dB / max B
+  double tolerance = 1e-3;  // progressive: unshot / emitted flux; Gauss-Seidel: max dB / max rho H
   uint64_t maxIterations = 0;  // 0 = no limit other than convergence (progressive: 100 N)
   bool ambient = true;         // add the Cohen et al. ambient term when stopped unconverged
   double overshoot = 1.0;      // progressive: shoot this times the unshot light (1 = plain)
@@ -35,11 +35,6 @@ struct SolverSettings {
   // Per patch: 1 where its emission counts as "direct" in Radiosity::Hdirect (the emitters a
   // lightmap recomputes per texel); empty = every emitter.
   std::vector<uint8_t> directEmitters;
-  // Per patch, the part of directH that is the directEmitters' light (light/light.h
-  // patchEmitterIrradiance); empty: their emission is shot through form factors instead. When
-  // given, their emission has reached the patches already and is never propagated again: only
-  // what patches reflect is.
-  std::vector<glm::dvec3> emitterDirectH;
 };
 
 struct HistoryPoint {
