@@ -386,16 +386,7 @@ SurfaceId surfaceAt(const Scene& s, const glm::dvec3& x, const glm::dvec3& n) {
     const Surface& f = s.surfaces.surfaces[sid];
     if (glm::dot(f.normal, n) < 0.999 || std::abs(glm::dot(f.normal, x) - f.offset) > 1e-6)
       continue;
-    const glm::dvec2 q = f.toPlane(x);
-    for (uint32_t t = f.firstTriangle; t < f.firstTriangle + f.triangleCount; ++t) {
-      glm::dvec2 p[3];
-      for (int k = 0; k < 3; ++k) p[k] = f.toPlane(s.surfaces.corner(s.level, t, k));
-      auto side = [&](int a, int b) {
-        const glm::dvec2 e = p[b] - p[a], d = q - p[a];
-        return e.x * d.y - e.y * d.x;
-      };
-      if (side(0, 1) >= -1e-9 && side(1, 2) >= -1e-9 && side(2, 0) >= -1e-9) return sid;
-    }
+    if (s.surfaces.contains(s.level, sid, f.toPlane(x), 1e-9)) return sid;
   }
   return kInvalidId;
 }

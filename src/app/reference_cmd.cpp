@@ -56,22 +56,10 @@ nlohmann::json referenceTexels(const PathTracer& pt, const ReferenceRun& run,
         const size_t t = m.firstTexel + uint64_t(it.j) * m.width + it.i;
         const bool full = maps.coverage[t] >= 1.0f;
         const glm::dvec2 a = m.origin + m.texelSize * glm::dvec2(it.i, it.j);
-        auto inside = [&](glm::dvec2 q) {
-          for (uint32_t tri = f.firstTriangle; tri < f.firstTriangle + f.triangleCount; ++tri) {
-            glm::dvec2 p[3];
-            for (int c = 0; c < 3; ++c) p[c] = f.toPlane(S.corner(bake.scene.level, tri, c));
-            auto side = [&](int u, int v) {
-              const glm::dvec2 e = p[v] - p[u], d = q - p[u];
-              return e.x * d.y - e.y * d.x;
-            };
-            if (side(0, 1) >= 0.0 && side(1, 2) >= 0.0 && side(2, 0) >= 0.0) return true;
-          }
-          return false;
-        };
         est[k] = pt.traceArea(
             [&](double u1, double u2, glm::dvec3* x) {
               const glm::dvec2 q = a + m.texelSize * glm::dvec2(u1, u2);
-              if (!full && !inside(q)) return false;
+              if (!full && !S.contains(bake.scene.level, it.s, q)) return false;
               *x = f.fromPlane(q);
               return true;
             },
@@ -141,12 +129,8 @@ nlohmann::json runReference(const ReferenceRun& run, const RunContext& ctx) {
   for (const std::string& w : scene.warnings) ctx.warning(w);
   const auto tp = std::chrono::steady_clock::now();
   const PathTracer tracer(scene.level, run.settings.maxReflectance);
-  ReferenceResult r =
-      run.settings.samplesPerNode
-          ? tracer.traceNodes(run.settings.samplesPerNode, run.settings.seed, ctx.threads,
-                              ctx.phase("paths"))
-          : tracer.traceNodesTo(kDefaultReferenceError, kReferencePilot, kReferenceCap,
-                                run.settings.seed, ctx.threads, ctx.phase("paths"));
+  ReferenceResult r = tracer.traceNodesOrDefault(run.settings.samplesPerNode, run.settings.seed,
+                                                 ctx.threads, ctx.phase("paths"));
   r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - tp).count();
   scene.timings.add("paths", r.seconds);
   nlohmann::json texels;

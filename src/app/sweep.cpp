@@ -144,9 +144,7 @@ Truth pathTracedTruth(const BakeResult& ref, const std::vector<Probe>& probes,
   const PathTracer tracer(ref.scene.level, base.patch.maxReflectance);
   const uint64_t seed = 1;
   const ReferenceResult r =
-      samples ? tracer.traceNodes(samples, seed, ctx.threads, ctx.phase("reference paths"))
-              : tracer.traceNodesTo(kDefaultReferenceError, kReferencePilot, kReferenceCap, seed,
-                                    ctx.threads, ctx.phase("reference paths"));
+      tracer.traceNodesOrDefault(samples, seed, ctx.threads, ctx.phase("reference paths"));
   const std::vector<uint8_t> emitting = emittingNodes(ref);
   for (size_t n = 0; n < r.nodes.size(); ++n) {
     const NodeReference& nr = r.nodes[n];

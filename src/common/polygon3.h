@@ -1,5 +1,5 @@
 // Convex 3D polygon helpers shared by the solid BSP's cell walks (bspray/cells.h) and the Quake
-// brush reader (level/quake_map.cpp): a split by a thick plane, and area.
+// brush reader (level/quake_map.cpp): a split by a thick plane, area and centroid.
 #pragma once
 #include <glm/glm.hpp>
 #include <vector>
@@ -34,6 +34,19 @@ inline double polygonArea(const Polygon3& p) {
   glm::dvec3 sum(0.0);
   for (size_t k = 1; k + 1 < p.size(); ++k) sum += glm::cross(p[k] - p[0], p[k + 1] - p[0]);
   return 0.5 * glm::length(sum);
+}
+
+// The area centroid of a convex polygon (its fan's triangle centroids, weighted by area); the
+// first vertex when it has no area.
+inline glm::dvec3 polygonCentroid(const Polygon3& p) {
+  glm::dvec3 c(0.0);
+  double w = 0.0;
+  for (size_t k = 1; k + 1 < p.size(); ++k) {
+    const double t = 0.5 * glm::length(glm::cross(p[k] - p[0], p[k + 1] - p[0]));
+    c += t * (p[0] + p[k] + p[k + 1]) / 3.0;
+    w += t;
+  }
+  return w > 0.0 ? c / w : (p.empty() ? c : p[0]);
 }
 
 }  // namespace baker

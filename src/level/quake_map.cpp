@@ -531,14 +531,15 @@ glm::dvec3 entityAim(const MapEntity& ent, const std::vector<MapEntity>& entitie
 }
 
 // A point or spot light entity as ericw-tools' light reads it (light.rst, "Light Entity Keys").
+// `value` and `colour` are its `light` and `_color`, read by the caller.
 PunctualLight pointLight(const MapEntity& ent, const std::vector<MapEntity>& entities,
-                         const glm::dvec3& o, const std::string& name) {
+                         const glm::dvec3& o, double value, const glm::dvec3& colour,
+                         const std::string& name) {
   PunctualLight l;
   l.name = fmt::format("{}@{}", ent.get("classname"), ent.line);
   l.position = toLevel(o);
-  l.intensity = parseNumber(ent.get("light", "300"), name, ent.line, "light");
-  if (const std::string* c = ent.find("_color"))
-    l.color = parseColour(*c, name, ent.line, "_color");
+  l.intensity = value;
+  l.color = colour;
   l.falloff = Falloff(
       std::clamp(int(parseNumber(ent.get("delay", "0"), name, ent.line, "delay")), 0, 5) + 1);
   l.wait = parseNumber(ent.get("wait", "1"), name, ent.line, "wait");
@@ -637,10 +638,7 @@ MapLighting readPointEntities(const std::vector<MapEntity>& entities, const std:
     if (const std::string* tex = ent.find("_surface")) {
       // ericw-tools' surface-light template: the faces of its texture emit. Its own origin is
       // nowhere in particular (often outside the map); it is not a point light.
-      std::string t = *tex;
-      std::transform(t.begin(), t.end(), t.begin(),
-                     [](unsigned char ch) { return std::tolower(ch); });
-      lighting.surfaceEmission.push_back({t, value * colour});
+      lighting.surfaceEmission.push_back({lower(*tex), value * colour});
     } else if (ent.get("_sun") == "1") {
       glm::dvec3 dir = entityAim(ent, entities, o, name);
       if (!(glm::length(dir) > 0.0)) dir = {0, 0, -1};
@@ -653,7 +651,7 @@ MapLighting readPointEntities(const std::vector<MapEntity>& entities, const std:
     } else if (ent.get("_sunlight3") == "1") {
       lighting.domeBelow = value * colour;
     } else {
-      level.lights.push_back(pointLight(ent, entities, o, name));
+      level.lights.push_back(pointLight(ent, entities, o, value, colour, name));
     }
   }
   return lighting;

@@ -126,8 +126,10 @@ LevelLights describeLevelLights(const Level& level) {
   LevelLights d;
   size_t culled = 0, suns = 0;
   double longest = 0.0;
-  const bool sky = std::any_of(level.materials.begin(), level.materials.end(),
-                               [](const Material& m) { return m.sky; });
+  // Sky the level's triangles use (a sky material may be left only on faces the outside fill
+  // removed): the faces the sun's patches are made from.
+  const bool sky = std::any_of(level.triangleMaterial.begin(), level.triangleMaterial.end(),
+                               [&](MaterialId m) { return level.materials[m].sky; });
   for (const PunctualLight& l : level.lights) {
     if (l.throughSky) {
       ++suns;

@@ -30,6 +30,5 @@ void addPunctualSources(const Level& level, const std::shared_ptr<const SourceRe
 // One source per Quake sun, in the level's order, when some patch is sky (none otherwise: no
 // light can enter).
 void addSunSources(const Level& level, const Patches& patches, LightSources* out);
-bool hasSkyPatches(const Patches& patches);
 
 }  // namespace baker

@@ -44,13 +44,13 @@ class SunSource final : public LightSource {
   const Patches& patches_;
 };
 
-}  // namespace
-
 bool hasSkyPatches(const Patches& patches) {
   for (uint8_t s : patches.sky)
     if (s) return true;
   return false;
 }
+
+}  // namespace
 
 void addSunSources(const Level& level, const Patches& patches, LightSources* out) {
   std::shared_ptr<const EmbreeOccluder> scene;

@@ -155,13 +155,13 @@ Radiosity solveReachable(const BakeSettings& s, const RunContext& ctx, Prepared&
   }
   const auto t0 = Clock::now();
   double ffSeconds = 0.0;
-  HemicubeEyes eyes = prep.eyes;
+  HemicubeEyes cutEyes;
   if (cut) {
-    eyes.points = gather(prep.eyes.points, oldOf);
-    eyes.share = gather(prep.eyes.share, oldOf);
+    cutEyes.points = gather(prep.eyes.points, oldOf);
+    cutEyes.share = gather(prep.eyes.share, oldOf);
   }
-  Radiosity r = solve(s, ctx, prep, cut ? reachable : scene.patches, directH, eyes, solverSettings,
-                      &ffSeconds);
+  Radiosity r = solve(s, ctx, prep, cut ? reachable : scene.patches, directH,
+                      cut ? cutEyes : prep.eyes, solverSettings, &ffSeconds);
   if (cut) scatter(&r, oldOf, scene.patches.size());
   checkFinite(r, scene.level.path);
   scene.timings.add("formfactors", ffSeconds);

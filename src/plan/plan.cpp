@@ -83,14 +83,7 @@ glm::dvec3 pointOnPatch(const Patches& P, PatchId p) {
     const double a = polygonArea(piece);
     if (a <= best) continue;
     best = a;
-    glm::dvec3 c(0.0);
-    double w = 0.0;
-    for (size_t k = 1; k + 1 < piece.size(); ++k) {  // area centroid of the convex fan
-      const double t = 0.5 * glm::length(glm::cross(piece[k] - piece[0], piece[k + 1] - piece[0]));
-      c += t * (piece[0] + piece[k] + piece[k + 1]) / 3.0;
-      w += t;
-    }
-    if (w > 0.0) at = c / w;
+    if (a > 0.0) at = polygonCentroid(piece);
   }
   return at;
 }

@@ -76,6 +76,13 @@ class PathTracer {
   // same path as in traceNodes, so this equals traceNodes(n) for the n it chose.
   ReferenceResult traceNodesTo(double relativeStderr, uint64_t pilot, uint64_t cap, uint64_t seed,
                                unsigned threads, const ProgressFn& progress = {}) const;
+  // `samplesPerNode` paths a node, or with 0 the default: traceNodesTo(kDefaultReferenceError).
+  ReferenceResult traceNodesOrDefault(uint64_t samplesPerNode, uint64_t seed, unsigned threads,
+                                      const ProgressFn& progress = {}) const {
+    return samplesPerNode ? traceNodes(samplesPerNode, seed, threads, progress)
+                          : traceNodesTo(kDefaultReferenceError, kReferencePilot, kReferenceCap,
+                                         seed, threads, progress);
+  }
 
   // H averaged over a region of one surface (unit normal n): `samples` paths, each from the
   // point pointAt(u1, u2) makes of two uniform numbers (false: not in the region, drawn again,

@@ -80,6 +80,21 @@ struct Surfaces {
     const int kk = t.back ? (k == 0 ? 0 : 3 - k) : k;
     return level.cornerUV[set][3 * t.levelTriangle + kk];
   }
+  // True when point q (surface s's frame) lies in one of its triangles, edges included (and a
+  // little beyond them: `slack` is edge length times distance outside).
+  bool contains(const Level& level, SurfaceId s, glm::dvec2 q, double slack = 0.0) const {
+    const Surface& f = surfaces[s];
+    for (uint32_t t = f.firstTriangle; t < f.firstTriangle + f.triangleCount; ++t) {
+      glm::dvec2 p[3];
+      for (int k = 0; k < 3; ++k) p[k] = f.toPlane(corner(level, t, k));
+      auto side = [&](int a, int b) {
+        const glm::dvec2 e = p[b] - p[a], d = q - p[a];
+        return e.x * d.y - e.y * d.x;
+      };
+      if (side(0, 1) >= -slack && side(1, 2) >= -slack && side(2, 0) >= -slack) return true;
+    }
+    return false;
+  }
   TriangleUVMap uvMap(const Level& level, const Surface& s, uint32_t i, uint32_t set) const {
     TriangleUVMap m;
     glm::dvec2 p[3], uv[3];
