@@ -413,25 +413,36 @@ TEST(Portals, RegionsDoNotDependOnScaleOrPosition) {
 }
 
 TEST(SolidBsp, StabbingADeepTreeKeepsEveryFarPart) {
-  // A chain of 300 planes x < 1 - k / 1000 (front: the next node, back: empty), ending in a
-  // solid leaf: the solid cell is x < 0.701. A segment along x from 0 splits at every node and
-  // keeps its far part on the stack, 300 deep: more than the walk's on-stack array, so the heap
-  // stack is used. Solid iff the segment reaches x < 0.701 (exact: the planes are 1e-3 apart,
-  // far beyond the 1e-9 epsilon).
+  // A chain of 300 planes x > 1 - k / 1000 (back: the next node of the chain, front: a node of
+  // its own with two empty leaves), ending in a solid leaf behind the last: the solid cell is
+  // x < 0.701. A segment along x from 0 splits at every node of the chain, walks behind first
+  // and keeps the front part on the stack, 300 deep: more than the walk's on-stack array, so the
+  // heap stack is used. Solid iff the segment reaches x < 0.701 (exact: the planes are 1e-3
+  // apart, far beyond the 1e-9 epsilon).
   SolidBsp t;
   const int n = 300;
   for (int k = 0; k < n; ++k) {
-    t.plane.push_back({-1.0, 0.0, 0.0, -(1.0 - k / 1000.0)});  // front: -x > -(1 - k/1000)
-    t.front.push_back(k + 1 < n ? k + 1 : kSolidLeaf);
+    t.plane.push_back({1.0, 0.0, 0.0, 1.0 - k / 1000.0});  // front: x > 1 - k/1000
+    t.front.push_back(n + k);
+    t.back.push_back(k + 1 < n ? k + 1 : kSolidLeaf);
+  }
+  for (int k = 0; k < n; ++k) {
+    t.plane.push_back({0.0, 1.0, 0.0, 1e6});  // y > 1e6: never reached, both sides empty
+    t.front.push_back(kEmptyLeaf);
     t.back.push_back(kEmptyLeaf);
   }
-  t.boundsMin.assign(n, glm::dvec3(0.0));
-  t.boundsMax.assign(n, glm::dvec3(1.0));
+  t.boundsMin.assign(2 * n, glm::dvec3(0.0));
+  t.boundsMax.assign(2 * n, glm::dvec3(1.0));
   t.epsilon = 1e-9;
   t.offset = 0.0;
-  t.stats.depth = n;
-  EXPECT_TRUE(t.occluded({0.0, 0, 0}, {2.0, 0, 0}));
-  EXPECT_TRUE(t.occluded({2.0, 0, 0}, {0.5, 0, 0}));
-  EXPECT_FALSE(t.occluded({0.75, 0, 0}, {2.0, 0, 0}));  // stays in x >= 0.701: empty cells only
-  EXPECT_FALSE(t.occluded({1.5, 1, 0}, {0.71, -1, 0}));
+  t.stats.depth = n + 1;
+  // Both ways of evaluating a plane: as a general plane (dot product) and as an axis-aligned one.
+  for (const uint8_t chainAxis : {uint8_t(3), uint8_t(0)}) {
+    t.axis.assign(n, chainAxis);
+    t.axis.resize(2 * n, chainAxis == 3 ? 3 : 1);
+    EXPECT_TRUE(t.occluded({0.0, 0, 0}, {2.0, 0, 0}));
+    EXPECT_TRUE(t.occluded({2.0, 0, 0}, {0.5, 0, 0}));
+    EXPECT_FALSE(t.occluded({0.75, 0, 0}, {2.0, 0, 0}));  // stays in x >= 0.701: empty cells only
+    EXPECT_FALSE(t.occluded({1.5, 1, 0}, {0.71, -1, 0}));
+  }
 }
