@@ -64,6 +64,7 @@ add_library(baker_core STATIC
   src/hemicube/delta_ff.cpp
   src/hemicube/formfactors.cpp
   src/hemicube/raster.cpp
+  src/hemicube/patch_bvh.cpp
   src/hemicube/osmesa.cpp
   src/hemicube/raycast.cpp
   src/solver/solver.cpp

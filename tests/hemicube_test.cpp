@@ -17,6 +17,7 @@
 #include "common/contour.h"
 #include "common/error.h"
 #include "ff_util.h"
+#include "scenes.h"
 
 using namespace baker;
 using namespace baker::test;
@@ -340,4 +341,32 @@ TEST(Hemicube, ResultsDoNotDependOnThreadsOrPlacement) {
   FormFactorMatrix c = computeFormFactorMatrix(s.patches, two, s.level.size(), 2);
   EXPECT_EQ(a.columns, c.columns);
   EXPECT_EQ(a.values, c.values);  // bitwise: rows are computed independently per patch
+}
+
+TEST(Hemicube, OcclusionCullingChangesNoPixel) {
+  // The software hemicube skips spheres and polygons hidden behind what it has drawn (raster.cpp).
+  // The cull is meant to be conservative: every row must be bit-identical to the same walk with
+  // the cull off, in a closed room with 16 boxes on the floor (~1k patches), where much is
+  // hidden, with rotated hemicubes so the frames are not axis-aligned. It must also really cull.
+  TestScene s = makeScene(furnishedRoom(4), 0.6);
+  FormFactorSettings on = hemicube(64), off = hemicube(64);
+  on.rotate = off.rotate = true;
+  off.occlusionCull = false;
+  auto culled = makeFormFactorEngine(s.patches, on, s.level.size(), 1);
+  auto plain = makeFormFactorEngine(s.patches, off, s.level.size(), 1);
+  FormFactorRow a, b;
+  uint64_t culls = 0;
+  for (PatchId i = 0; i < s.patches.size(); ++i) {
+    culled->row(i, 0, &a);
+    plain->row(i, 0, &b);
+    culls += culled->lastOcclusionCulls(0);
+    EXPECT_EQ(plain->lastOcclusionCulls(0), 0u);
+    ASSERT_EQ(a.size(), b.size()) << "row " << i;
+    for (size_t k = 0; k < a.size(); ++k) {
+      ASSERT_EQ(a[k].first, b[k].first) << "row " << i;
+      ASSERT_EQ(a[k].second, b[k].second) << "row " << i << " patch " << a[k].first;
+    }
+    EXPECT_EQ(culled->lastBackfaceFraction(0), plain->lastBackfaceFraction(0));
+  }
+  EXPECT_GT(culls, 10 * s.patches.size()) << "the cull hardly ever fired";
 }

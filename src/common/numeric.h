@@ -138,6 +138,11 @@ static_assert(kPortalAreaRelative <= kRayOffsetRelative * kRayOffsetRelative * 1
 // never culls a piece that touches the view.
 inline constexpr double kBoundingRadiusSlack = 1e-9;
 static_assert(kBoundingRadiusSlack > 1e5 * DBL_EPSILON, "far above the rounding of a length");
+// Occlusion culling of hemicube spheres: a sphere is hidden where everything drawn is nearer
+// than its nearest 1/w times (1 + this). The float depth buffer rounds at 6e-8 relative and a
+// pixel's 1/w at ~1e-16; far above both, far below any depth step that matters.
+inline constexpr double kOcclusionCullMargin = 1e-6;
+static_assert(kOcclusionCullMargin > 8.0 * FLT_EPSILON, "above the float depth's rounding");
 // Near plane of a 24-bit depth buffer (OSMesa hemicube, preview), times L: ~1e-3 relative depth
 // resolution at the far end of the level.
 inline constexpr double kDepthBufferNearRelative = 1e-4;

@@ -48,6 +48,9 @@ struct FormFactorSettings {
   // Where each patch's hemicubes stand when not on its plain sub-grid (exposedEyes); null: the
   // plain grid everywhere. Not owned.
   const struct HemicubeEyes* eyes = nullptr;
+  // Software hemicube: skip what is hidden behind what is already drawn (conservative: the same
+  // pixels either way; off only to check exactly that, tests/hemicube_test.cpp).
+  bool occlusionCull = true;
 };
 
 // Per patch, the points (weights summing to 1) its hemicubes stand at, or an empty list for the
@@ -71,6 +74,11 @@ class FormFactorEngine {
   virtual double lastBackfaceFraction(unsigned worker) const {
     (void)worker;
     return 0.0;
+  }
+  // Bounding spheres and polygons the last row skipped as hidden (software hemicube only).
+  virtual uint64_t lastOcclusionCulls(unsigned worker) const {
+    (void)worker;
+    return 0;
   }
 };
 

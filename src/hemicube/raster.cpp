@@ -1,8 +1,17 @@
-// The software hemicube (Cohen & Greenberg 1985). For each hemicube: every patch is culled by
-// its bounding sphere against the half-space above the base and against each face's frustum;
-// surviving pieces are transformed once into the hemicube frame, swizzled into each face's
-// (u, v, w) frame, clipped against the face's frustum planes, the base plane and a near plane
-// (Sutherland & Hodgman 1974), projected, and rasterised into an id + depth buffer.
+// The software hemicube (Cohen & Greenberg 1985). For each hemicube the patches are visited
+// through a bounding-volume hierarchy (patch_bvh.h), the child on the eye's side first. A node
+// above kGroup patches is culled by its bounding sphere against the half-space above the base,
+// against each face's frustum, and against what is already drawn there (occlusion culling with
+// a coarse depth buffer: per 8 x 8 tile the farthest depth drawn; Greene, Kass & Miller 1993,
+// "Hierarchical Z-buffer visibility", one level); a smaller subtree is drawn as one run of
+// patches, each culled by its sphere against the base and the frusta, and each clipped polygon
+// against the depth tiles under its screen rectangle before it is rasterised. The occlusion
+// cull is conservative: something is skipped on a face only when every pixel it could touch
+// already holds something nearer than its nearest point, so no pixel it could have written
+// changes (tests/hemicube_test.cpp OcclusionCullingChangesNoPixel). Surviving pieces are
+// transformed once into the hemicube frame, swizzled into each face's (u, v, w) frame, clipped
+// against the face's frustum planes, the base plane and a near plane (Sutherland & Hodgman
+// 1974), projected, and rasterised into an id + depth buffer.
 //
 // Fill rule: a pixel centre on an edge (within kEdgeTie pixels) belongs to the polygon for which
 // that edge runs "down or left" (a top-left rule), so shared edges neither overlap nor crack,
@@ -14,10 +23,12 @@
 // Back faces of single-sided surfaces occlude and receive nothing (what they see is absorbed).
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <numbers>
 
 #include "common/numeric.h"
 #include "hemicube/engine_common.h"
+#include "hemicube/patch_bvh.h"
 
 namespace baker {
 namespace {
@@ -45,10 +56,44 @@ inline glm::dvec3 toFace(int f, const glm::dvec3& q) {
   }
 }
 
+// What a hemicube reads of each patch, copied into the hierarchy's leaf order: a walk over the
+// hierarchy then reads memory in sequence (in patch order it missed the cache on every patch:
+// bench/hemicube_bench, 20k patches, 4.1 ms a hemicube against 2.7 ms).
+struct PatchSlots {
+  std::vector<PatchId> id;
+  std::vector<glm::dvec3> centre, normal;
+  std::vector<double> radius;
+  std::vector<SurfaceId> surface;
+  std::vector<uint32_t> pieceOffsets, vertexOffsets;  // as Patches', per slot
+  std::vector<glm::dvec3> vertices;
+
+  PatchSlots(const Patches& P, const PatchGeometry& geo, const std::vector<PatchId>& order) {
+    pieceOffsets.push_back(0);
+    vertexOffsets.push_back(0);
+    for (const PatchId j : order) {
+      id.push_back(j);
+      centre.push_back(geo.center[j]);
+      normal.push_back(P.normal[j]);
+      radius.push_back(geo.radius[j]);
+      surface.push_back(P.surface[j]);
+      for (uint32_t q = P.pieceOffsets[j]; q < P.pieceOffsets[j + 1]; ++q) {
+        for (uint32_t v = P.vertexOffsets[q]; v < P.vertexOffsets[q + 1]; ++v)
+          vertices.push_back(P.vertices[v]);
+        vertexOffsets.push_back(uint32_t(vertices.size()));
+      }
+      pieceOffsets.push_back(uint32_t(vertexOffsets.size() - 1));
+    }
+  }
+};
+
 class SoftwareHemicube final : public FormFactorEngine {
  public:
   SoftwareHemicube(const Patches& patches, const FormFactorSettings& s, double L, unsigned threads)
-      : geo_(patches, L), settings_(s), dff_(makeDeltaFormFactors(s.resolution)) {
+      : geo_(patches, L),
+        settings_(s),
+        dff_(makeDeltaFormFactors(s.resolution)),
+        bvh_(buildPatchBvh(patches)),
+        slots_(patches, geo_, bvh_.order) {
     const unsigned n = resolveThreads(threads);
     scratch_.resize(n);
     const int res = s.resolution;
@@ -62,16 +107,23 @@ class SoftwareHemicube final : public FormFactorEngine {
         w.ids[f].resize(size_t(res) * res / 2);
         w.depth[f].resize(size_t(res) * res / 2);
       }
+      for (int f = 0; f < 5; ++f) {
+        const size_t tiles = size_t(tilesAcross()) * size_t(tilesDown(f));
+        w.tileFar[f].resize(tiles);
+        w.tileDirty[f].resize(tiles);
+      }
     }
   }
 
   unsigned workers() const override { return unsigned(scratch_.size()); }
   double lastBackfaceFraction(unsigned worker) const override { return scratch_[worker].back; }
+  uint64_t lastOcclusionCulls(unsigned worker) const override { return scratch_[worker].culls; }
 
   void row(PatchId i, unsigned worker, FormFactorRow* out) override {
     Scratch& w = scratch_[worker];
     w.touched.clear();
     w.back = 0.0;
+    w.culls = 0;
     hemicubeSamples(geo_.patches, settings_, i, &w.samples);
     for (size_t s = 0; s < w.samples.size(); ++s) {
       const HemicubeFrame frame = hemicubeFrame(geo_.patches.normal[i], settings_, i, int(s));
@@ -97,79 +149,200 @@ class SoftwareHemicube final : public FormFactorEngine {
     std::vector<double> acc;
     std::vector<PatchId> touched;
     std::vector<glm::dvec3> poly, tmp;
+    // Per face and 8 x 8 tile: the smallest 1/w drawn (0 while any pixel is empty), recomputed
+    // from the pixels when a write has made it stale.
+    std::vector<float> tileFar[5];
+    std::vector<uint8_t> tileDirty[5];
+    std::vector<uint32_t> stack;
     double back = 0.0;
+    uint64_t culls = 0;
   };
 
+  static constexpr int kTile = 8;
+  // A subtree of at most this many patches is drawn as a run, without testing its nodes or its
+  // patches for occlusion (each polygon still is): below that the tests cost more than they save
+  // (bench/hemicube_bench and pandora, docs/measurements.md).
+  static constexpr uint32_t kGroup = 64;
+  int tilesAcross() const { return (settings_.resolution + kTile - 1) / kTile; }
+  int tilesDown(int f) const {
+    const int h = f == 0 ? settings_.resolution : settings_.resolution / 2;
+    return (h + kTile - 1) / kTile;
+  }
+
+  // Frustum planes per face, in that face's (u, v, w): |u| <= w, and |v| <= w on the top face
+  // or 0 <= v <= w on the sides; all faces w >= near. A sphere (centre qc in face coordinates,
+  // radius r) wholly outside one of them is not on the face (planes through the apex have
+  // |normal| = sqrt 2).
+  static bool sphereInFrustum(int f, const glm::dvec3& qc, double r) {
+    const double invSqrt2 = std::numbers::sqrt2 / 2.0;
+    if ((qc.z - qc.x) * invSqrt2 < -r || (qc.z + qc.x) * invSqrt2 < -r) return false;
+    if ((qc.z - qc.y) * invSqrt2 < -r) return false;
+    return f == 0 ? (qc.z + qc.y) * invSqrt2 >= -r : qc.y >= -r;
+  }
+
+  // True when nothing inside the sphere can change a pixel of face f: every pixel centre its
+  // screen rectangle could hold already has a depth 1/w beyond the sphere's nearest 1/w. The
+  // rectangle bounds u/w and v/w over the sphere's bounding box (w > 0 there, so each ratio is
+  // extreme at a corner of the box), widened by a pixel against rounding.
+  bool hiddenOnFace(int f, const glm::dvec3& qc, double r, Scratch& w) const {
+    const double wmin = qc.z - r;
+    if (wmin <= near_) return false;
+    const double wmax = qc.z + r;
+    const double umin = qc.x - r, umax = qc.x + r, vmin = qc.y - r, vmax = qc.y + r;
+    const double ulo = umin / (umin < 0 ? wmin : wmax), uhi = umax / (umax > 0 ? wmin : wmax);
+    const double vlo = vmin / (vmin < 0 ? wmin : wmax), vhi = vmax / (vmax > 0 ? wmin : wmax);
+    const int res = settings_.resolution, H = f == 0 ? res : res / 2;
+    const double half = 0.5 * res;
+    const double vOffset = f == 0 ? 1.0 : 0.0;
+    const int x0 = std::max(0, int(std::floor((ulo + 1.0) * half - 0.5)) - 1);
+    const int x1 = std::min(res - 1, int(std::floor((uhi + 1.0) * half - 0.5)) + 1);
+    const int y0 = std::max(0, int(std::floor((vlo + vOffset) * half - 0.5)) - 1);
+    const int y1 = std::min(H - 1, int(std::floor((vhi + vOffset) * half - 0.5)) + 1);
+    if (x0 > x1 || y0 > y1) return true;  // no pixel centre of this face is inside it
+    // Nothing drawn is replaced unless its 1/w is below the sphere's nearest, 1 / wmin.
+    return rectHidden(f, x0, x1, y0, y1, 1.0 / wmin, w);
+  }
+
+  // True when every pixel of face f in [x0, x1] x [y0, y1] holds a 1/w beyond `nearest`: nothing
+  // whose 1/w is at most `nearest` can write there. The margin covers the rounding of a pixel's
+  // 1/w (~1e-16 relative) and of the float store.
+  bool rectHidden(int f, int x0, int x1, int y0, int y1, double nearest, Scratch& w) const {
+    if (!settings_.occlusionCull) return false;
+    const int res = settings_.resolution, H = f == 0 ? res : res / 2;
+    const float bound = float(nearest * (1.0 + eps::kOcclusionCullMargin));
+    const int across = tilesAcross();
+    auto farthest = [&](int tx, int ty) {
+      const size_t t = size_t(ty) * across + tx;
+      if (w.tileDirty[f][t]) {
+        w.tileFar[f][t] = tileMin(w.depth[f].data(), res, H, tx, ty);
+        w.tileDirty[f][t] = 0;
+      }
+      return w.tileFar[f][t];
+    };
+    for (int ty = y0 / kTile; ty <= y1 / kTile; ++ty)
+      for (int tx = x0 / kTile; tx <= x1 / kTile; ++tx)
+        if (farthest(tx, ty) < bound) return false;
+    ++w.culls;
+    return true;
+  }
+
+  // The smallest depth in tile (tx, ty) of a res-wide face H rows high.
+  static float tileMin(const float* depth, int res, int H, int tx, int ty) {
+    const int x0 = tx * kTile, y0 = ty * kTile;
+    float far = std::numeric_limits<float>::infinity();
+    if (x0 + kTile <= res && y0 + kTile <= H) {  // a whole tile: fixed bounds, vectorised
+      for (int y = 0; y < kTile; ++y) {
+        const float* row = depth + size_t(y0 + y) * res + x0;
+        for (int x = 0; x < kTile; ++x) far = std::min(far, row[x]);
+      }
+      return far;
+    }
+    for (int y = y0; y < std::min(H, y0 + kTile); ++y)
+      for (int x = x0; x < std::min(res, x0 + kTile); ++x)
+        far = std::min(far, depth[size_t(y) * res + x]);
+    return far;
+  }
+
+  // Whether a sphere may change any face: above the base, in some face's frustum and not hidden
+  // there.
+  bool sphereMayShow(const glm::dvec3& q, double r, Scratch& w) const {
+    if (q.z + r <= base_) return false;  // wholly below the base
+    for (int f = 0; f < 5; ++f) {
+      const glm::dvec3 qc = toFace(f, q);
+      if (sphereInFrustum(f, qc, r) && !hiddenOnFace(f, qc, r, w)) return true;
+    }
+    return false;
+  }
+
   void render(PatchId self, const glm::dvec3& eye, const HemicubeFrame& fr, Scratch& w) {
-    const int res = settings_.resolution;
     for (int f = 0; f < 5; ++f) {
       std::fill(w.ids[f].begin(), w.ids[f].end(), kInvalidPatch);
       std::fill(w.depth[f].begin(), w.depth[f].end(), 0.0f);
+      std::fill(w.tileFar[f].begin(), w.tileFar[f].end(), 0.0f);
+      std::fill(w.tileDirty[f].begin(), w.tileDirty[f].end(), uint8_t(0));
     }
-    const Patches& P = geo_.patches;
-    const SurfaceId ownSurface = P.surface[self];
-    // Frustum planes per face, in that face's (u, v, w): |u| <= w, and |v| <= w on the top face
-    // or 0 <= v <= w on the sides; all faces w >= near.
-    static const Plane kSides[4] = {{-1, 0, 1, 0}, {1, 0, 1, 0}, {0, -1, 1, 0}, {0, 1, 1, 0}};
-    const Plane sideBase{0, 1, 0, -base_};
-    const Plane nearPlane{0, 0, 1, -near_};
-    const double invSqrt2 = std::numbers::sqrt2 / 2.0;
-
-    for (PatchId j = 0; j < P.size(); ++j) {
-      if (P.surface[j] == ownSurface) continue;  // coplanar with the eye: F = 0 exactly
-      const glm::dvec3 c = geo_.center[j] - eye;
-      const glm::dvec3 q{glm::dot(c, fr.t), glm::dot(c, fr.b), glm::dot(c, fr.n)};
-      const double r = geo_.radius[j];
-      if (q.z + r <= base_) continue;  // wholly below the base
-      bool transformed = false;
-      const bool front = glm::dot(P.normal[j], eye - geo_.center[j]) > 0.0;
-      const PatchId id = front ? j : kBackFace;
-      for (int f = 0; f < 5; ++f) {
-        const glm::dvec3 qc = toFace(f, q);
-        // Sphere against the face frustum (planes through the apex have |normal| = sqrt 2).
-        if ((qc.z - qc.x) * invSqrt2 < -r || (qc.z + qc.x) * invSqrt2 < -r) continue;
-        if ((qc.z - qc.y) * invSqrt2 < -r) continue;
-        if (f == 0 ? (qc.z + qc.y) * invSqrt2 < -r : qc.y < -r) continue;
-        if (!transformed) {
-          transformPatch(j, eye, fr, w);
-          transformed = true;
-        }
-        const glm::dvec3 nf =
-            toFace(f, glm::dvec3(glm::dot(P.normal[j], fr.t), glm::dot(P.normal[j], fr.b),
-                                 glm::dot(P.normal[j], fr.n)));
-        for (size_t k = 0; k + 1 < w.pieceStart.size(); ++k) {
-          w.poly.clear();
-          bool allInside = true;
-          for (uint32_t v = w.pieceStart[k]; v < w.pieceStart[k + 1]; ++v) {
-            const glm::dvec3 p = toFace(f, w.local[v]);
-            w.poly.push_back(p);
-            // Inside every plane: no clipping needed (the common case, and it leaves the
-            // polygon's edges exactly as its neighbours see them).
-            allInside = allInside && p.z >= near_ && p.z - p.x >= 0 && p.z + p.x >= 0 &&
-                        p.z - p.y >= 0 && (f == 0 ? p.z + p.y >= 0 : p.y >= base_);
-          }
-          if (!allInside) {
-            for (int pl = 0; pl < (f == 0 ? 4 : 3) && w.poly.size() >= 3; ++pl)
-              clip(kSides[pl], w.poly, w.tmp);
-            if (w.poly.size() >= 3 && f != 0) clip(sideBase, w.poly, w.tmp);
-            if (w.poly.size() >= 3) clip(nearPlane, w.poly, w.tmp);
-            if (w.poly.size() < 3) continue;
-          }
-          rasterise(f, res, nf, id, w);
-        }
+    if (bvh_.empty()) return;
+    const SurfaceId ownSurface = geo_.patches.surface[self];
+    auto local = [&](const glm::dvec3& p) {
+      const glm::dvec3 c = p - eye;
+      return glm::dvec3{glm::dot(c, fr.t), glm::dot(c, fr.b), glm::dot(c, fr.n)};
+    };
+    // Front to back: the nearer child is drawn first, so what it hides is culled.
+    w.stack.assign(1, 0u);
+    while (!w.stack.empty()) {
+      const uint32_t n = w.stack.back();
+      w.stack.pop_back();
+      if (!sphereMayShow(local(bvh_.centre[n]), bvh_.radius[n], w)) continue;
+      if (bvh_.count[n] == 0 && bvh_.size[n] > kGroup) {
+        // The child on the eye's side of the split (along the axis that separates the two
+        // children's centres most) first.
+        const uint32_t a = bvh_.first[n], b = bvh_.second[n];
+        const bool aFirst = (eye[bvh_.axis[n]] <= bvh_.split[n]) == bvh_.firstBelow[n];
+        w.stack.push_back(aFirst ? b : a);
+        w.stack.push_back(aFirst ? a : b);
+        continue;
+      }
+      for (uint32_t k = bvh_.start[n]; k < bvh_.start[n] + bvh_.size[n]; ++k) {
+        if (slots_.surface[k] == ownSurface) continue;  // coplanar with the eye: F = 0
+        drawPatch(k, local(slots_.centre[k]), eye, fr, w);
       }
     }
   }
 
-  // Pieces of patch j in hemicube coordinates, into w.local / w.pieceStart.
-  void transformPatch(PatchId j, const glm::dvec3& eye, const HemicubeFrame& fr, Scratch& w) {
-    const Patches& P = geo_.patches;
+  // The patch in slot k (its sphere's centre q in hemicube coordinates) into every face it may
+  // change.
+  void drawPatch(uint32_t k, const glm::dvec3& q, const glm::dvec3& eye, const HemicubeFrame& fr,
+                 Scratch& w) {
+    const int res = settings_.resolution;
+    static const Plane kSides[4] = {{-1, 0, 1, 0}, {1, 0, 1, 0}, {0, -1, 1, 0}, {0, 1, 1, 0}};
+    const Plane sideBase{0, 1, 0, -base_};
+    const Plane nearPlane{0, 0, 1, -near_};
+    const double r = slots_.radius[k];
+    if (q.z + r <= base_) return;  // wholly below the base
+    bool transformed = false;
+    const glm::dvec3& normal = slots_.normal[k];
+    const bool front = glm::dot(normal, eye - slots_.centre[k]) > 0.0;
+    const PatchId id = front ? slots_.id[k] : kBackFace;
+    for (int f = 0; f < 5; ++f) {
+      const glm::dvec3 qc = toFace(f, q);
+      if (!sphereInFrustum(f, qc, r)) continue;
+      if (!transformed) {
+        transformPatch(k, eye, fr, w);
+        transformed = true;
+      }
+      const glm::dvec3 nf = toFace(
+          f, glm::dvec3(glm::dot(normal, fr.t), glm::dot(normal, fr.b), glm::dot(normal, fr.n)));
+      for (size_t piece = 0; piece + 1 < w.pieceStart.size(); ++piece) {
+        w.poly.clear();
+        bool allInside = true;
+        for (uint32_t v = w.pieceStart[piece]; v < w.pieceStart[piece + 1]; ++v) {
+          const glm::dvec3 p = toFace(f, w.local[v]);
+          w.poly.push_back(p);
+          // Inside every plane: no clipping needed (the common case, and it leaves the
+          // polygon's edges exactly as its neighbours see them).
+          allInside = allInside && p.z >= near_ && p.z - p.x >= 0 && p.z + p.x >= 0 &&
+                      p.z - p.y >= 0 && (f == 0 ? p.z + p.y >= 0 : p.y >= base_);
+        }
+        if (!allInside) {
+          for (int pl = 0; pl < (f == 0 ? 4 : 3) && w.poly.size() >= 3; ++pl)
+            clip(kSides[pl], w.poly, w.tmp);
+          if (w.poly.size() >= 3 && f != 0) clip(sideBase, w.poly, w.tmp);
+          if (w.poly.size() >= 3) clip(nearPlane, w.poly, w.tmp);
+          if (w.poly.size() < 3) continue;
+        }
+        rasterise(f, res, nf, id, w);
+      }
+    }
+  }
+
+  // Pieces of the patch in slot k in hemicube coordinates, into w.local / w.pieceStart.
+  void transformPatch(uint32_t k, const glm::dvec3& eye, const HemicubeFrame& fr, Scratch& w) {
     w.local.clear();
     w.pieceStart.clear();
-    for (uint32_t q = P.pieceOffsets[j]; q < P.pieceOffsets[j + 1]; ++q) {
+    for (uint32_t q = slots_.pieceOffsets[k]; q < slots_.pieceOffsets[k + 1]; ++q) {
       w.pieceStart.push_back(uint32_t(w.local.size()));
-      for (uint32_t v = P.vertexOffsets[q]; v < P.vertexOffsets[q + 1]; ++v) {
-        const glm::dvec3 d = P.vertices[v] - eye;
+      for (uint32_t v = slots_.vertexOffsets[q]; v < slots_.vertexOffsets[q + 1]; ++v) {
+        const glm::dvec3 d = slots_.vertices[v] - eye;
         w.local.push_back({glm::dot(d, fr.t), glm::dot(d, fr.b), glm::dot(d, fr.n)});
       }
     }
@@ -231,6 +404,10 @@ class SoftwareHemicube final : public FormFactorEngine {
     const int y0 = std::max(0, int(std::ceil(lo.y - 0.5))),
               y1 = std::min(H - 1, int(std::floor(hi.y - 0.5)));
     if (x0 > x1 || y0 > y1) return;
+    // Hidden behind what is drawn (the polygon's nearest 1/w is at a vertex: w is affine on it)?
+    double nearest = 0.0;
+    for (const glm::dvec3& p : w.poly) nearest = std::max(nearest, 1.0 / p.z);
+    if (rectHidden(f, x0, x1, y0, y1, nearest, w)) return;
 
     // Edges as signed distances: dist(p) = ((b - a) x (p - a)) / |b - a|, positive inside. A
     // pixel centre within kEdgeTie pixels of an edge is *on* it and goes to the polygon whose
@@ -297,6 +474,8 @@ class SoftwareHemicube final : public FormFactorEngine {
       const double rowTerm = (nf.y * vp + nf.z - nf.x) * invD * depthScale;
       PatchId* idRow = &ids[size_t(y) * W];
       float* depthRow = &depth[size_t(y) * W];
+      uint8_t* dirtyRow = &w.tileDirty[f][size_t(y / kTile) * tilesAcross()];
+      for (int tx = left / kTile; tx <= right / kTile; ++tx) dirtyRow[tx] = 1;
       for (int x = left; x <= right; ++x) {
         const float invw = float(ax * (x + 0.5) + rowTerm);
         if (invw > depthRow[x]) {
@@ -340,6 +519,8 @@ class SoftwareHemicube final : public FormFactorEngine {
   PatchGeometry geo_;
   FormFactorSettings settings_;
   DeltaFormFactors dff_;
+  PatchBvh bvh_;
+  PatchSlots slots_;
   std::vector<Scratch> scratch_;
   double near_ = 0.0, base_ = 0.0;
 };
