@@ -45,7 +45,6 @@ struct SolidBsp {
   std::vector<glm::dvec4> plane;  // per node: (n, d), front is n . x > d
   std::vector<int32_t> front, back;
   std::vector<uint8_t> axis;  // per node: 0-2 when the plane is axis-aligned (that axis), else 3
-  std::vector<uint8_t> preferFront;
   std::vector<glm::dvec3> boundsMin, boundsMax;  // per node: of the polygons below it
   uint64_t fingerprint = 0;  // of the geometry it was built from (levelFingerprint)
   double epsilon = 0.0;      // plane thickness used to build and query (level units)

@@ -105,9 +105,11 @@ PatchBvh buildPatchBvh(const Patches& P, unsigned maxLeaf) {
   auto addNode = [&]() {
     out.centre.emplace_back(0.0);
     out.radius.push_back(0.0);
+    out.leaf.push_back(0);
     out.first.push_back(0);
     out.second.push_back(0);
-    out.count.push_back(0);
+    out.start.push_back(0);
+    out.size.push_back(0);
     nodeLo.emplace_back(1e300);
     nodeHi.emplace_back(-1e300);
     return uint32_t(out.centre.size() - 1);
@@ -118,8 +120,9 @@ PatchBvh buildPatchBvh(const Patches& P, unsigned maxLeaf) {
     stack.pop_back();
     if (p.n->leafCount > 0) {
       const auto* l = reinterpret_cast<const BuildLeaf*>(p.n);
-      out.first[p.slot] = uint32_t(out.order.size());
-      out.count[p.slot] = l->leafCount;
+      out.leaf[p.slot] = 1;
+      out.start[p.slot] = uint32_t(out.order.size());
+      out.size[p.slot] = l->leafCount;
       for (uint32_t k = 0; k < l->leafCount; ++k) {
         const PatchId j = l->ids[k];
         out.order.push_back(j);
@@ -143,13 +146,10 @@ PatchBvh buildPatchBvh(const Patches& P, unsigned maxLeaf) {
                          std::to_string(P.size()) + " patches");
 
   // Children have larger indices than their parent: one backward pass gives every box.
-  out.size.assign(out.centre.size(), 0);
-  out.start.assign(out.centre.size(), 0);
   for (size_t n = out.centre.size(); n-- > 0;) {
-    const bool leaf = out.count[n] > 0;
-    out.size[n] = leaf ? out.count[n] : out.size[out.first[n]] + out.size[out.second[n]];
-    out.start[n] = leaf ? out.first[n] : out.start[out.first[n]];
-    if (out.count[n] == 0) {
+    if (!out.leaf[n]) {
+      out.size[n] = out.size[out.first[n]] + out.size[out.second[n]];
+      out.start[n] = out.start[out.first[n]];
       nodeLo[n] = glm::min(nodeLo[out.first[n]], nodeLo[out.second[n]]);
       nodeHi[n] = glm::max(nodeHi[out.first[n]], nodeHi[out.second[n]]);
     }
@@ -160,7 +160,7 @@ PatchBvh buildPatchBvh(const Patches& P, unsigned maxLeaf) {
   out.firstBelow.assign(out.centre.size(), 1);
   out.split.assign(out.centre.size(), 0.0);
   for (size_t n = 0; n < out.centre.size(); ++n) {
-    if (out.count[n] != 0) continue;
+    if (out.leaf[n]) continue;
     const glm::dvec3 d = out.centre[out.second[n]] - out.centre[out.first[n]];
     const int k = std::abs(d.x) >= std::abs(d.y) && std::abs(d.x) >= std::abs(d.z)
                       ? 0

@@ -15,13 +15,13 @@
 namespace baker {
 
 struct PatchBvh {
-  // Per node: its bounding sphere (centre of its box, half the box's diagonal) and either two
-  // children (count == 0: first and second are node indices) or a leaf (count > 0: patches
-  // order[first .. first + count)).
+  // Per node: its bounding sphere (centre of its box, half the box's diagonal), whether it is a
+  // leaf, its two children when it is not (node indices), and the patches below it,
+  // order[start .. start + size) (leaves are numbered depth-first).
   std::vector<glm::dvec3> centre;
   std::vector<double> radius;
-  std::vector<uint32_t> first, second, count;
-  // Per node: the patches below it, order[start .. start + size) (leaves are numbered depth-first).
+  std::vector<uint8_t> leaf;
+  std::vector<uint32_t> first, second;
   std::vector<uint32_t> start, size;
   std::vector<PatchId> order;
   // Per inner node, for front-to-back order: the axis its children's centres differ most along,

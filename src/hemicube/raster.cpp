@@ -60,7 +60,6 @@ inline glm::dvec3 toFace(int f, const glm::dvec3& q) {
 // hierarchy then reads memory in sequence (in patch order it missed the cache on every patch:
 // bench/hemicube_bench, 20k patches, 4.1 ms a hemicube against 2.7 ms).
 struct PatchSlots {
-  std::vector<PatchId> id;
   std::vector<glm::dvec3> centre, normal;
   std::vector<double> radius;
   std::vector<SurfaceId> surface;
@@ -71,7 +70,6 @@ struct PatchSlots {
     pieceOffsets.push_back(0);
     vertexOffsets.push_back(0);
     for (const PatchId j : order) {
-      id.push_back(j);
       centre.push_back(geo.center[j]);
       normal.push_back(P.normal[j]);
       radius.push_back(geo.radius[j]);
@@ -230,13 +228,6 @@ class SoftwareHemicube final : public FormFactorEngine {
   static float tileMin(const float* depth, int res, int H, int tx, int ty) {
     const int x0 = tx * kTile, y0 = ty * kTile;
     float far = std::numeric_limits<float>::infinity();
-    if (x0 + kTile <= res && y0 + kTile <= H) {  // a whole tile: fixed bounds, vectorised
-      for (int y = 0; y < kTile; ++y) {
-        const float* row = depth + size_t(y0 + y) * res + x0;
-        for (int x = 0; x < kTile; ++x) far = std::min(far, row[x]);
-      }
-      return far;
-    }
     for (int y = y0; y < std::min(H, y0 + kTile); ++y)
       for (int x = x0; x < std::min(res, x0 + kTile); ++x)
         far = std::min(far, depth[size_t(y) * res + x]);
@@ -273,7 +264,7 @@ class SoftwareHemicube final : public FormFactorEngine {
       const uint32_t n = w.stack.back();
       w.stack.pop_back();
       if (!sphereMayShow(local(bvh_.centre[n]), bvh_.radius[n], w)) continue;
-      if (bvh_.count[n] == 0 && bvh_.size[n] > kGroup) {
+      if (!bvh_.leaf[n] && bvh_.size[n] > kGroup) {
         // The child on the eye's side of the split (along the axis that separates the two
         // children's centres most) first.
         const uint32_t a = bvh_.first[n], b = bvh_.second[n];
@@ -302,7 +293,7 @@ class SoftwareHemicube final : public FormFactorEngine {
     bool transformed = false;
     const glm::dvec3& normal = slots_.normal[k];
     const bool front = glm::dot(normal, eye - slots_.centre[k]) > 0.0;
-    const PatchId id = front ? slots_.id[k] : kBackFace;
+    const PatchId id = front ? bvh_.order[k] : kBackFace;
     for (int f = 0; f < 5; ++f) {
       const glm::dvec3 qc = toFace(f, q);
       if (!sphereInFrustum(f, qc, r)) continue;
