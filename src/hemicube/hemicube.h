@@ -130,6 +130,13 @@ void balanceReciprocity(const Patches& patches, FormFactorMatrix* m,
                         double tolerance = eps::kBalanceTolerance,
                         const std::vector<double>& share = {});
 
+// The ray-cast form factor from patch i to patch j, averaged over i: at each of i's sample points
+// xi[0..ni) (weights summing to 1), Lambert's contour integral over j's pieces times the weight of
+// j's sample points xj[0..nj) it sees unblocked; nothing where the point sees j's back. The
+// ray-cast engine's entry, and the hierarchical solver's link between two patches near each other.
+double rayCastPairFormFactor(const Patches& patches, PatchId i, PatchId j, const SubSample* xi,
+                             size_t ni, const SubSample* xj, size_t nj, const Occluder& occluder);
+
 // Rows read from a matrix: lets progressive refinement run on exactly Gauss-Seidel's F.
 class MatrixRowEngine final : public FormFactorEngine {
  public:

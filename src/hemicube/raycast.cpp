@@ -44,20 +44,9 @@ class RaycastEngine final : public FormFactorEngine {
       // j wholly behind i's plane, or i wholly behind j's front: no exchange.
       if (glm::dot(cj - P.centroid[i], ni) + geo_.radius[j] <= 0.0) continue;
       if (glm::dot(P.centroid[i] - cj, P.normal[j]) + geo_.radius[i] <= 0.0) continue;
-      double sum = 0.0;
-      for (uint32_t s = sampleOffsets_[i]; s < sampleOffsets_[i + 1]; ++s) {
-        const glm::dvec3 x = points_[s].point;
-        if (glm::dot(x - cj, P.normal[j]) <= 0.0) continue;  // x sees j's back
-        double f = 0.0;
-        for (uint32_t q = P.pieceOffsets[j]; q < P.pieceOffsets[j + 1]; ++q)
-          f += pointToPolygonFormFactor(x, ni, &P.vertices[P.vertexOffsets[q]],
-                                        P.vertexOffsets[q + 1] - P.vertexOffsets[q]);
-        if (f <= 0.0) continue;
-        double visible = 0.0;
-        for (uint32_t k = sampleOffsets_[j]; k < sampleOffsets_[j + 1]; ++k)
-          if (!occluder_.occluded(x, points_[k].point)) visible += points_[k].weight;
-        sum += points_[s].weight * f * visible;
-      }
+      const double sum = rayCastPairFormFactor(
+          P, i, j, &points_[sampleOffsets_[i]], sampleOffsets_[i + 1] - sampleOffsets_[i],
+          &points_[sampleOffsets_[j]], sampleOffsets_[j + 1] - sampleOffsets_[j], occluder_);
       if (sum > 0.0) out->push_back({j, sum});
     }
   }
@@ -71,6 +60,39 @@ class RaycastEngine final : public FormFactorEngine {
 };
 
 }  // namespace
+
+double rayCastPairFormFactor(const Patches& P, PatchId i, PatchId j, const SubSample* xi, size_t ni,
+                             const SubSample* xj, size_t nj, const Occluder& occluder) {
+  const glm::dvec3 normal = P.normal[i];
+  double sum = 0.0;
+  for (size_t s = 0; s < ni; ++s) {
+    const glm::dvec3 x = xi[s].point;
+    if (glm::dot(x - P.centroid[j], P.normal[j]) <= 0.0) continue;  // x sees j's back
+    double f = 0.0;
+    for (uint32_t q = P.pieceOffsets[j]; q < P.pieceOffsets[j + 1]; ++q)
+      f += pointToPolygonFormFactor(x, normal, &P.vertices[P.vertexOffsets[q]],
+                                    P.vertexOffsets[q + 1] - P.vertexOffsets[q]);
+    if (f <= 0.0) continue;
+    // Visibility over the part of j the contour integral counted: j's points in front of x's
+    // plane, weights renormalised. Counting the points behind it too (a floor patch running
+    // under a block, seen from the block's side) made them look blocked by x's own solid, and
+    // the clipped part dimmer by their share: the ray-cast method's bias of issue 12 (blocks
+    // 1.6% dark on the Cornell box).
+    double visible = 0.0, front = 0.0;
+    for (size_t k = 0; k < nj; ++k) {
+      if (glm::dot(xj[k].point - x, normal) <= 0.0) continue;
+      front += xj[k].weight;
+      if (!occluder.occluded(x, xj[k].point)) visible += xj[k].weight;
+    }
+    if (front <= 0.0) {  // j's sample points all behind x, a sliver of it in front: all of them
+      for (size_t k = 0; k < nj; ++k)
+        if (!occluder.occluded(x, xj[k].point)) visible += xj[k].weight;
+      front = 1.0;
+    }
+    sum += xi[s].weight * f * visible / front;
+  }
+  return sum;
+}
 
 std::unique_ptr<FormFactorEngine> makeRaycastEngine(const EngineArgs& a) {
   return std::make_unique<RaycastEngine>(a.patches, a.settings, a.sceneSize, a.threads);

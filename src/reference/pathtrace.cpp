@@ -13,6 +13,7 @@
 #include "bspray/embree_rays.h"
 #include "common/error.h"
 #include "common/numeric.h"
+#include "common/random.h"
 #include "light/light.h"
 
 namespace baker {
@@ -21,24 +22,6 @@ namespace {
 
 constexpr double kPi = std::numbers::pi;
 constexpr uint64_t kChunk = 1024;  // paths summed together, in a fixed order
-
-// splitmix64 (Steele, Lea and Flood 2014): a counter-based stream. The state is a hash of the
-// seed, the stream (nodes or points) and the sample's index, so sample k draws the same numbers
-// whichever thread runs it.
-struct Rng {
-  uint64_t s;
-  static uint64_t mix(uint64_t z) {
-    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
-    z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
-    return z ^ (z >> 31);
-  }
-  Rng(uint64_t seed, uint64_t stream, uint64_t index)
-      : s(mix(mix(mix(seed) ^ (stream * 0xD1B54A32D192ED03ull)) ^ index)) {}
-  double next() {
-    s += 0x9E3779B97F4A7C15ull;
-    return double(mix(s) >> 11) * 0x1.0p-53;  // [0, 1)
-  }
-};
 
 // A unit vector about n with density cos / pi (Malley's method: a uniform disc point lifted).
 glm::dvec3 cosineDirection(const glm::dvec3& n, double u1, double u2) {
