@@ -68,6 +68,7 @@ add_library(baker_core STATIC
   src/hemicube/osmesa.cpp
   src/hemicube/raycast.cpp
   src/solver/solver.cpp
+  src/solver/hierarchical.cpp
   src/light/punctual.cpp
   src/light/sun.cpp
   src/light/emitter.cpp

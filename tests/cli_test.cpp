@@ -156,6 +156,28 @@ TEST(Cli, CompareAgreesAndGaussSeidelRefusesAHugeMatrix) {
   auto j = nlohmann::json::parse(r.out);
   EXPECT_LT(j["compare"]["max_rel_diff"].get<double>(), 1e-4);
   EXPECT_TRUE(std::filesystem::exists(dir + "/convergence.svg"));
+  // The hierarchical solver beside them, its own links on the same patches. At the default
+  // patches node B within 2% of Gauss-Seidel's (the bar of solver_test's shadowed-room
+  // comparison). Not at the 380 patches above: there the hemicube rows' one centre sample puts
+  // the floor 5.4% above the path tracer and the hierarchical solver 0.8% below (docs).
+  CliRun d = run({"compare", cornell(), "--json", "--quiet"});
+  ASSERT_EQ(d.code, 0) << d.err;
+  auto dj = nlohmann::json::parse(d.out);
+  const auto& hr = dj["compare"]["hierarchical"];
+  EXPECT_TRUE(hr["converged"].get<bool>());
+  EXPECT_GT(hr["links"].get<uint64_t>(), 0u);
+  const auto& gsNodes = dj["compare"]["gauss_seidel"]["nodes"];
+  ASSERT_EQ(hr["nodes"].size(), gsNodes.size());
+  for (size_t n = 0; n < gsNodes.size(); ++n)
+    for (int c = 0; c < 3; ++c) {
+      const double g = gsNodes[n]["radiosity"][c].get<double>();
+      EXPECT_NEAR(hr["nodes"][n]["radiosity"][c].get<double>(), g, 0.02 * g) << n;
+    }
+  // The links have the matrix's memory limit, and the message names what to change.
+  CliRun links = run({"bake", cornell(), "--solver", "hierarchical", "--max-matrix-memory", "1e-6",
+                      "--no-lightmaps", "--quiet"});
+  EXPECT_EQ(links.code, 4) << links.err;
+  EXPECT_NE(links.err.find("--link-tolerance"), std::string::npos) << links.err;
   // Exit 4 before allocating: the matrix bound is over a 1 kB limit.
   CliRun big = run(
       {"bake", cornell(), "--solver", "gauss-seidel", "--max-matrix-memory", "1e-6", "--quiet"});

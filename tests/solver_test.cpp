@@ -6,6 +6,7 @@
 
 #include <cmath>
 
+#include "bspray/occluder.h"
 #include "ff_util.h"
 #include "pipeline/pipeline.h"
 
@@ -449,4 +450,104 @@ TEST(Solvers, GaussSeidelToleranceIsRelativeToReflectedLight) {
         EXPECT_NEAR(a[n].radiosity[c], b[n].radiosity[c], 2e-3 * b[n].radiosity[c])
             << coarse.scene.level.nodes[n].name;
       }
+}
+
+// ---- Hierarchical radiosity (solver/hierarchical.cpp) -------------------------------------
+
+namespace {
+
+SolverSettings hierarchical(double linkTolerance) {
+  SolverSettings s = tight(SolverMethod::Hierarchical, 1e-10);
+  s.linkTolerance = linkTolerance;
+  return s;
+}
+
+// The area-weighted mean H over the patches of one node.
+glm::dvec3 nodeMeanH(const Patches& P, const Radiosity& r, NodeId node) {
+  glm::dvec3 sum(0.0);
+  double area = 0.0;
+  for (PatchId p = 0; p < P.size(); ++p)
+    if (P.node[p] == node) sum += P.area[p] * r.H[p], area += P.area[p];
+  return sum / area;
+}
+
+}  // namespace
+
+TEST(Hierarchical, ParallelSquaresConvergeToHowell) {
+  // An emitting unit square 0.5 over a black one (Howell C-11, F = 0.4152): the receiver's mean
+  // H is E F. Links between the two are point transfers (error O(delta^2) of the bound, delta
+  // the nodes' size over their distance) or, for pairs too near, the contour integral with
+  // rays; the error shrinks with the link tolerance. Measured 0.34% at the default 0.02 and
+  // 0.015% at 0.001; bars 1% and 0.1% (a receiver gathers several links, each allowed its
+  // error, and another patch layout lands them differently), and it must shrink.
+  GltfBuilder b;
+  const int lamp = b.addMaterial({"lamp", glm::dvec3(0.0), glm::dvec3(1.0), 3.0});
+  const int black = b.addMaterial({"black", glm::dvec3(0.0)});
+  b.addMesh(quadXY("receiver", {0, 0}, {1, 1}, 0, false, black));
+  b.addMesh(quadXY("emitter", {0, 0}, {1, 1}, 0.5f, true, lamp));
+  const TestScene s = makeScene(b, 0.1);
+  const double exact = 3.0 * ffParallelRectangles(1, 1, 0.5);
+  NoOccluder none;
+  double last = 1e9;
+  for (const auto& [eps, bar] : {std::pair{0.02, 0.01}, std::pair{0.001, 0.001}}) {
+    SCOPED_TRACE(eps);
+    const Radiosity r = solveHierarchical(s.patches, none, nullptr, {}, hierarchical(eps), 0, 1);
+    EXPECT_TRUE(r.converged);
+    EXPECT_GT(r.links, 0u);
+    const double err = std::abs(nodeMeanH(s.patches, r, 0).x - exact) / exact;
+    EXPECT_LT(err, bar);
+    EXPECT_LT(err, last);
+    last = err;
+  }
+}
+
+TEST(Hierarchical, FurnaceGivesEOverOneMinusRho) {
+  // A closed room where every surface emits E and reflects rho: B = E / (1 - rho) everywhere.
+  // Unlike the balanced matrix (exact to 1e-6 above), the links' form factors sum to 1 over a
+  // receiver only to the link tolerance, and each bounce repeats the error: the worst patch
+  // measured 1.4% / 4.7% (rho 0.5 / 0.9) at link tolerance 0.02, 0.70% / 2.5% at 0.01, 0.16% /
+  // 0.57% at 0.005, 0.07% / 0.27% at 0.002: linear in the tolerance, times about 1 / (1 - rho)
+  // / 4. Asserted at 0.005: 1% (the 0.9 case's 0.57% with room for another patch layout).
+  for (double rho : {0.5, 0.9}) {
+    SCOPED_TRACE(rho);
+    const TestScene s = makeScene(furnaceRoom(rho, 2.0), 0.25);
+    NoOccluder none;  // a convex room: nothing shadows anything
+    const Radiosity r = solveHierarchical(s.patches, none, nullptr, {}, hierarchical(0.005), 0, 1);
+    const double expected = 2.0 / (1.0 - rho);
+    EXPECT_TRUE(r.converged);
+    double worst = 0.0;
+    for (PatchId p = 0; p < s.patches.size(); ++p)
+      for (int c = 0; c < 3; ++c)
+        worst = std::max(worst, std::abs(r.B[p][c] - expected) / expected);
+    EXPECT_LT(worst, 0.01);
+  }
+}
+
+TEST(Hierarchical, ThreadCountDoesNotChangeTheAnswer) {
+  // Random numbers come from (seed, receiver, source), pairs are split in a fixed order and
+  // links joined in task order: one thread and two give the same bits. (It failed while the
+  // breadth-first part of the refinement ended at a pair count that grew with the threads.)
+  const TestScene s = makeScene(litRoom(), 0.1);
+  EmbreeOccluder occ(s.patches, s.level.size());
+  const Radiosity one = solveHierarchical(s.patches, occ, nullptr, {}, hierarchical(0.02), 1, 7);
+  const Radiosity two = solveHierarchical(s.patches, occ, nullptr, {}, hierarchical(0.02), 2, 7);
+  EXPECT_EQ(one.links, two.links);
+  for (PatchId p = 0; p < s.patches.size(); ++p) EXPECT_EQ(one.B[p], two.B[p]) << p;
+}
+
+TEST(Hierarchical, AgreesWithGaussSeidelOnAShadowedRoom) {
+  // The lit room with a floating box (shadows, a cluster of six faces): the hierarchical
+  // solver's node B within 2% of Gauss-Seidel's over the balanced hemicube matrix (two
+  // independent form-factor methods: rays and contour integrals against rasterised hemicubes at
+  // 256 pixels). Measured 0.5-1.1%; the bar is the furnace's per-patch bound above.
+  const TestScene s = makeScene(litRoom(), 0.1);
+  Solutions ref = solveBoth(s, 256, 1e-8);
+  EmbreeOccluder occ(s.patches, s.level.size());
+  const Radiosity hr = solveHierarchical(s.patches, occ, nullptr, {},
+                                         hierarchical(SolverSettings().linkTolerance), 0, 1);
+  for (NodeId n = 0; n < s.level.nodes.size(); ++n) {
+    const glm::dvec3 g = nodeMeanH(s.patches, ref.gaussSeidel, n);
+    const glm::dvec3 h = nodeMeanH(s.patches, hr, n);
+    for (int c = 0; c < 3; ++c) EXPECT_NEAR(h[c], g[c], 0.02 * g[c]) << "node " << n;
+  }
 }

@@ -123,7 +123,7 @@ void printCompareSummary(const nlohmann::json& r, std::ostream& out) {
   out << fmt::format("{}: {} patches; form factors {:.3f} s ({:.1f} MB)\n",
                      r["scene"]["file"].get<std::string>(), r["scene"]["patches"].get<size_t>(),
                      c["formfactor_time_s"].get<double>(), c["matrix_bytes"].get<double>() / 1e6);
-  for (const char* k : {"progressive", "gauss_seidel"}) {
+  for (const char* k : {"progressive", "gauss_seidel", "hierarchical"}) {
     const auto& s = c[k];
     const bool prog = std::string(k) == "progressive";
     out << fmt::format("  {:<13} {:>7} iterations in {:.4f} s, {} ({} {:.3g})\n", k,
@@ -132,20 +132,27 @@ void printCompareSummary(const nlohmann::json& r, std::ostream& out) {
                        prog ? "unshot" : "residual",
                        s[prog ? "unshot_fraction" : "residual"].get<double>());
   }
-  out << fmt::format("  per-patch relative difference of B: max {:.3g}, mean {:.3g}\n",
-                     c["max_rel_diff"].get<double>(), c["mean_rel_diff"].get<double>());
-  out << fmt::format("{:<24} {:>28} {:>28}\n", "node", "B progressive (r g b)",
-                     "B gauss-seidel (r g b)");
+  out << fmt::format(
+      "  per-patch relative difference of B from gauss-seidel: progressive max "
+      "{:.3g}, mean {:.3g}; hierarchical ({} links, {:.3f} s of them) max {:.3g}, "
+      "mean {:.3g}\n",
+      c["max_rel_diff"].get<double>(), c["mean_rel_diff"].get<double>(),
+      c["hierarchical"]["links"].get<uint64_t>(), c["hierarchical"]["link_time_s"].get<double>(),
+      c["hierarchical"]["max_rel_diff"].get<double>(),
+      c["hierarchical"]["mean_rel_diff"].get<double>());
+  out << fmt::format("{:<24} {:>28} {:>28} {:>28}\n", "node", "B progressive (r g b)",
+                     "B gauss-seidel (r g b)", "B hierarchical (r g b)");
   const auto& pn = c["progressive"]["nodes"];
   const auto& gn = c["gauss_seidel"]["nodes"];
+  const auto& hn = c["hierarchical"]["nodes"];
   for (size_t i = 0; i < pn.size(); ++i) {
     if (!pn[i].contains("radiosity")) continue;
     auto v = [](const nlohmann::json& a) {
       return fmt::format("{:8.4g} {:8.4g} {:8.4g}", a[0].get<double>(), a[1].get<double>(),
                          a[2].get<double>());
     };
-    out << fmt::format("{:<24} {:>28} {:>28}\n", pn[i]["name"].get<std::string>(),
-                       v(pn[i]["radiosity"]), v(gn[i]["radiosity"]));
+    out << fmt::format("{:<24} {:>28} {:>28} {:>28}\n", pn[i]["name"].get<std::string>(),
+                       v(pn[i]["radiosity"]), v(gn[i]["radiosity"]), v(hn[i]["radiosity"]));
   }
 }
 

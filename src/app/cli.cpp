@@ -45,6 +45,7 @@ struct Options {
   uint64_t maxIterations = kSolver.maxIterations;
   bool noAmbient = !kSolver.ambient;
   double overshoot = kSolver.overshoot;
+  double linkTolerance = kSolver.linkTolerance;
   std::string shadows = toString(ShadowMethod::Auto);
   std::string saveBsp, loadBsp;
   std::vector<std::string> wads;
@@ -176,8 +177,10 @@ FormFactorSettings formFactorSettings(const Options& o) {
 
 void addSolverOptions(CLI::App* cmd, Options& o, bool chooseSolver) {
   if (chooseSolver)
-    cmd->add_option("--solver", o.solver, "progressive (shooting) or gauss-seidel (full matrix)")
-        ->check(CLI::IsMember({"progressive", "gauss-seidel"}))
+    cmd->add_option("--solver", o.solver,
+                    "progressive (shooting), gauss-seidel (full matrix) or hierarchical (links "
+                    "between clusters, refined where their error matters)")
+        ->check(CLI::IsMember({"progressive", "gauss-seidel", "hierarchical"}))
         ->capture_default_str();
   cmd->add_option("--tolerance", o.tolerance,
                   "Progressive: stop below this unshot/emitted flux; Gauss-Seidel: below this max "
@@ -192,6 +195,11 @@ void addSolverOptions(CLI::App* cmd, Options& o, bool chooseSolver) {
   cmd->add_option("--overshoot", o.overshoot,
                   "Progressive: shoot this times the unshot light (over-relaxation)")
       ->check(CLI::Range(1.0, 1.9))
+      ->capture_default_str();
+  cmd->add_option("--link-tolerance", o.linkTolerance,
+                  "Hierarchical: refine a link while its irradiance error may exceed this times "
+                  "the level's mean source radiosity")
+      ->check(CLI::Range(1e-9, 10.0))
       ->capture_default_str();
   cmd->add_option("--shadows", o.shadows,
                   "Shadow rays of texels and punctual lights: bsp, embree, or auto (none where "
@@ -274,6 +282,7 @@ BakeSettings bakeSettings(const Options& o) {
   b.solver.maxIterations = o.maxIterations;
   b.solver.ambient = !o.noAmbient;
   b.solver.overshoot = o.overshoot;
+  b.solver.linkTolerance = o.linkTolerance;
   b.shadows = parseShadowMethod(o.shadows);
   b.saveBsp = o.saveBsp;
   b.simulateAll = o.simulateAll;

@@ -204,6 +204,7 @@ nlohmann::json settingsJson(const BakeSettings& s, const Scene& scene, unsigned 
           {"max_iterations", s.solver.maxIterations},
           {"ambient", s.solver.ambient},
           {"overshoot", s.solver.overshoot},
+          {"link_tolerance", s.solver.linkTolerance},
           {"max_matrix_memory",
            s.solver.maxMatrixBytes > 0 ? s.solver.maxMatrixBytes : defaultMatrixMemoryLimit()},
           {"shadows", toString(s.shadows)},
@@ -231,6 +232,13 @@ nlohmann::json solverJson(const Radiosity& r) {
   if (r.method == SolverMethod::Progressive) {
     j["ambient"] = vec3Json(r.ambient);
     j["absorbable_unshot_fraction"] = r.absorbableUnshot;
+  }
+  if (r.method == SolverMethod::Hierarchical) {
+    j["links"] = r.links;
+    j["exact_links"] = r.exactLinks;
+    j["refinement_rounds"] = r.refinementRounds;
+    j["unrefined_links"] = r.unrefinedLinks;
+    j["link_time_s"] = r.rowSeconds;
   }
   return j;
 }
@@ -276,12 +284,18 @@ nlohmann::json compareReportJson(const CompareResult& c, const BakeSettings& s, 
   prJ["nodes"] = nodesJson(c.scene, &c.progressive);
   gsJ["energy"] = energyJson(c.gaussSeidel.energy);
   prJ["energy"] = energyJson(c.progressive.energy);
+  nlohmann::json hrJ = solverJson(c.hierarchical);
+  hrJ["nodes"] = nodesJson(c.scene, &c.hierarchical);
+  hrJ["energy"] = energyJson(c.hierarchical.energy);
+  hrJ["max_rel_diff"] = c.hierarchicalMaxRelDiff;
+  hrJ["mean_rel_diff"] = c.hierarchicalMeanRelDiff;
   nlohmann::json report = {{"scene", sceneJson(c.scene)},
                            {"settings", settingsJson(s, c.scene, threads)},
                            {"plan", planJson(c.plan)},
                            {"compare",
                             {{"progressive", prJ},
                              {"gauss_seidel", gsJ},
+                             {"hierarchical", hrJ},
                              {"max_rel_diff", c.maxRelDiff},
                              {"mean_rel_diff", c.meanRelDiff},
                              {"formfactor_time_s", c.matrixInfo.seconds},

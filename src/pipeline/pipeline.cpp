@@ -9,6 +9,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <tuple>
 
 #include "bspray/leakfile.h"
 #include "common/atomic_file.h"
@@ -93,6 +94,33 @@ Prepared prepare(const BakeSettings& s, const RunContext& ctx, const PlanOptions
   return p;
 }
 
+// Visibility for the hierarchical solver's links: the plan's occluder where it says nothing can
+// shadow, else Embree (random segments between patches, where it is 2-2.5x the BSP's rate:
+// bench/bsp_bench), made into `own`.
+const Occluder& linkOccluder(const Prepared& prep, std::unique_ptr<Occluder>* own) {
+  if (prep.occluder && !prep.occluder->canBlock()) return *prep.occluder;
+  *own = std::make_unique<EmbreeOccluder>(prep.scene.patches, prep.scene.level.size());
+  return **own;
+}
+
+// Per patch, per channel: |B - B_gs| / max(|B_gs|, floor), the floor 1e-9 of the largest B so
+// that black patches do not divide by zero; the largest and the mean over patches.
+std::pair<double, double> relativeDifference(const Radiosity& r, const Radiosity& gs) {
+  double maxB = 0.0;
+  for (const glm::dvec3& b : gs.B) maxB = std::max({maxB, b.x, b.y, b.z});
+  const double floor = std::max(eps::kTinyPositive, eps::kCompareFloor * maxB);
+  double worst = 0.0, sum = 0.0;
+  for (size_t p = 0; p < gs.B.size(); ++p) {
+    double rel = 0.0;
+    for (int ch = 0; ch < 3; ++ch)
+      rel = std::max(rel,
+                     std::abs(r.B[p][ch] - gs.B[p][ch]) / std::max(std::abs(gs.B[p][ch]), floor));
+    worst = std::max(worst, rel);
+    sum += rel;
+  }
+  return {worst, gs.B.empty() ? 0.0 : sum / double(gs.B.size())};
+}
+
 // Form factors and solve over `SP` (the patches light can reach), as the plan says.
 Radiosity solve(const BakeSettings& s, const RunContext& ctx, const Prepared& prep,
                 const Patches& SP, const std::vector<glm::dvec3>& directH, const HemicubeEyes& eyes,
@@ -116,6 +144,14 @@ Radiosity solve(const BakeSettings& s, const RunContext& ctx, const Prepared& pr
     balanceReciprocity(SP, &F, eps::kBalanceTolerance, eyes.share);
     *ffSeconds = F.seconds + F.balanceSeconds;
     return solveGaussSeidel(SP, F, directH, solverSettings, ctx.phase("solve"));
+  }
+  if (!prep.plan.noReflection && s.solver.method == SolverMethod::Hierarchical) {
+    std::unique_ptr<Occluder> own;
+    const Occluder& occ = linkOccluder(prep, &own);
+    r = solveHierarchical(SP, occ, fs.eyes, directH, solverSettings, ctx.threads, fs.seed,
+                          ctx.phase("solve"));
+    *ffSeconds = r.rowSeconds;
+    return r;
   }
   // Issue 7: with every reflectance zero nothing is reflected, so B = E and H is one bounce from
   // the emitters: the rows of the emitting patches only (progressive refinement stops after
@@ -278,21 +314,20 @@ CompareResult runComparePipeline(const BakeSettings& s, const RunContext& ctx) {
   scene.timings.add("solve", since(t0));
   checkFinite(c.gaussSeidel, scene.level.path);
   checkFinite(c.progressive, scene.level.path);
-  // Per patch, per channel: |B_pr - B_gs| / max(|B_gs|, floor), the floor 1e-9 of the largest B
-  // so that black patches do not divide by zero.
-  double maxB = 0.0;
-  for (const glm::dvec3& b : c.gaussSeidel.B) maxB = std::max({maxB, b.x, b.y, b.z});
-  const double floor = std::max(eps::kTinyPositive, eps::kCompareFloor * maxB);
-  double sumRel = 0.0;
-  for (PatchId p = 0; p < scene.patches.size(); ++p) {
-    double rel = 0.0;
-    for (int ch = 0; ch < 3; ++ch)
-      rel = std::max(rel, std::abs(c.progressive.B[p][ch] - c.gaussSeidel.B[p][ch]) /
-                              std::max(std::abs(c.gaussSeidel.B[p][ch]), floor));
-    c.maxRelDiff = std::max(c.maxRelDiff, rel);
-    sumRel += rel;
+  std::tie(c.maxRelDiff, c.meanRelDiff) = relativeDifference(c.progressive, c.gaussSeidel);
+  {
+    SolverSettings hrSettings = s.solver;
+    hrSettings.method = SolverMethod::Hierarchical;
+    std::unique_ptr<Occluder> own;
+    const Occluder& occ = linkOccluder(prep, &own);
+    const auto tH = Clock::now();
+    c.hierarchical = solveHierarchical(scene.patches, occ, fs.eyes, prep.directH, hrSettings,
+                                       ctx.threads, fs.seed);
+    scene.timings.add("hierarchical", since(tH));
+    checkFinite(c.hierarchical, scene.level.path);
+    std::tie(c.hierarchicalMaxRelDiff, c.hierarchicalMeanRelDiff) =
+        relativeDifference(c.hierarchical, c.gaussSeidel);
   }
-  c.meanRelDiff = scene.patches.size() ? sumRel / scene.patches.size() : 0.0;
   c.matrixBytes = F.bytes();
   c.matrixInfo.seconds = F.seconds;
   c.matrixInfo.balanceSeconds = F.balanceSeconds;

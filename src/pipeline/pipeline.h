@@ -60,9 +60,12 @@ struct CompareResult {
   Scene scene;
   BakePlan plan;
   Radiosity progressive, gaussSeidel;
+  Radiosity hierarchical;       // its own links (not the matrix), same patches, plan and lights
   FormFactorMatrix matrixInfo;  // timings, balancing and size of the shared matrix (no values)
   size_t matrixBytes = 0;
-  double maxRelDiff = 0.0, meanRelDiff = 0.0;  // per patch, over channels
+  double maxRelDiff = 0.0, meanRelDiff = 0.0;  // progressive against Gauss-Seidel, per patch,
+                                               // over channels
+  double hierarchicalMaxRelDiff = 0.0, hierarchicalMeanRelDiff = 0.0;  // against Gauss-Seidel
   double seconds = 0.0;
   double memoryPeakMb = 0.0;
 };
@@ -70,7 +73,8 @@ struct CompareResult {
 // Peak resident memory of this process so far, in MB (10^6 bytes): getrusage's ru_maxrss.
 double peakMemoryMb();
 
-// Progressive refinement and Gauss-Seidel on the same patches and balanced form factors.
+// Progressive refinement and Gauss-Seidel on the same patches and balanced form factors, and
+// the hierarchical solver on the same patches with its own links.
 CompareResult runComparePipeline(const BakeSettings& settings, const RunContext& ctx);
 
 }  // namespace baker

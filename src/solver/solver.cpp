@@ -44,7 +44,7 @@ double abs3(const glm::dvec3& v) { return std::abs(v.x) + std::abs(v.y) + std::a
 }  // namespace
 
 // In SolverMethod's order.
-constexpr const char* kSolverMethodNames[] = {"progressive", "gauss-seidel"};
+constexpr const char* kSolverMethodNames[] = {"progressive", "gauss-seidel", "hierarchical"};
 
 const char* toString(SolverMethod m) { return enumName(m, kSolverMethodNames); }
 
@@ -62,8 +62,6 @@ double defaultMatrixMemoryLimit() {
   return pages > 0 && size > 0 ? 0.5 * pages * size : 4e9;
 }
 
-namespace {
-
 // Emission and front-face absorption from the solution; back-face and unshot terms are added
 // by each solver, escaped is what remains.
 Energy frontBalance(const Patches& P, const std::vector<glm::dvec3>& directH,
@@ -75,8 +73,6 @@ Energy frontBalance(const Patches& P, const std::vector<glm::dvec3>& directH,
   }
   return e;
 }
-
-}  // namespace
 
 namespace {
 

@@ -4,6 +4,9 @@
 //  - Progressive refinement (Cohen, Chen, Wallace & Greenberg 1988, "A progressive refinement
 //    approach to fast radiosity image generation"): shoot the patch with the most unshot flux.
 //  - Gauss-Seidel over the full matrix (the reference): B_i = E_i + rho_i (H0_i + sum F_ij B_j).
+//  - Hierarchical radiosity with clustering (Hanrahan, Salzman & Aupperle 1991; Smits, Arvo &
+//    Greenberg 1994): links between nodes of a patch hierarchy, each as coarse as its estimated
+//    error allows (hierarchical.cpp).
 // Needs: Patches, form factors (an engine for shooting, a matrix for Gauss-Seidel), and the
 // direct irradiance H0 of punctual lights. Gives: B and H per patch, the history, and energy.
 #pragma once
@@ -16,7 +19,7 @@
 
 namespace baker {
 
-enum class SolverMethod : uint8_t { Progressive, GaussSeidel };
+enum class SolverMethod : uint8_t { Progressive, GaussSeidel, Hierarchical };
 const char* toString(SolverMethod m);
 SolverMethod parseSolverMethod(const std::string& s);  // throws UsageError
 
@@ -27,7 +30,11 @@ struct SolverSettings {
   bool ambient = true;         // add the Cohen et al. ambient term when stopped unconverged
   double overshoot = 1.0;      // progressive: shoot this times the unshot light (1 = plain)
   double rowCacheBytes = 2e9;  // progressive: keep computed rows up to this much memory
-  double maxMatrixBytes = 0;   // Gauss-Seidel: refuse above this (0 = half the machine's RAM)
+  double maxMatrixBytes = 0;   // Gauss-Seidel (matrix), hierarchical (links): refuse above this
+                               // (0 = half the machine's RAM)
+  // Hierarchical: a link is refined while its estimated irradiance error exceeds this times the
+  // level's mean source radiosity (sum A max(E + rho H0) / sum A).
+  double linkTolerance = 0.01;
   // Progressive, open levels: measure the unshot light by what can still land on a surface
   // (each patch's unshot flux times its row's share that hits something, once that row is
   // known), not by what will escape through the openings. A closed level is unaffected.
@@ -64,8 +71,13 @@ struct Radiosity {
   double absorbableUnshot = 0.0;  // progressive: unshot flux that can still land, / emitted
   std::vector<HistoryPoint> history;
   double seconds = 0.0;
-  double rowSeconds = 0.0;  // progressive: wall time spent computing form-factor rows
-  glm::dvec3 ambient{0.0};  // the ambient exitance added (0 when converged or disabled)
+  double rowSeconds = 0.0;  // progressive: wall time spent computing form-factor rows;
+                            // hierarchical: making and refining links
+  uint64_t links = 0;       // hierarchical: links at the end (exactLinks of them patch to patch)
+  uint64_t exactLinks = 0;
+  int refinementRounds = 0;     // hierarchical: refine-and-solve rounds
+  uint64_t unrefinedLinks = 0;  // hierarchical: links still over the link tolerance at the end
+  glm::dvec3 ambient{0.0};      // the ambient exitance added (0 when converged or disabled)
   Energy energy;
 };
 
@@ -78,6 +90,21 @@ Radiosity solveProgressive(const Patches& patches, FormFactorEngine& engine,
 Radiosity solveGaussSeidel(const Patches& patches, const FormFactorMatrix& F,
                            const std::vector<glm::dvec3>& directH, const SolverSettings& settings,
                            const ProgressFn& progress = {});
+
+class Occluder;
+
+// Hierarchical radiosity over a patch hierarchy; visibility by `occluder`, patches in contact
+// seen from `eyes` (may be null); random numbers from `seed`. Energy: light reaching the backs
+// of surfaces is not tracked (counted as escaped).
+Radiosity solveHierarchical(const Patches& patches, const Occluder& occluder,
+                            const HemicubeEyes* eyes, const std::vector<glm::dvec3>& directH,
+                            const SolverSettings& settings, unsigned threads, uint64_t seed,
+                            const ProgressFn& progress = {});
+
+// Emission (sum A E plus the direct punctual irradiance sum A H0) and front-face absorption
+// (sum A (1 - rho) H) of a solution; each solver adds back faces and unshot light.
+Energy frontBalance(const Patches& patches, const std::vector<glm::dvec3>& directH,
+                    const std::vector<glm::dvec3>& H);
 
 // Bytes the full matrix may take for n patches (dense upper bound), and the default limit.
 double matrixBytesUpperBound(size_t n);
