@@ -103,6 +103,16 @@ const Occluder& linkOccluder(const Prepared& prep, std::unique_ptr<Occluder>* ow
   return **own;
 }
 
+// The contact eyes for the hierarchical solver's links: the plan's where it made them, else made
+// here into `own` (without lights or lightmaps the plan shoots no shadow rays and makes none, but
+// the links still need to know which patches lie inside a solid).
+const HemicubeEyes* linkEyes(const Patches& SP, const Occluder& occ, const FormFactorSettings& fs,
+                             unsigned threads, HemicubeEyes* own) {
+  if (fs.eyes || !occ.canBlock()) return fs.eyes;
+  *own = exposedEyes(SP, occ, fs.samples, threads);
+  return own->points.empty() ? nullptr : own;
+}
+
 // Per patch, per channel: |B - B_gs| / max(|B_gs|, floor), the floor 1e-9 of the largest B so
 // that black patches do not divide by zero; the largest and the mean over patches.
 std::pair<double, double> relativeDifference(const Radiosity& r, const Radiosity& gs) {
@@ -148,8 +158,9 @@ Radiosity solve(const BakeSettings& s, const RunContext& ctx, const Prepared& pr
   if (!prep.plan.noReflection && s.solver.method == SolverMethod::Hierarchical) {
     std::unique_ptr<Occluder> own;
     const Occluder& occ = linkOccluder(prep, &own);
-    r = solveHierarchical(SP, occ, fs.eyes, directH, solverSettings, ctx.threads, fs.seed,
-                          ctx.phase("solve"));
+    HemicubeEyes ownEyes;
+    r = solveHierarchical(SP, occ, linkEyes(SP, occ, fs, ctx.threads, &ownEyes), directH,
+                          solverSettings, ctx.threads, fs.seed, ctx.phase("solve"));
     *ffSeconds = r.rowSeconds;
     return r;
   }
@@ -321,8 +332,10 @@ CompareResult runComparePipeline(const BakeSettings& s, const RunContext& ctx) {
     std::unique_ptr<Occluder> own;
     const Occluder& occ = linkOccluder(prep, &own);
     const auto tH = Clock::now();
-    c.hierarchical = solveHierarchical(scene.patches, occ, fs.eyes, prep.directH, hrSettings,
-                                       ctx.threads, fs.seed);
+    HemicubeEyes ownEyes;
+    c.hierarchical = solveHierarchical(scene.patches, occ,
+                                       linkEyes(scene.patches, occ, fs, ctx.threads, &ownEyes),
+                                       prep.directH, hrSettings, ctx.threads, fs.seed);
     scene.timings.add("hierarchical", since(tH));
     checkFinite(c.hierarchical, scene.level.path);
     std::tie(c.hierarchicalMaxRelDiff, c.hierarchicalMeanRelDiff) =

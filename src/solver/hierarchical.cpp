@@ -6,29 +6,31 @@
 // becomes known. Smits, Arvo & Greenberg 1994 ("A clustering algorithm for radiosity in complex
 // environments"): the hierarchy continues above the surfaces into clusters, so linking starts
 // from one root self-link instead of n^2 patch pairs. Here the leaves are baker's patches (the
-// field the lightmaps read is per patch) and the clusters are the nodes of the patch BVH.
+// field the lightmaps read is per patch); above them each surface's patches, then the surfaces,
+// are halved at the median (buildClusterTree), so every node below a surface is flat.
 //
-// The transport of a link from source node s to receiver node r (both shrunk to their centres,
-// distance d, unit direction w from r to s) is, for every patch p below r,
+// The transport of a link from source node s to receiver node r (r at its area centroid, s at
+// its flux centroid, distance d, unit direction w from r to s) is, for every patch p below r,
 //     H_p += (n_p . w) (-w . P_s) V / (pi d^2),     P_s = sum over patches q below s of B_q a_q n_q
 // (a Lambertian patch's radiant intensity is B a cos / pi; a point source's irradiance I cos /
-// d^2). That is exact up to the size of the nodes against d, provided every patch of r faces every
-// point of s and every patch of s faces every point of r: then the clamped cosines are plain dot
-// products and both sums are linear, so P_s is pulled up the tree exactly and the irradiance
-// vector sum_links w (-w . P_s) V / (pi d^2) is pushed down exactly, each patch taking its own
-// cosine (a cluster of floor and ceiling patches lit from above lights only the floor). Where
-// the orientation test fails the pair is split, until two patches meet: their link is
-// the ray-cast form factor (Lambert's contour integral with visibility rays), the engine the
-// `raycast` method uses. V is the share of a few rays between random points of the two nodes.
+// d^2). A flat node clamps its one cosine per link. A cluster of several surfaces sums cosines
+// linearly, which is exact only where each of its patches faces every point of the other node:
+// then P_s is pulled up the tree exactly and the irradiance vector sum_links w (-w . P_s) V /
+// (pi d^2) is pushed down exactly, each patch taking its own cosine (a cluster of floor and
+// ceiling patches lit from above lights only the floor); where the cones say otherwise the pair
+// is split. Two patches too near for a point transfer get the ray-cast form factor (Lambert's
+// contour integral with visibility rays), the engine the `raycast` method uses. V is the share
+// of a few rays between random points of the two nodes.
 //
-// Error per link, per unit source radiosity: the unoccluded bound a_s / (pi d^2) times the
-// relative error of the point approximation, 4 delta / (1 - delta)^2 with delta = (R_r + R_s) / d
-// (the 1 / d^2 and both cosines vary by O(delta) over the nodes), plus the whole bound where the
-// rays disagree (partial visibility). A link is kept where that times the source's mean B is at
-// most `linkTolerance` times the level's mean source radiosity, an irradiance error every
-// receiver gets alike. The system is solved by Jacobi sweeps (gather along links, push down, B =
-// E + rho H) to the Gauss-Seidel tolerance, then links whose error grew with B are refined and
-// the solve continues, until no link needs refining.
+// Error per link, per unit source radiosity: the unoccluded bound a_s / (pi d^2) times the point
+// approximation's relative error 3 delta^2 / (1 - delta)^2, delta = (R_r + R_s) / d (first-order
+// terms cancel about the centroids), plus sin of how far a flat node's cone reaches past 90
+// degrees, plus the whole bound where the rays disagree (partial visibility); a pair every ray
+// finds blocked carries nothing, to the rays' doubt. A link is kept where that times the
+// source's mean B is at most `linkTolerance` times the receiver's own mean H (as last solved,
+// with a floor for black corners). The system is solved by Jacobi sweeps (gather along links,
+// push down, B = E + rho H) to the Gauss-Seidel tolerance, then links whose error grew with B,
+// or whose receiver turned out darker, are refined and the solve continues.
 #include <fmt/format.h>
 
 #include <algorithm>
@@ -50,6 +52,7 @@ namespace {
 constexpr double kPi = std::numbers::pi;
 constexpr int kClusterRays = 4;  // visibility rays per link above two patches
 constexpr int kLeafGrid = 2;     // patch-to-patch links: 2 x 2 sub-sample points each side
+// The constant of the delta^2 term: chosen, not derived; the tests measure what it gives.
 constexpr double kPointErrorScale = 3.0;
 // Rays all blocked: the visible share they could have missed (about 3/n at 95% confidence for
 // n rays, the "rule of three").
@@ -206,7 +209,10 @@ class Hierarchy {
 
   ClusterTree bvh_;
   std::vector<PatchId> leafPatch_;  // per node: its patch, or kInvalidPatch above the patches
-  std::vector<double> area_;        // exposed area a = A share below the node
+  // Area below the node. B and H are averages over whole patches, as the other solvers give them
+  // (a patch half under a block: H is half its exposed part's), so a patch's flux is A B.
+  std::vector<double> area_;
+  std::vector<double> share_;  // per patch: its exposed share (1 outside contact)
   std::vector<glm::dvec3> lo_, hi_;
   std::vector<glm::dvec3> centre_;  // exposed-area centroid (first-order terms cancel about it)
   std::vector<double> radius_;      // bounding radius about centre_
@@ -243,10 +249,12 @@ void Hierarchy::buildTree() {
   halfAngle_.assign(N, kPi);
   plane_.assign(N, kInvalidPatch);
   const bool hasShare = eyes_ && eyes_->share.size() == P_.size();
+  share_.assign(P_.size(), 1.0);
+  if (hasShare) share_ = eyes_->share;
   for (uint32_t n = 0; n < N; ++n) {
     if (!leaf(n)) continue;
     const PatchId p = leafPatch_[n];
-    area_[n] = P_.area[p] * (hasShare ? eyes_->share[p] : 1.0);
+    area_[n] = P_.area[p];
     for (uint32_t q = P_.pieceOffsets[p]; q < P_.pieceOffsets[p + 1]; ++q)
       for (uint32_t v = P_.vertexOffsets[q]; v < P_.vertexOffsets[q + 1]; ++v) {
         lo_[n] = glm::min(lo_[n], P_.vertices[v]);
@@ -305,7 +313,7 @@ void Hierarchy::buildTree() {
   cumArea_.assign(P_.size() + 1, 0.0);
   for (size_t k = 0; k < P_.size(); ++k) {
     const PatchId p = bvh_.order[k];
-    cumArea_[k + 1] = cumArea_[k] + P_.area[p] * (hasShare ? eyes_->share[p] : 1.0);
+    cumArea_[k + 1] = cumArea_[k] + P_.area[p] * share_[p];  // rays leave from exposed parts
   }
   // Sample points of each patch, all on it: the exposed eyes of patches in contact; a 2 x 2 grid
   // on a patch of one (convex) piece; else each piece's centroid by its area. A sub-cell's
@@ -593,7 +601,10 @@ void Hierarchy::gather(std::vector<glm::dvec3>* H) {
       const PatchId p = leafPatch_[n];
       glm::dvec3 h = Hexact_[n];
       for (int c = 0; c < 3; ++c) h[c] += std::max(0.0, glm::dot(P_.normal[p], E_[n].c[c]));
-      (*H)[p] = h;
+      // The links measured H on the patch's exposed part (its eyes); the patch's mean is that
+      // times the exposed share, and nothing for a patch wholly inside a solid (the floor under
+      // a block), whatever its flat cluster received (8% on the Cornell box's floor otherwise).
+      (*H)[p] = share_[p] * h;
       continue;
     }
     for (uint32_t child : {bvh_.first[n], bvh_.second[n]}) {
