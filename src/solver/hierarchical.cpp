@@ -431,12 +431,13 @@ void Hierarchy::decide(Pair pr, std::vector<Link>* links, std::vector<Pair>* mor
   // Before splitting: a pair every ray finds blocked (rooms on two sides of a wall) carries
   // nothing, to the doubt of its rays: the share they could have missed, times the most the
   // pair could carry (a form factor of at most 1, or the unoccluded bound when apart).
-  if (visible < 0) visible = countVisible(r, s);
-  if (visible == 0) {
-    const double most = d > R ? std::min(1.0, area_[s] / (kPi * (d - R) * (d - R))) : 1.0;
-    const double err = most * kBlockedDoubt;
-    if (err * bmax_[s] <= allowed_[r]) {
-      links->push_back(makeLink(r, s, 0.0, err, false));
+  // The rays only where the answer could be "accept" (the same links, fewer rays).
+  const double most = d > R ? std::min(1.0, area_[s] / (kPi * (d - R) * (d - R))) : 1.0;
+  const double blockedErr = most * kBlockedDoubt;
+  if (blockedErr * bmax_[s] <= allowed_[r]) {
+    if (visible < 0) visible = countVisible(r, s);
+    if (visible == 0) {
+      links->push_back(makeLink(r, s, 0.0, blockedErr, false));
       return;
     }
   }
