@@ -227,7 +227,7 @@ class Hierarchy {
   std::vector<double> allowed_;
   double floor_ = 0.0;
 
-  std::vector<Link> links_;
+  std::vector<Link> links_, spare_;
   std::vector<uint64_t> linkOffsets_;   // per receiver node, after bucket()
   std::vector<Vec3x3> Pn_;              // per node: P_s
   std::vector<glm::dvec3> Bleaf_;       // per node: its patch's B (leaves only)
@@ -482,7 +482,13 @@ std::vector<Link> Hierarchy::refine(std::vector<Pair> work) const {
       std::reverse(stack.begin() + std::ptrdiff_t(before), stack.end());
     }
   });
-  for (std::vector<Link>& v : per) out.insert(out.end(), v.begin(), v.end());
+  size_t total = out.size();
+  for (const std::vector<Link>& v : per) total += v.size();
+  out.reserve(total);
+  for (std::vector<Link>& v : per) {
+    out.insert(out.end(), v.begin(), v.end());
+    std::vector<Link>().swap(v);
+  }
   return out;
 }
 
@@ -502,10 +508,12 @@ void Hierarchy::bucket() {
   linkOffsets_.assign(N + 1, 0);
   for (const Link& l : links_) ++linkOffsets_[l.r + 1];
   for (size_t n = 0; n < N; ++n) linkOffsets_[n + 1] += linkOffsets_[n];
-  std::vector<Link> sorted(links_.size());
+  // Into a buffer kept between rounds: a fresh one of this size is pages the kernel must map
+  // every round (15% of pandora's run went to page faults).
+  spare_.resize(links_.size());
   std::vector<uint64_t> fill(linkOffsets_.begin(), linkOffsets_.end() - 1);
-  for (const Link& l : links_) sorted[fill[l.r]++] = l;
-  links_.swap(sorted);
+  for (const Link& l : links_) spare_[fill[l.r]++] = l;
+  links_.swap(spare_);
 }
 
 // Error relative to each receiver's own light (Hanrahan et al.'s BF criterion measures it
@@ -715,6 +723,7 @@ Radiosity Hierarchy::run(const ProgressFn& progress) {
     linkSeconds += since(t);
     if (progress && !progress(size_t(round + 1), size_t(kMaxRounds))) throw Cancelled();
   }
+  std::vector<Link>().swap(spare_);
   r.links = links_.size();
   for (const Link& l : links_) r.exactLinks += l.exact;
   // Hdirect: H0 plus one bounce of the emitters the lightmaps recompute per texel.
