@@ -198,7 +198,7 @@ void addSolverOptions(CLI::App* cmd, Options& o, bool chooseSolver) {
       ->capture_default_str();
   cmd->add_option("--link-tolerance", o.linkTolerance,
                   "Hierarchical: refine a link while its irradiance error may exceed this times "
-                  "the level's mean source radiosity")
+                  "its receiver's own irradiance")
       ->check(CLI::Range(1e-9, 10.0))
       ->capture_default_str();
   cmd->add_option("--shadows", o.shadows,

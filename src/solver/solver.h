@@ -32,8 +32,9 @@ struct SolverSettings {
   double rowCacheBytes = 2e9;  // progressive: keep computed rows up to this much memory
   double maxMatrixBytes = 0;   // Gauss-Seidel (matrix), hierarchical (links): refuse above this
                                // (0 = half the machine's RAM)
-  // Hierarchical: a link is refined while its estimated irradiance error exceeds this times the
-  // level's mean source radiosity (sum A max(E + rho H0) / sum A).
+  // Hierarchical: a link is refined while its estimated irradiance error exceeds this times its
+  // receiver's mean H as last solved (at least this times 1% of the level's mean source
+  // radiosity, sum A max(E + rho H0) / sum A).
   double linkTolerance = 0.01;
   // Progressive, open levels: measure the unshot light by what can still land on a surface
   // (each patch's unshot flux times its row's share that hits something, once that row is
