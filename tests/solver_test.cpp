@@ -477,8 +477,8 @@ TEST(Hierarchical, ParallelSquaresConvergeToHowell) {
   // An emitting unit square 0.5 over a black one (Howell C-11, F = 0.4152): the receiver's mean
   // H is E F. Links between the two are point transfers (error O(delta^2) of the bound, delta
   // the nodes' size over their distance) or, for pairs too near, the contour integral with
-  // rays; the error shrinks with the link tolerance. Measured 0.34% at the default 0.02 and
-  // 0.015% at 0.001; bars 1% and 0.1% (a receiver gathers several links, each allowed its
+  // rays; the error shrinks with the link tolerance. Measured 0.31% at tolerance 0.02 and
+  // 0.039% at 0.001; bars 1% and 0.1% (a receiver gathers several links, each allowed its
   // error, and another patch layout lands them differently), and it must shrink.
   GltfBuilder b;
   const int lamp = b.addMaterial({"lamp", glm::dvec3(0.0), glm::dvec3(1.0), 3.0});
@@ -539,7 +539,8 @@ TEST(Hierarchical, AgreesWithGaussSeidelOnAShadowedRoom) {
   // The lit room with a floating box (shadows, a cluster of six faces): the hierarchical
   // solver's node B within 2% of Gauss-Seidel's over the balanced hemicube matrix (two
   // independent form-factor methods: rays and contour integrals against rasterised hemicubes at
-  // 256 pixels). Measured 0.5-1.1%; the bar is the furnace's per-patch bound above.
+  // 256 pixels). Measured 0.13-1.4% (hierarchical brighter in every channel); the bar is the
+  // furnace test's bound at twice this test's tolerance.
   const TestScene s = makeScene(litRoom(), 0.1);
   Solutions ref = solveBoth(s, 256, 1e-8);
   EmbreeOccluder occ(s.patches, s.level.size());
