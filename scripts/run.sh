@@ -15,4 +15,4 @@ echo
 echo "Look at $out/preview.png first (the baked level from its camera), open $out/baked.glb in any"
 echo "glTF viewer (the baked light, lightmap UVs in TEXCOORD_1), $out/lightmap_0.exr holds the"
 echo "irradiance atlas (linear H) and $out/report.json everything measured (SPEC.md keys)."
-echo "'baker compare $level -o $out' adds both solvers side by side and convergence.svg."
+echo "'baker compare $level -o $out' adds the three solvers side by side and convergence.svg."
