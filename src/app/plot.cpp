@@ -87,7 +87,9 @@ std::string convergenceSvg(const nlohmann::json& r) {
   std::vector<PlotSeries> series;
   for (auto [key, label, colour, measure] :
        {std::tuple{"progressive", "progressive: unshot fraction", "#c0392b", "unshot_fraction"},
-        std::tuple{"gauss_seidel", "Gauss-Seidel: residual", "#2471a3", "residual"}}) {
+        std::tuple{"gauss_seidel", "Gauss-Seidel: residual", "#2471a3", "residual"},
+        std::tuple{"hierarchical", "hierarchical: residual (time includes making its links)",
+                   "#1e8449", "residual"}}) {
     PlotSeries s{label, colour, {}, {}};
     for (const auto& h : r["compare"][key]["history"])
       s.points.push_back({h["time_s"].get<double>(), h[measure].get<double>()});
