@@ -78,15 +78,21 @@ double rayCastPairFormFactor(const Patches& P, PatchId i, PatchId j, const SubSa
     // under a block, seen from the block's side) made them look blocked by x's own solid, and
     // the clipped part dimmer by their share: the ray-cast method's bias of issue 12 (blocks
     // 1.6% dark on the Cornell box).
-    double visible = 0.0, front = 0.0;
-    for (size_t k = 0; k < nj; ++k) {
-      if (glm::dot(xj[k].point - x, normal) <= 0.0) continue;
-      front += xj[k].weight;
-      if (!occluder.occluded(x, xj[k].point)) visible += xj[k].weight;
-    }
-    if (front <= 0.0) {  // j's sample points all behind x, a sliver of it in front: all of them
-      for (size_t k = 0; k < nj; ++k)
+    double front = 0.0;
+    auto visibleWeight = [&](bool frontOnly) {
+      double visible = 0.0;
+      for (size_t k = 0; k < nj; ++k) {
+        if (frontOnly) {
+          if (glm::dot(xj[k].point - x, normal) <= 0.0) continue;
+          front += xj[k].weight;
+        }
         if (!occluder.occluded(x, xj[k].point)) visible += xj[k].weight;
+      }
+      return visible;
+    };
+    double visible = visibleWeight(true);
+    if (front <= 0.0) {  // j's sample points all behind x, a sliver of it in front: all of them
+      visible = visibleWeight(false);
       front = 1.0;
     }
     sum += xi[s].weight * f * visible / front;

@@ -43,6 +43,7 @@
 #include "common/error.h"
 #include "common/numeric.h"
 #include "common/parallel.h"
+#include "common/polygon3.h"
 #include "common/random.h"
 #include "solver/solver.h"
 
@@ -280,19 +281,11 @@ void Hierarchy::buildTree() {
   centre_.assign(N, glm::dvec3(0.0));
   radius_.assign(N, 0.0);
   std::vector<glm::dvec3> moment(N, glm::dvec3(0.0));
-  std::vector<double> weight(N, 0.0);
-  for (size_t n = N; n-- > 0;) {
-    if (leaf(uint32_t(n))) {
-      const PatchId p = leafPatch_[n];
-      moment[n] = P_.area[p] * P_.centroid[p];
-      weight[n] = P_.area[p];
-    } else {
-      moment[n] = moment[bvh_.first[n]] + moment[bvh_.second[n]];
-      weight[n] = weight[bvh_.first[n]] + weight[bvh_.second[n]];
-    }
-  }
+  for (size_t n = N; n-- > 0;)
+    moment[n] = leaf(uint32_t(n)) ? P_.area[leafPatch_[n]] * P_.centroid[leafPatch_[n]]
+                                  : moment[bvh_.first[n]] + moment[bvh_.second[n]];
   for (size_t n = 0; n < N; ++n) {
-    centre_[n] = weight[n] > 0 ? moment[n] / weight[n] : 0.5 * (lo_[n] + hi_[n]);
+    centre_[n] = area_[n] > 0 ? moment[n] / area_[n] : 0.5 * (lo_[n] + hi_[n]);
     const glm::dvec3 far = glm::max(glm::abs(hi_[n] - centre_[n]), glm::abs(centre_[n] - lo_[n]));
     radius_[n] = glm::length(far) * (1.0 + eps::kBoundingRadiusSlack);
   }
@@ -330,16 +323,10 @@ void Hierarchy::buildTree() {
       sub.clear();
       double total = 0.0;
       for (uint32_t q = P_.pieceOffsets[p]; q < P_.pieceOffsets[p + 1]; ++q) {
-        const glm::dvec3* v = &P_.vertices[P_.vertexOffsets[q]];
-        const uint32_t m = P_.vertexOffsets[q + 1] - P_.vertexOffsets[q];
-        glm::dvec3 c(0.0);
-        double a = 0.0;
-        for (uint32_t k = 1; k + 1 < m; ++k) {  // fan: area-weighted triangle centroids
-          const double t = 0.5 * glm::length(glm::cross(v[k] - v[0], v[k + 1] - v[0]));
-          c += t * (v[0] + v[k] + v[k + 1]) / 3.0;
-          a += t;
-        }
-        if (a > 0.0) sub.push_back({c / a, a}), total += a;
+        const Polygon3 piece(P_.vertices.begin() + P_.vertexOffsets[q],
+                             P_.vertices.begin() + P_.vertexOffsets[q + 1]);
+        const double a = polygonArea(piece);
+        if (a > 0.0) sub.push_back({polygonCentroid(piece), a}), total += a;
       }
       for (SubSample& x : sub) x.weight /= total;
       if (sub.empty()) sub.push_back({P_.centroid[p], 1.0});
