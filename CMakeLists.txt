@@ -94,6 +94,7 @@ add_library(baker_core STATIC
   src/app/reference_cmd.cpp
   src/reference/pathtrace.cpp
   src/common/atomic_file.cpp
+  src/common/module.cpp
   src/lightmap/lightmap.cpp
   src/lightmap/layout.cpp
   src/lightmap/field.cpp
@@ -105,8 +106,20 @@ add_library(baker_core STATIC
 )
 target_include_directories(baker_core PUBLIC src)
 target_link_libraries(baker_core PUBLIC glm::glm nlohmann_json::nlohmann_json fmt::fmt Threads::Threads
-  PRIVATE TinyGLTF::TinyGLTF OpenMeshCore OpenImageIO::OpenImageIO embree PkgConfig::OSMESA)
+  ${CMAKE_DL_LIBS} PRIVATE TinyGLTF::TinyGLTF OpenMeshCore embree PkgConfig::OSMESA)
 baker_warnings(baker_core)
+
+# Every call to OpenImageIO, in a module loaded at run time (src/common/module.h: linking it
+# costs every process 0.36 s of dynamic loading). Built beside the executable, where it is
+# looked for first; BAKER_MODULE_DIR is where the tests, built elsewhere, find it.
+add_library(baker_image_io MODULE src/lightmap/image_io_module.cpp)
+target_include_directories(baker_image_io PRIVATE src)
+target_link_libraries(baker_image_io PRIVATE OpenImageIO::OpenImageIO)
+set_target_properties(baker_image_io PROPERTIES PREFIX "lib"
+  LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR} CXX_VISIBILITY_PRESET hidden)
+baker_warnings(baker_image_io)
+add_dependencies(baker_core baker_image_io)
+target_compile_definitions(baker_core PRIVATE BAKER_MODULE_DIR="${CMAKE_BINARY_DIR}")
 
 # CLI11 is heavy to compile: it lives in this one translation unit.
 add_library(baker_cli STATIC src/app/cli.cpp)

@@ -4,8 +4,9 @@ add_library(baker_testlib STATIC gltf_builder.cpp)
 target_link_libraries(baker_testlib PUBLIC baker_core GTest::gtest glm::glm nlohmann_json::nlohmann_json)
 target_include_directories(baker_testlib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 
-# One executable per module; each is one CTest entry (every process pays ~0.3 s to load
-# OpenImageIO's libraries, so one process per test case would cost more than the tests).
+# One executable per module; each is one CTest entry (the three that link OpenImageIO to read
+# images back pay 0.36 s to load its libraries per process: one process per test case would
+# cost more than the tests).
 function(baker_test name)
   add_executable(${name} ${name}.cpp)
   target_link_libraries(${name} PRIVATE baker_testlib baker_cli GTest::gtest_main ${ARGN})
@@ -17,8 +18,9 @@ function(baker_test name)
 endfunction()
 
 baker_test(loader_test OpenImageIO::OpenImageIO)
+baker_test(common_test)
 baker_test(surface_test)
-baker_test(patch_test)
+baker_test(patch_test OpenImageIO::OpenImageIO)
 baker_test(cli_test)
 baker_test(hemicube_test)
 baker_test(solver_test)

@@ -14,8 +14,11 @@
 #include "app/info.h"
 #include "app/progress.h"
 #include "app/reference_cmd.h"
+#include "bspray/occluder.h"
 #include "common/error.h"
+#include "common/parallel.h"
 #include "hemicube/hemicube.h"
+#include "lightmap/lightmap.h"
 #include "pipeline/pipeline.h"
 
 namespace baker {
@@ -600,6 +603,12 @@ int runCli(int argc, char** argv, std::ostream& out, std::ostream& err) {
       for (const std::string& n : opt->get_lnames()) names.flags.insert("--" + n);
   Terminal term{err, names, o.quiet, o.level};
   try {
+    if (!o.outDir.empty() && (bake->parsed() || reference->parsed())) {
+      // First what would wait for the module's load: Embree's dlopen and thread creation.
+      startEmbreeRuntime();
+      startWorkers(o.threads);
+      preloadImageWriter();
+    }
     for (CLI::App* cmd : {info, ff, bake, compare, sweep})
       if (cmd->parsed()) applyQuality(o, cmd);
     if (info->parsed()) return runInfo(o, term, out);

@@ -159,4 +159,24 @@ PatchId EmbreeOccluder::firstHit(const glm::dvec3& a, const glm::dvec3& dir) con
   return prim == RTC_INVALID_GEOMETRY_ID ? kInvalidId : impl_->trianglePatch[prim];
 }
 
+void startEmbreeRuntime() {
+  RTCDevice device = rtcNewDevice("verbose=0");
+  if (!device) return;  // the bake's own device creation reports it
+  RTCScene scene = rtcNewScene(device);
+  RTCGeometry g = rtcNewGeometry(device, RTC_GEOMETRY_TYPE_TRIANGLE);
+  float* v = static_cast<float*>(rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_VERTEX, 0,
+                                                         RTC_FORMAT_FLOAT3, 3 * sizeof(float), 3));
+  uint32_t* i = static_cast<uint32_t*>(rtcSetNewGeometryBuffer(
+      g, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3, 3 * sizeof(uint32_t), 1));
+  const float corners[9] = {0, 0, 0, 1, 0, 0, 0, 1, 0};
+  std::copy(corners, corners + 9, v);
+  i[0] = 0, i[1] = 1, i[2] = 2;
+  rtcCommitGeometry(g);
+  rtcAttachGeometry(scene, g);
+  rtcReleaseGeometry(g);
+  rtcCommitScene(scene);
+  rtcReleaseScene(scene);
+  rtcReleaseDevice(device);
+}
+
 }  // namespace baker

@@ -77,6 +77,12 @@ class NoOccluder final : public Occluder {
 bool nothingCanShadow(const Level& level, const Surfaces& surfaces,
                       const std::vector<LightPoint>& lights, double tolerance);
 
+// Builds one Embree scene of one triangle and throws it away (about 4 ms): the first scene
+// build starts Embree's task system, and TBB then dlopen()s its allocator. glibc lets one
+// dlopen run at a time, so a dlopen on the bake's thread would wait for the whole image-module
+// load running beside it (common/module.h); call this before starting that load.
+void startEmbreeRuntime();
+
 class EmbreeOccluder final : public Occluder {
  public:
   // `sceneSize` is the level's L: ray ends are pulled in by eps::kRayOffsetRelative * L.

@@ -5,12 +5,111 @@
 
 #include <algorithm>
 #include <atomic>
+#include <condition_variable>
 #include <exception>
+#include <memory>
 #include <mutex>
 #include <thread>
 #include <vector>
 
 namespace baker {
+namespace {
+
+// Threads kept for the life of the process and lent to each parallelFor. Not for the cost of
+// creating threads (tens of microseconds) but because pthread_create waits while another thread
+// is inside dlopen() (glibc holds its TLS lock for the whole load): with the image module
+// loading in the background (common/module.h), a loop that made fresh threads would wait for
+// it. A body that calls parallelFor itself borrows other idle workers or adds one.
+class WorkerPool {
+ public:
+  struct Worker {
+    std::mutex mutex;
+    std::condition_variable wake;
+    std::function<void()> task;  // set while lent
+    bool finished = false, quit = false;
+    std::thread thread;
+
+    void loop() {
+      std::unique_lock lock(mutex);
+      for (;;) {
+        wake.wait(lock, [&] { return quit || (task && !finished); });
+        if (quit) return;
+        lock.unlock();
+        task();  // parallelFor's work() catches everything its body throws
+        lock.lock();
+        finished = true;
+        wake.notify_all();
+      }
+    }
+  };
+
+  ~WorkerPool() {
+    for (auto& w : workers_) {
+      {
+        std::lock_guard lock(w->mutex);
+        w->quit = true;
+      }
+      w->wake.notify_all();
+      w->thread.join();
+    }
+  }
+
+  // Makes sure `n` workers exist (idle or not).
+  void reserve(size_t n) {
+    std::lock_guard lock(mutex_);
+    while (workers_.size() < n) add();
+  }
+
+  // An idle worker now running `task`; give it back with finish().
+  Worker* lend(std::function<void()> task) {
+    std::lock_guard lock(mutex_);
+    Worker* w = nullptr;
+    for (size_t i = 0; i < workers_.size() && !w; ++i)
+      if (!lent_[i]) w = workers_[i].get(), lent_[i] = true;
+    if (!w) w = add(), lent_.back() = true;
+    {
+      std::lock_guard wl(w->mutex);
+      w->task = std::move(task);
+      w->finished = false;
+    }
+    w->wake.notify_all();
+    return w;
+  }
+
+  // Waits for the worker's task to end, then marks it idle.
+  void finish(Worker* w) {
+    {
+      std::unique_lock wl(w->mutex);
+      w->wake.wait(wl, [&] { return w->finished; });
+      w->task = nullptr;
+    }
+    std::lock_guard lock(mutex_);
+    for (size_t i = 0; i < workers_.size(); ++i)
+      if (workers_[i].get() == w) lent_[i] = false;
+  }
+
+ private:
+  Worker* add() {  // under mutex_
+    workers_.push_back(std::make_unique<Worker>());
+    lent_.push_back(false);
+    Worker* w = workers_.back().get();
+    w->thread = std::thread([w] { w->loop(); });
+    return w;
+  }
+
+  std::mutex mutex_;
+  std::vector<std::unique_ptr<Worker>> workers_;
+  std::vector<bool> lent_;
+};
+
+WorkerPool& workerPool() {
+  static WorkerPool pool;
+  return pool;
+}
+
+}  // namespace
+
+void startWorkers(unsigned threads) { workerPool().reserve(resolveThreads(threads) - 1); }
 
 unsigned resolveThreads(unsigned threads) {
   if (threads == 0) threads = std::max(1u, std::thread::hardware_concurrency());
@@ -46,8 +145,8 @@ void parallelFor(size_t count, unsigned threads, const std::function<void(size_t
     }
   };
 
-  std::vector<std::thread> pool;
-  for (unsigned w = 1; w < threads; ++w) pool.emplace_back(work, w);
+  std::vector<WorkerPool::Worker*> lent;
+  for (unsigned w = 1; w < threads; ++w) lent.push_back(workerPool().lend([&work, w] { work(w); }));
   if (!progress) {
     work(0);
   } else {
@@ -73,7 +172,7 @@ void parallelFor(size_t count, unsigned threads, const std::function<void(size_t
       }
     }
   }
-  for (auto& t : pool) t.join();
+  for (WorkerPool::Worker* w : lent) workerPool().finish(w);
   if (error) std::rethrow_exception(error);
   if (progress) progress(count, count);
 }

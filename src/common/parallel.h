@@ -25,6 +25,11 @@ void parallelFor(size_t count, unsigned threads, const std::function<void(size_t
 // The thread count parallelFor will use for a request of `threads`.
 unsigned resolveThreads(unsigned threads);
 
+// Creates now the worker threads a parallelFor on `threads` threads will borrow (they live
+// until the process ends). For callers about to load a module in the background: threads
+// cannot be created while a dlopen runs (parallel.cpp).
+void startWorkers(unsigned threads);
+
 // What a run needs from its caller and reports back, passed to every stage that uses it: the
 // worker threads, progress of each named phase, and warnings (text naming settings as
 // error.h's settingName does; the CLI prints them with the flags).

@@ -112,6 +112,9 @@ Lightmaps bakeLightmaps(const Level& level, const Surfaces& surfaces, const Patc
 std::vector<float> atlasPage(const Lightmaps& maps, uint32_t page, bool radiosity);
 // Writes w x h linear float RGB (row 0 at the top) as EXR (zip), atomically.
 void writeRgbImage(const std::string& path, int w, int h, const float* rgb);
+// Starts loading the image writer (OpenImageIO, 0.36 s of shared libraries) on a background
+// thread, so that a command which will write images has it ready when it does.
+void preloadImageWriter();
 
 // The exposure that maps the 99th percentile of covered non-emitting texels' B luminance to 0.8
 // (tone-mapped PNGs, the baked .glb, the preview); 1 when everything is black.

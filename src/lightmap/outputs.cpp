@@ -1,10 +1,10 @@
 // Lightmap files: atlas pages as EXR (linear float H, what an engine multiplies by albedo) and
-// PNG (tone-mapped, sRGB-encoded: IEC 61966-2-1), written with OpenImageIO; the baked .glb
-// written with tinygltf. The .glb shows B = E + rho H through KHR_materials_unlit, the glTF
-// extension made for baked lighting ("a material that is not affected by lights"), with the
-// B atlas as base colour on TEXCOORD_1, so any viewer shows the bake as baked; viewers without
-// the extension fall back to lit base colour, which still shows the light pattern.
-#include <OpenImageIO/imageio.h>
+// PNG (tone-mapped, sRGB-encoded: IEC 61966-2-1), written with OpenImageIO through the module
+// libbaker_image_io.so (common/module.h says why); the baked .glb written with tinygltf. The .glb
+// shows B = E + rho H through KHR_materials_unlit, the glTF extension made for baked lighting ("a
+// material that is not affected by lights"), with the B atlas as base colour on TEXCOORD_1, so any
+// viewer shows the bake as baked; viewers without the extension fall back to lit base colour, which
+// still shows the light pattern.
 #include <fmt/format.h>
 #include <tiny_gltf.h>
 
@@ -19,7 +19,9 @@
 #include "common/atomic_file.h"
 #include "common/colour.h"
 #include "common/error.h"
+#include "common/module.h"
 #include "common/parallel.h"
+#include "lightmap/image_io_module.h"
 #include "lightmap/lightmap.h"
 
 namespace baker {
@@ -46,22 +48,18 @@ std::vector<uint8_t> toneMap(const std::vector<float>& rgb, double exposure) {
   return out;
 }
 
+RuntimeModule& imageIoModule() {
+  static RuntimeModule module(kBakerImageIoModule);
+  return module;
+}
+
 void writeImage(const std::string& path, int w, int h, const void* pixels, bool isFloat) {
+  const auto write =
+      reinterpret_cast<BakerWriteImageFn>(imageIoModule().symbol(kBakerWriteImageSymbol));
   writeFileAtomicVia(path, [&](const std::string& tmp) {
-    auto out = OIIO::ImageOutput::create(tmp);
-    if (!out)
-      throw ComputeError(path, "OpenImageIO has no writer for this format: " + OIIO::geterror());
-    OIIO::ImageSpec spec(w, h, 3, isFloat ? OIIO::TypeDesc::FLOAT : OIIO::TypeDesc::UINT8);
-    if (isFloat) {
-      spec.attribute("compression", "zip");
-      spec.attribute("oiio:ColorSpace", "Linear");
-    } else {
-      spec.attribute("oiio:ColorSpace", "sRGB");
-    }
-    if (!out->open(tmp, spec) ||
-        !out->write_image(isFloat ? OIIO::TypeDesc::FLOAT : OIIO::TypeDesc::UINT8, pixels) ||
-        !out->close())
-      throw ComputeError(path, "could not be written: " + out->geterror());
+    char error[512] = "";
+    if (write(tmp.c_str(), w, h, pixels, isFloat ? 1 : 0, error, sizeof error) != 0)
+      throw ComputeError(path, error);
   });
 }
 
@@ -366,6 +364,8 @@ double autoExposure(const Lightmaps& maps, const Patches& P, const Surfaces& sur
   std::nth_element(lum.begin(), lum.begin() + long(k), lum.end());
   return lum[k] > 0.0f ? 0.8 / lum[k] : 1.0;
 }
+
+void preloadImageWriter() { imageIoModule().preload(); }
 
 void writeRgbImage(const std::string& path, int w, int h, const float* rgb) {
   writeImage(path, w, h, rgb, true);

@@ -1,0 +1,84 @@
+// The thread pool behind parallelFor and the run-time module loader (common/parallel.h,
+// common/module.h): every index runs exactly once whatever the thread count, nesting and
+// exceptions leave the pool usable, and a module that is missing is named in the error.
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <stdexcept>
+#include <vector>
+
+#include "common/error.h"
+#include "common/module.h"
+#include "common/parallel.h"
+#include "lightmap/image_io_module.h"
+
+namespace baker {
+namespace {
+
+TEST(ParallelFor, EveryIndexOnceOnAnyThreadCount) {
+  for (unsigned threads : {1u, 2u, 3u, 8u}) {
+    std::vector<std::atomic<int>> hits(10007);
+    std::vector<std::atomic<int>> workerSeen(threads);
+    parallelFor(hits.size(), threads, [&](size_t i, unsigned w) {
+      hits[i].fetch_add(1);
+      ASSERT_LT(w, threads);
+      workerSeen[w].store(1);
+    });
+    for (size_t i = 0; i < hits.size(); ++i) ASSERT_EQ(hits[i].load(), 1) << i;
+  }
+}
+
+TEST(ParallelFor, NestedLoopsFinish) {
+  // A body that runs a loop of its own borrows other workers (or adds one): no deadlock.
+  std::atomic<long> sum{0};
+  parallelFor(8, 2, [&](size_t i, unsigned) {
+    parallelFor(100, 2, [&](size_t j, unsigned) { sum.fetch_add(long(i * 100 + j)); });
+  });
+  EXPECT_EQ(sum.load(), 800L * 799 / 2);
+}
+
+TEST(ParallelFor, ExceptionReachesCallerAndPoolStaysUsable) {
+  EXPECT_THROW(parallelFor(1000, 2,
+                           [](size_t i, unsigned) {
+                             if (i == 500) throw std::runtime_error("index 500");
+                           }),
+               std::runtime_error);
+  std::atomic<int> n{0};
+  for (int round = 0; round < 50; ++round) parallelFor(64, 2, [&](size_t, unsigned) { ++n; });
+  EXPECT_EQ(n.load(), 50 * 64);
+}
+
+TEST(ParallelFor, ProgressCanCancel) {
+  std::atomic<int> ran{0};
+  EXPECT_THROW(parallelFor(
+                   100000, 2, [&](size_t, unsigned) { ++ran; },
+                   [](size_t done, size_t) { return done < 1000; }, 10),
+               Cancelled);
+  EXPECT_LT(ran.load(), 100000);
+}
+
+TEST(RuntimeModule, MissingModuleIsNamed) {
+  RuntimeModule m("libbaker_no_such_module.so");
+  try {
+    m.symbol("anything");
+    FAIL() << "a missing module loaded";
+  } catch (const ComputeError& e) {
+    EXPECT_NE(std::string(e.file()).find("libbaker_no_such_module.so"), std::string::npos);
+    EXPECT_NE(std::string(e.what()).find("not found"), std::string::npos) << e.what();
+  }
+}
+
+TEST(RuntimeModule, ImageModuleLoadsInBackgroundAndNamesMissingSymbols) {
+  RuntimeModule m(kBakerImageIoModule);
+  m.preload();
+  EXPECT_NE(m.symbol(kBakerWriteImageSymbol), nullptr);
+  try {
+    m.symbol("baker_no_such_function");
+    FAIL() << "a missing symbol was found";
+  } catch (const ComputeError& e) {
+    EXPECT_NE(std::string(e.what()).find("baker_no_such_function"), std::string::npos);
+  }
+}
+
+}  // namespace
+}  // namespace baker
