@@ -103,6 +103,7 @@ add_library(baker_core STATIC
   src/lightmap/atlas.cpp
   src/lightmap/outputs.cpp
   src/lightmap/preview.cpp
+  src/lightmap/seams.cpp
 )
 target_include_directories(baker_core PUBLIC src)
 target_link_libraries(baker_core PUBLIC glm::glm nlohmann_json::nlohmann_json fmt::fmt Threads::Threads

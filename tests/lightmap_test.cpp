@@ -605,3 +605,38 @@ TEST(Lightmaps, EmittersLeftToThePatchSolutionGiveTheSameLightOnAverage) {
   EXPECT_NEAR(sa, sc, 0.02 * sc);
   RecordProperty("worst_texel_percent", std::to_string(100.0 * worst));  // 3.4 when written
 }
+
+// Seams (issue 12): the Cornell box's left wall is two triangles that are not quite coplanar,
+// so two surfaces, each with its own patches and texels. Physically the irradiance across their
+// shared diagonal is continuous (to the crease's cosine, under 1e-3 here), so any jump there is
+// the bake's. Bounds: the median and the 95th percentile of the jump at points a texel apart
+// along every shallow shared edge within the issue's texel-error targets (1% and 3%: "agree
+// within their own error"); measured 0.32% and 1.8%. The largest, 4.8% (bound 6%), is within
+// 2 mm of the wall's top corner, where H changes by 30% over 4 cm and the two sides' bilinear
+// reads fall on texel centres a texel apart. Without the blend across the edge the median is
+// 2.1% (bound: above 1.5%), which shows the measure sees the seam the preview showed.
+TEST(Lightmaps, NoSeamAcrossTheCornellBoxLeftWallsDiagonal) {
+  const std::string src = std::getenv("BAKER_SOURCE_DIR") ? std::getenv("BAKER_SOURCE_DIR") : ".";
+  const TestScene scene = loadScene(src + "/data/cornell/cornell_box.gltf", 0.044);
+  const std::vector<SmoothEdge> edges = smoothSharedEdges(scene.level, scene.surfaces);
+  bool diagonal = false;
+  for (const SmoothEdge& e : edges) {
+    const Level& L = scene.level;
+    diagonal = diagonal || (L.nodes[scene.surfaces.surfaces[e.a].node].name == "left_wall" &&
+                            L.nodes[scene.surfaces.surfaces[e.b].node].name == "left_wall");
+  }
+  ASSERT_TRUE(diagonal) << "the left wall's two surfaces share no edge found";
+
+  LightmapSettings ls;
+  const Baked blended = bake(scene, ls);
+  const SeamStats& s = blended.maps.seams;
+  EXPECT_EQ(s.edges, edges.size());
+  EXPECT_GT(s.points, 100u);
+  EXPECT_LE(s.medianJump, 0.01);
+  EXPECT_LE(s.p95Jump, 0.03);
+  EXPECT_LE(s.maxJump, 0.06);
+
+  ls.blendSmoothEdges = false;
+  const Baked separate = bake(scene, ls);
+  EXPECT_GT(separate.maps.seams.medianJump, 0.015);
+}

@@ -43,6 +43,23 @@ nlohmann::json lightmapJson(const BakeResult& r, const BakeSettings& s) {
                       {"atlas_size", maps.atlasSize},
                       {"pages", maps.pages},
                       {"fill", maps.fill}};
+  const SeamStats& seam = maps.seams;
+  j["seams"] = {{"angle_limit_deg", kSmoothEdgeDegrees},
+                {"edges", seam.edges},
+                {"separated_edges", seam.separatedEdges},
+                {"points", seam.points},
+                {"max_jump", seam.maxJump},
+                {"p95_jump", seam.p95Jump},
+                {"median_jump", seam.medianJump}};
+  if (seam.points) {
+    const Scene& sc = r.scene;
+    auto nodeName = [&](SurfaceId sid) {
+      return sc.level.nodes[sc.surfaces.surfaces[sid].node].name;
+    };
+    j["seams"]["worst"] = {{"surfaces", {seam.worst.a, seam.worst.b}},
+                           {"nodes", {nodeName(seam.worst.a), nodeName(seam.worst.b)}},
+                           {"point", vec3Json(seam.worstPoint)}};
+  }
   if (s.output.outDir.empty()) return j;
   const WrittenFiles& f = r.files;
   j["exposure"] = f.exposure;

@@ -41,9 +41,8 @@ void exposedIndirect(const Patches& P, const Radiosity& r, const Occluder& occlu
 // Instead a plane is fitted by least squares to the cells within two cells of the vertex and
 // evaluated there (linear extrapolation), kept within [0, 2 x the largest of those cells] so a
 // noisy fit cannot invent light. Returns false (keep the mean) when the fit is ill-posed.
-template <class Usable>
 bool edgePlaneFit(const PatchId* cellPatch, glm::ivec2 g, int a, int b,
-                  const std::vector<glm::dvec3>& indirect, const Usable& usable,
+                  const std::vector<glm::dvec3>& indirect, const std::vector<uint8_t>& usable,
                   glm::dvec3* value) {
   glm::dmat3 M(0.0);
   glm::dmat3 rhs(0.0);  // columns: channel; rows: (1, x, y) moments
@@ -53,7 +52,7 @@ bool edgePlaneFit(const PatchId* cellPatch, glm::ivec2 g, int a, int b,
     for (int ca = a - 2; ca <= a + 1; ++ca) {
       if (ca < 0 || cb < 0 || ca >= g.x || cb >= g.y) continue;
       const PatchId p = cellPatch[size_t(cb) * g.x + ca];
-      if (!usable(p)) continue;
+      if (p == kInvalidPatch || !usable[p]) continue;
       const glm::dvec3 basis(1.0, ca + 0.5 - a, cb + 0.5 - b);
       M += glm::outerProduct(basis, basis);
       for (int ch = 0; ch < 3; ++ch) rhs[ch] += indirect[p][ch] * basis;
@@ -69,8 +68,20 @@ bool edgePlaneFit(const PatchId* cellPatch, glm::ivec2 g, int a, int b,
 }  // namespace
 
 PatchField::PatchField(const Surfaces& surfaces, const Patches& P, const Radiosity& r,
-                       const Occluder& occluder, unsigned threads)
-    : surfaces_(surfaces), P_(P) {
+                       const Occluder& occluder, unsigned threads,
+                       const std::vector<SmoothEdge>& smoothEdges)
+    : surfaces_(surfaces), P_(P), edges_(smoothEdges) {
+  edgeOffsets_.assign(surfaces.surfaces.size() + 1, 0);
+  for (const SmoothEdge& e : edges_) ++edgeOffsets_[e.a + 1], ++edgeOffsets_[e.b + 1];
+  for (size_t s = 0; s < surfaces.surfaces.size(); ++s) edgeOffsets_[s + 1] += edgeOffsets_[s];
+  edgeOfSurface_.resize(edgeOffsets_.back());
+  {
+    std::vector<uint32_t> fill(edgeOffsets_.begin(), edgeOffsets_.end() - 1);
+    for (uint32_t i = 0; i < edges_.size(); ++i) {
+      edgeOfSurface_[fill[edges_[i].a]++] = i;
+      edgeOfSurface_[fill[edges_[i].b]++] = i;
+    }
+  }
   std::vector<uint8_t> exposedAny;
   exposedIndirect(P, r, occluder, threads, &indirect_, &exposedAny);
   const size_t count = surfaces.surfaces.size();
@@ -79,17 +90,19 @@ PatchField::PatchField(const Surfaces& surfaces, const Patches& P, const Radiosi
                              uint64_t(P.gridSize[s].x + 1) * (P.gridSize[s].y + 1));
   vertex_.assign(vertexOffsets_.back(), glm::dvec3(0.0));
   vertexValid_.assign(vertexOffsets_.back(), 0);
+  // A patch that received nothing at all (H exactly 0) on a surface that is lit elsewhere is
+  // hidden (the floor under a block, which no hemicube sees): it is left out, so its zero does
+  // not darken the visible texels beside it; texels over it get the neighbours' light, unseen.
+  std::vector<uint8_t> usable(P.size(), 0);
   parallelFor(count, threads, [&](size_t sid, unsigned) {
-    // A patch that received nothing at all (H exactly 0) on a surface that is lit elsewhere is
-    // hidden (the floor under a block, which no hemicube sees): it is left out, so its zero does
-    // not darken the visible texels beside it; texels over it get the neighbours' light, unseen.
     bool surfaceLit = false;
     for (PatchId p = P.surfacePatchOffsets[sid]; p < P.surfacePatchOffsets[sid + 1] && !surfaceLit;
          ++p)
       surfaceLit = r.H[p] != glm::dvec3(0.0);
-    auto usable = [&](PatchId p) {
-      return p != kInvalidPatch && exposedAny[p] && (!surfaceLit || r.H[p] != glm::dvec3(0.0));
-    };
+    for (PatchId p = P.surfacePatchOffsets[sid]; p < P.surfacePatchOffsets[sid + 1]; ++p)
+      usable[p] = exposedAny[p] && (!surfaceLit || r.H[p] != glm::dvec3(0.0));
+  });
+  parallelFor(count, threads, [&](size_t sid, unsigned) {
     const glm::ivec2 g = P.gridSize[sid];
     glm::dvec3* vtx = &vertex_[vertexOffsets_[sid]];
     uint8_t* valid = &vertexValid_[vertexOffsets_[sid]];
@@ -102,7 +115,7 @@ PatchField::PatchField(const Surfaces& surfaces, const Patches& P, const Radiosi
           for (int ca = a - 1; ca <= a; ++ca) {
             if (ca < 0 || cb < 0 || ca >= g.x || cb >= g.y) continue;
             const PatchId p = cellPatch[size_t(cb) * g.x + ca];
-            if (!usable(p)) continue;
+            if (p == kInvalidPatch || !usable[p]) continue;
             sum += indirect_[p];
             ++n;
           }
@@ -115,7 +128,45 @@ PatchField::PatchField(const Surfaces& surfaces, const Patches& P, const Radiosi
   });
 }
 
+// Across an edge shared with a surface at a shallow crease (SmoothEdge) the two fields, each
+// interpolated from its own patches, need not meet: a visible line (the Cornell box's left
+// wall, one wall cut in two triangles that are not quite coplanar). Within one patch cell of
+// the nearest such edge the value is blended with the other surface's field at the nearest
+// point of the edge, by weight 1/2 at the edge falling linearly to 0 a cell away. At the edge
+// both sides then read (own + other) / 2 at the same point, the same number: continuous. The
+// true irradiance differs across a crease under kSmoothEdgeDegrees by at most its cosine.
 glm::dvec3 PatchField::at(SurfaceId sid, glm::dvec2 q) const {
+  const glm::dvec3 own = ownAt(sid, q);
+  const uint32_t first = edgeOffsets_[sid], last = edgeOffsets_[sid + 1];
+  if (first == last) return own;
+  const Surface& s = surfaces_.surfaces[sid];
+  const glm::ivec2 g = P_.gridSize[sid];
+  const glm::dvec2 ext = s.boundsMax - s.boundsMin;
+  const double band = std::sqrt((ext.x / g.x) * (ext.y / g.y));
+  const glm::dvec3 x = s.fromPlane(q);
+  double best = band;
+  glm::dvec3 foot(0.0);
+  SurfaceId other = sid;
+  for (uint32_t k = first; k < last; ++k) {
+    const SmoothEdge& e = edges_[edgeOfSurface_[k]];
+    const glm::dvec3 d = e.to - e.from;
+    const double t =
+        std::clamp(glm::dot(x - e.from, d) / std::max(glm::dot(d, d), 1e-300), 0.0, 1.0);
+    const glm::dvec3 f = e.from + t * d;
+    const double dist = glm::length(x - f);
+    if (dist < best) {
+      best = dist;
+      foot = f;
+      other = e.a == sid ? e.b : e.a;
+    }
+  }
+  if (other == sid) return own;
+  const double w = 0.5 * (1.0 - best / band);
+  const Surface& o = surfaces_.surfaces[other];
+  return (1.0 - w) * own + w * ownAt(other, o.toPlane(foot));
+}
+
+glm::dvec3 PatchField::ownAt(SurfaceId sid, glm::dvec2 q) const {
   const Surface& s = surfaces_.surfaces[sid];
   const glm::ivec2 g = P_.gridSize[sid];
   const glm::dvec2 ext = s.boundsMax - s.boundsMin;

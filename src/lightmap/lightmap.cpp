@@ -25,7 +25,11 @@ Lightmaps bakeLightmaps(const Level& level, const Surfaces& surfaces, const Patc
   const double texels = layoutLightmaps(level, surfaces, settings, &out);
   const LightSources lights =
       makeLightSources(level, surfaces, P, split, regions, settings.emitterPoints);
-  const PatchField field(surfaces, P, r, occluder, ctx.threads);
+  uint64_t separated = 0;
+  const std::vector<SmoothEdge> smoothEdges = unseparatedEdges(
+      surfaces, occluder, smoothSharedEdges(level, surfaces), out.texelSize, &separated);
+  const PatchField field(surfaces, P, r, occluder, ctx.threads,
+                         settings.blendSmoothEdges ? smoothEdges : std::vector<SmoothEdge>{});
 
   std::vector<uint64_t> raysPerSurface(surfaces.surfaces.size(), 0),
       samplesPerSurface(surfaces.surfaces.size(), 0);
@@ -55,6 +59,8 @@ Lightmaps bakeLightmaps(const Level& level, const Surfaces& surfaces, const Patc
   }
   for (float c : out.coverage) out.coveredTexels += c > 0.0f;
   packAtlas(settings, texels, &out);
+  out.seams = measureSeams(level, surfaces, out, smoothEdges);
+  out.seams.separatedEdges = separated;
   return out;
 }
 

@@ -41,8 +41,9 @@ struct LightmapSettings {
   // beyond it stay in the patch solution. 512: a quarter of a million texels cost about 1.3e8
   // operations, seconds on two cores. Infinite (--simulate-all) lights every emitter per texel.
   double texelEmitterBudget = 512.0;
-  int emitterPoints = 4;  // visibility points spread over each texel emitter surface (4x as
-                          // many where they disagree: the penumbra)
+  int emitterPoints = 4;         // visibility points spread over each texel emitter surface (4x as
+                                 // many where they disagree: the penumbra)
+  bool blendSmoothEdges = true;  // the indirect field continuous across SmoothEdges (field.cpp)
 };
 
 struct SurfaceLightmap {
@@ -52,6 +53,23 @@ struct SurfaceLightmap {
   uint64_t firstTexel = 0;    // into Lightmaps::H and friends, row-major, row 0 at v = origin.y
   uint32_t page = 0;          // atlas page and the texel position of (0, 0) in it
   int atlasX = 0, atlasY = 0;
+};
+
+// Seams (seams.cpp): an edge two surfaces share whose normals differ by less than
+// kSmoothEdgeDegrees, where the true irradiance is continuous to within the crease's cosine.
+inline constexpr double kSmoothEdgeDegrees = 10.0;
+struct SmoothEdge {
+  SurfaceId a = 0, b = 0;
+  glm::dvec3 from{0.0}, to{0.0};
+};
+// The jump of H across the edges, at points a texel apart along each: per point the largest
+// channel's |H_a - H_b| over their mean (floor: 1% of the mean covered texel's H).
+struct SeamStats {
+  uint64_t edges = 0, points = 0;
+  uint64_t separatedEdges = 0;  // shallow shared edges with a wall on them: not seams
+  double maxJump = 0.0, p95Jump = 0.0, medianJump = 0.0;
+  SmoothEdge worst;
+  glm::dvec3 worstPoint{0.0};
 };
 
 // glTF UV (v = 0 at the top row) of surface point q (in the surface frame) in its atlas page.
@@ -70,6 +88,7 @@ struct Lightmaps {
   double fill = 0.0;  // covered texels / page texels
   uint64_t coveredTexels = 0, samples = 0, shadowRays = 0;
   std::vector<std::string> warnings;
+  SeamStats seams;  // measured after packing (seams.cpp)
 };
 
 // sqrt(total area / 2^17), two significant digits: about 130 thousand covered texels on any level
@@ -85,17 +104,23 @@ double defaultTexelSize(const Surfaces& surfaces, double texelsPerLevel = 131072
 // instead, so a falloff towards a corner is not flattened by half a cell.
 class PatchField {
  public:
+  // `smoothEdges`: where the field is blended with the neighbour's (field.cpp, at()).
   PatchField(const Surfaces& surfaces, const Patches& patches, const Radiosity& solution,
-             const Occluder& occluder, unsigned threads);
+             const Occluder& occluder, unsigned threads,
+             const std::vector<SmoothEdge>& smoothEdges = {});
   // Indirect H at point q (surface frame) of surface s.
   glm::dvec3 at(SurfaceId s, glm::dvec2 q) const;
 
  private:
+  glm::dvec3 ownAt(SurfaceId s, glm::dvec2 q) const;  // from surface s's patches alone
+
   const Surfaces& surfaces_;
   const Patches& P_;
-  std::vector<glm::dvec3> indirect_;        // per patch
-  std::vector<uint64_t> vertexOffsets_{0};  // per surface, into vertex_ / vertexValid_
-  std::vector<glm::dvec3> vertex_;          // (gx + 1) x (gy + 1) per surface, row-major
+  std::vector<SmoothEdge> edges_;
+  std::vector<uint32_t> edgeOffsets_, edgeOfSurface_;  // per surface, its edges' indices
+  std::vector<glm::dvec3> indirect_;                   // per patch
+  std::vector<uint64_t> vertexOffsets_{0};             // per surface, into vertex_ / vertexValid_
+  std::vector<glm::dvec3> vertex_;                     // (gx + 1) x (gy + 1) per surface, row-major
   std::vector<uint8_t> vertexValid_;
 };
 
@@ -115,6 +140,19 @@ void writeRgbImage(const std::string& path, int w, int h, const float* rgb);
 // Starts loading the image writer (OpenImageIO, 0.36 s of shared libraries) on a background
 // thread, so that a command which will write images has it ready when it does.
 void preloadImageWriter();
+
+std::vector<SmoothEdge> smoothSharedEdges(const Level& level, const Surfaces& surfaces,
+                                          double maxDegrees = kSmoothEdgeDegrees);
+// The edges no surface stands on (a partition on the edge separates its sides: their light
+// really differs); `separated` counts the others.
+std::vector<SmoothEdge> unseparatedEdges(const Surfaces& surfaces, const Occluder& occluder,
+                                         const std::vector<SmoothEdge>& edges, double texelSize,
+                                         uint64_t* separated);
+// H of surface s's lightmap at world point x, read as a renderer's bilinear filter reads it.
+glm::dvec3 sampleSurfaceH(const Lightmaps& maps, const Surface& f, SurfaceId s,
+                          const glm::dvec3& x);
+SeamStats measureSeams(const Level& level, const Surfaces& surfaces, const Lightmaps& maps,
+                       const std::vector<SmoothEdge>& edges);
 
 // The exposure that maps the 99th percentile of covered non-emitting texels' B luminance to 0.8
 // (tone-mapped PNGs, the baked .glb, the preview); 1 when everything is black.
