@@ -14,6 +14,7 @@ import sys
 
 # Keys whose values are seconds measured on the clock, or the files that hold them.
 TIME_KEYS = {"timings_s", "time_s", "write_s", "formfactor_time_s", "balance_time_s", "seconds",
+             "link_time_s",
              "memory_peak_mb"}
 
 

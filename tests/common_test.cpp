@@ -49,12 +49,15 @@ TEST(ParallelFor, ExceptionReachesCallerAndPoolStaysUsable) {
 }
 
 TEST(ParallelFor, ProgressCanCancel) {
+  // One thread: progress is reported between the caller's own chunks, so the loop must stop
+  // at the first report past 1000. (With more threads a busy machine can let the workers finish
+  // everything before the caller reports once: nothing is left to cancel then.)
   std::atomic<int> ran{0};
   EXPECT_THROW(parallelFor(
-                   100000, 2, [&](size_t, unsigned) { ++ran; },
+                   100000, 1, [&](size_t, unsigned) { ++ran; },
                    [](size_t done, size_t) { return done < 1000; }, 10),
                Cancelled);
-  EXPECT_LT(ran.load(), 100000);
+  EXPECT_EQ(ran.load(), 1000);
 }
 
 TEST(RuntimeModule, MissingModuleIsNamed) {

@@ -192,13 +192,17 @@ class Hierarchy {
   int countVisible(uint32_t r, uint32_t s) const;
   // A link for the pair, or nothing, or the pairs it splits into (appended to `more`).
   void decide(Pair pr, std::vector<Link>* links, std::vector<Pair>* more) const;
-  std::vector<Link> refine(std::vector<Pair> work) const;
+  // The links made by refining `work`, in chunks (the breadth-first part, then one per task):
+  // bucket() takes them from there, so they are never held twice.
+  using LinkChunks = std::vector<std::vector<Link>>;
+  LinkChunks refine(std::vector<Pair> work) const;
   void pull(const std::vector<glm::dvec3>& B);
   void setAllowed(const std::vector<glm::dvec3>& H);
   // Irradiance per patch from the links, for the radiosities the last pull() saw.
   void gather(std::vector<glm::dvec3>* H);
-  void bucket();
-  void checkMemory() const;
+  // links_ and `added` together, grouped by receiver, into links_; `added` is emptied.
+  void bucket(LinkChunks* added);
+  void checkMemory(size_t links) const;
 
   const Patches& P_;
   const Occluder& occ_;
@@ -447,8 +451,9 @@ void Hierarchy::decide(Pair pr, std::vector<Link>* links, std::vector<Pair>* mor
 // Refines the pairs to links: breadth first on this thread until there is work for every
 // worker, then depth first in fixed tasks whose links are joined in task order (the result does
 // not depend on the thread count: a pair's decision depends on the pair alone).
-std::vector<Link> Hierarchy::refine(std::vector<Pair> work) const {
-  std::vector<Link> out;
+Hierarchy::LinkChunks Hierarchy::refine(std::vector<Pair> work) const {
+  LinkChunks chunks(1);
+  std::vector<Link>& out = chunks[0];
   const size_t enough = kBreadthFirstPairs;  // not by thread count: the order must not change
   while (!work.empty() && work.size() < enough) {
     std::vector<Pair> next;
@@ -456,7 +461,8 @@ std::vector<Link> Hierarchy::refine(std::vector<Pair> work) const {
     work.swap(next);
   }
   const size_t tasks = (work.size() + kPairsPerTask - 1) / kPairsPerTask;
-  std::vector<std::vector<Link>> per(tasks);
+  chunks.resize(1 + tasks);
+  std::vector<Link>* per = chunks.data() + 1;
   parallelFor(tasks, threads_, [&](size_t t, unsigned) {
     const size_t b = t * kPairsPerTask, e = std::min(work.size(), b + kPairsPerTask);
     std::vector<Pair> stack(work.rbegin() + std::ptrdiff_t(work.size() - e),
@@ -469,37 +475,45 @@ std::vector<Link> Hierarchy::refine(std::vector<Pair> work) const {
       std::reverse(stack.begin() + std::ptrdiff_t(before), stack.end());
     }
   });
-  size_t total = out.size();
-  for (const std::vector<Link>& v : per) total += v.size();
-  out.reserve(total);
-  for (std::vector<Link>& v : per) {
-    out.insert(out.end(), v.begin(), v.end());
-    std::vector<Link>().swap(v);
-  }
-  return out;
+  return chunks;
 }
 
-void Hierarchy::checkMemory() const {
+void Hierarchy::checkMemory(size_t links) const {
   const double limit = s_.maxMatrixBytes > 0 ? s_.maxMatrixBytes : defaultMatrixMemoryLimit();
-  const double bytes = double(links_.size()) * sizeof(Link);
+  const double bytes = double(links) * sizeof(Link);
   if (bytes > limit)
     throw ComputeError("", fmt::format("the hierarchical solver's {} links take {:.2f} GB, over "
                                        "{} {:.2f} GB; use a larger {}",
-                                       links_.size(), bytes / 1e9, settingName("max_matrix_memory"),
+                                       links, bytes / 1e9, settingName("max_matrix_memory"),
                                        limit / 1e9, settingName("link_tolerance")));
 }
 
-// Links grouped by receiver (a stable counting sort, so the order stays deterministic).
-void Hierarchy::bucket() {
+// Links grouped by receiver (a stable counting sort, so the order stays deterministic: links_
+// first, then the chunks in order, as if appended). Each chunk is freed once copied, so the
+// links exist twice only while being copied: the 1M-triangle level's peak memory went from
+// 14.9 to 12.4 GB (docs/measurements.md), every link the same.
+void Hierarchy::bucket(LinkChunks* added) {
   const size_t N = bvh_.nodes();
+  size_t total = links_.size();
+  for (const std::vector<Link>& c : *added) total += c.size();
+  checkMemory(total);
   linkOffsets_.assign(N + 1, 0);
   for (const Link& l : links_) ++linkOffsets_[l.r + 1];
+  for (const std::vector<Link>& c : *added)
+    for (const Link& l : c) ++linkOffsets_[l.r + 1];
   for (size_t n = 0; n < N; ++n) linkOffsets_[n + 1] += linkOffsets_[n];
   // Into a buffer kept between rounds: a fresh one of this size is pages the kernel must map
-  // every round (15% of pandora's run went to page faults).
-  spare_.resize(links_.size());
+  // every round (15% of pandora's run went to page faults). Too small, it is freed before the
+  // larger one is made, so the two never coexist.
+  if (spare_.capacity() < total) std::vector<Link>().swap(spare_);
+  spare_.resize(total);
   std::vector<uint64_t> fill(linkOffsets_.begin(), linkOffsets_.end() - 1);
   for (const Link& l : links_) spare_[fill[l.r]++] = l;
+  for (std::vector<Link>& c : *added) {
+    for (const Link& l : c) spare_[fill[l.r]++] = l;
+    std::vector<Link>().swap(c);
+  }
+  added->clear();
   links_.swap(spare_);
 }
 
@@ -652,15 +666,14 @@ Radiosity Hierarchy::run(const ProgressFn& progress) {
     pull(guess);
     setAllowed(guessH);
   }
-  links_ = refine({{0, 0}});
-  checkMemory();
+  LinkChunks added = refine({{0, 0}});
   linkSeconds += since(t);
   const uint64_t maxIter = s_.maxIterations ? s_.maxIterations : 100000;
   std::vector<glm::dvec3> H(n);
   r.converged = false;
   for (int round = 0; round < kMaxRounds; ++round) {
     t = Clock::now();
-    bucket();
+    bucket(&added);
     linkSeconds += since(t);
     // Jacobi sweeps to the tolerance (Gauss-Seidel's measure: the largest change of B over the
     // largest reflected B).
@@ -704,9 +717,7 @@ Radiosity Hierarchy::run(const ProgressFn& progress) {
       break;
     }
     links_.erase(std::remove_if(links_.begin(), links_.end(), needsSplit), links_.end());
-    std::vector<Link> more = refine(std::move(split));
-    links_.insert(links_.end(), more.begin(), more.end());
-    checkMemory();
+    added = refine(std::move(split));
     linkSeconds += since(t);
     if (progress && !progress(size_t(round + 1), size_t(kMaxRounds))) throw Cancelled();
   }
