@@ -4,7 +4,9 @@
 #include <gtest/gtest.h>
 
 #include <atomic>
+#include <chrono>
 #include <stdexcept>
+#include <thread>
 #include <vector>
 
 #include "common/error.h"
@@ -58,6 +60,33 @@ TEST(ParallelFor, ProgressCanCancel) {
                    [](size_t done, size_t) { return done < 1000; }, 10),
                Cancelled);
   EXPECT_EQ(ran.load(), 1000);
+}
+
+TEST(ParallelFor, ProgressThatThrowsStopsTheWorkersFirst) {
+  // The workers run a function on the caller's stack: when the caller's progress callback
+  // throws, they must be stopped and given back before that frame ends. So no body may run
+  // after parallelFor has thrown, and the pool must work after it.
+  for (int round = 0; round < 5; ++round) {
+    std::atomic<int> ran{0};
+    EXPECT_THROW(parallelFor(
+                     1000000, 2,
+                     [&](size_t, unsigned) {
+                       ++ran;
+                       std::this_thread::sleep_for(std::chrono::microseconds(1));
+                     },
+                     [](size_t done, size_t) -> bool {
+                       if (done >= 100) throw std::runtime_error("progress failed");
+                       return true;
+                     },
+                     10),
+                 std::runtime_error);
+    const int after = ran.load();
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    EXPECT_EQ(ran.load(), after) << "a worker still ran bodies after parallelFor threw";
+  }
+  std::atomic<int> n{0};
+  parallelFor(1000, 2, [&](size_t, unsigned) { ++n; });
+  EXPECT_EQ(n.load(), 1000);
 }
 
 TEST(RuntimeModule, MissingModuleIsNamed) {

@@ -145,8 +145,18 @@ void parallelFor(size_t count, unsigned threads, const std::function<void(size_t
     }
   };
 
-  std::vector<WorkerPool::Worker*> lent;
-  for (unsigned w = 1; w < threads; ++w) lent.push_back(workerPool().lend([&work, w] { work(w); }));
+  // The lent workers run `work`, which lives in this frame: they are given back before it ends,
+  // also when the caller's progress callback throws (then the loop is stopped first).
+  struct Lent {
+    std::atomic<bool>& stop;
+    std::vector<WorkerPool::Worker*> workers;
+    ~Lent() {
+      stop = true;
+      for (WorkerPool::Worker* w : workers) workerPool().finish(w);
+    }
+  } lent{stop, {}};
+  for (unsigned w = 1; w < threads; ++w)
+    lent.workers.push_back(workerPool().lend([&work, w] { work(w); }));
   if (!progress) {
     work(0);
   } else {
@@ -172,7 +182,8 @@ void parallelFor(size_t count, unsigned threads, const std::function<void(size_t
       }
     }
   }
-  for (WorkerPool::Worker* w : lent) workerPool().finish(w);
+  for (WorkerPool::Worker* w : lent.workers) workerPool().finish(w);
+  lent.workers.clear();
   if (error) std::rethrow_exception(error);
   if (progress) progress(count, count);
 }
