@@ -96,6 +96,17 @@ void printBakeSummary(const nlohmann::json& r, std::ostream& out) {
         l["covered_texels"].get<uint64_t>(), l["pages"].get<int>(), l["atlas_size"].get<int>(),
         100.0 * l["fill"].get<double>(), l["shadow_rays"].get<uint64_t>());
     out << "direct light: " << r["plan"]["lightmap_split"]["reason"].get<std::string>() << "\n";
+    const auto& seams = l["seams"];
+    if (seams["points"].get<uint64_t>() > 0)
+      out << fmt::format(
+          "seams: {} edges shared at a crease under {:g} degrees ({} with a wall on them left "
+          "out), H jumps across them by median {:.2g}%, 95th percentile {:.2g}%, largest {:.2g}% "
+          "(between {} and {})\n",
+          seams["edges"].get<uint64_t>(), seams["angle_limit_deg"].get<double>(),
+          seams["separated_edges"].get<uint64_t>(), 100.0 * seams["median_jump"].get<double>(),
+          100.0 * seams["p95_jump"].get<double>(), 100.0 * seams["max_jump"].get<double>(),
+          seams["worst"]["nodes"][0].get<std::string>(),
+          seams["worst"]["nodes"][1].get<std::string>());
   }
   if (r["plan"].contains("shadows") && r["plan"]["shadows"].contains("method") &&
       r["plan"]["shadows"]["method"] != "none")
