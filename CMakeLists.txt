@@ -95,6 +95,7 @@ add_library(baker_core STATIC
   src/reference/pathtrace.cpp
   src/common/atomic_file.cpp
   src/common/module.cpp
+  src/common/gl_api.cpp
   src/lightmap/lightmap.cpp
   src/lightmap/layout.cpp
   src/lightmap/field.cpp
@@ -107,7 +108,7 @@ add_library(baker_core STATIC
 )
 target_include_directories(baker_core PUBLIC src)
 target_link_libraries(baker_core PUBLIC glm::glm nlohmann_json::nlohmann_json fmt::fmt Threads::Threads
-  ${CMAKE_DL_LIBS} PRIVATE TinyGLTF::TinyGLTF OpenMeshCore embree PkgConfig::OSMESA)
+  ${CMAKE_DL_LIBS} PRIVATE TinyGLTF::TinyGLTF OpenMeshCore embree)
 baker_warnings(baker_core)
 
 # Every call to OpenImageIO, in a module loaded at run time (src/common/module.h: linking it
@@ -121,6 +122,10 @@ set_target_properties(baker_image_io PROPERTIES PREFIX "lib"
 baker_warnings(baker_image_io)
 add_dependencies(baker_core baker_image_io)
 target_compile_definitions(baker_core PRIVATE BAKER_MODULE_DIR="${CMAKE_BINARY_DIR}")
+# OSMesa is loaded at run time too (src/common/gl_api.h): its headers at build time, the
+# library pkg-config found at run time.
+target_include_directories(baker_core SYSTEM PRIVATE ${OSMESA_INCLUDE_DIRS})
+target_compile_definitions(baker_core PRIVATE BAKER_OSMESA_LIBRARY="${pkgcfg_lib_OSMESA_OSMesa}")
 
 # CLI11 is heavy to compile: it lives in this one translation unit.
 add_library(baker_cli STATIC src/app/cli.cpp)

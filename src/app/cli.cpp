@@ -16,6 +16,7 @@
 #include "app/reference_cmd.h"
 #include "bspray/occluder.h"
 #include "common/error.h"
+#include "common/gl_api.h"
 #include "common/parallel.h"
 #include "hemicube/hemicube.h"
 #include "lightmap/lightmap.h"
@@ -608,6 +609,7 @@ int runCli(int argc, char** argv, std::ostream& out, std::ostream& err) {
       startEmbreeRuntime();
       startWorkers(o.threads);
       preloadImageWriter();
+      preloadGl();  // the preview
     }
     for (CLI::App* cmd : {info, ff, bake, compare, sweep})
       if (cmd->parsed()) applyQuality(o, cmd);

@@ -14,6 +14,7 @@ namespace baker {
 
 struct RuntimeModule::State {
   std::string file;
+  bool global = false;
   std::mutex mutex;
   std::thread loader;
   bool started = false, joined = false;
@@ -25,24 +26,31 @@ struct RuntimeModule::State {
     std::error_code ec;
     const fs::path exe = fs::read_symlink("/proc/self/exe", ec);
     std::vector<fs::path> candidates;
-    if (!ec) candidates.push_back(exe.parent_path() / file);
-    candidates.push_back(fs::path(BAKER_MODULE_DIR) / file);
+    if (fs::path(file).is_absolute()) {
+      candidates.push_back(file);
+    } else {
+      if (!ec) candidates.push_back(exe.parent_path() / file);
+      candidates.push_back(fs::path(BAKER_MODULE_DIR) / file);
+    }
     for (const fs::path& p : candidates) {
       if (!fs::exists(p, ec)) continue;
       path = p.string();
       // RTLD_NOW: every symbol resolved here, on this thread, not at the first image written.
-      handle = dlopen(path.c_str(), RTLD_NOW | RTLD_LOCAL);
+      handle = dlopen(path.c_str(), RTLD_NOW | (global ? RTLD_GLOBAL : RTLD_LOCAL));
       if (!handle) error = dlerror();
       return;
     }
     path = candidates.front().string();
-    error = "not found beside the executable nor in " BAKER_MODULE_DIR
-            " (it is built with baker; was the build directory moved?)";
+    error = fs::path(file).is_absolute()
+                ? std::string("not found (is its package installed? scripts/setup.sh installs it)")
+                : std::string("not found beside the executable nor in " BAKER_MODULE_DIR
+                              " (it is built with baker; was the build directory moved?)");
   }
 };
 
-RuntimeModule::RuntimeModule(std::string file) : state_(std::make_unique<State>()) {
+RuntimeModule::RuntimeModule(std::string file, bool global) : state_(std::make_unique<State>()) {
   state_->file = std::move(file);
+  state_->global = global;
 }
 
 RuntimeModule::~RuntimeModule() {

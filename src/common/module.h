@@ -14,8 +14,9 @@ namespace baker {
 class RuntimeModule {
  public:
   // `file` is the module's file name; it is looked for beside the executable, then in the build
-  // directory the project was compiled in (where the tests find it).
-  explicit RuntimeModule(std::string file);
+  // directory the project was compiled in (where the tests find it). An absolute path is used
+  // as it is (a system library). `global`: RTLD_GLOBAL, its symbols visible to later loads.
+  explicit RuntimeModule(std::string file, bool global = false);
   ~RuntimeModule();  // waits for a load still running (exiting mid-dlopen is undefined)
   RuntimeModule(const RuntimeModule&) = delete;
   RuntimeModule& operator=(const RuntimeModule&) = delete;

@@ -9,14 +9,13 @@
 // the eye offset is formed in double before the cast, so levels far from the origin keep their
 // precision. Depth is 24-bit with near = 1e-4 L: geometry nearer than that to a hemicube's
 // centre is clipped (the software rasteriser has no such limit).
-#include <GL/gl.h>
-#include <GL/osmesa.h>
 #include <fmt/format.h>
 
 #include <algorithm>
 #include <mutex>
 
 #include "common/error.h"
+#include "common/gl_api.h"
 #include "common/numeric.h"
 #include "hemicube/engine_common.h"
 
@@ -28,11 +27,11 @@ constexpr uint32_t kBackColour = 0xFFFFFFu;
 class OsmesaHemicube final : public FormFactorEngine {
  public:
   OsmesaHemicube(const Patches& patches, const FormFactorSettings& s, double L)
-      : geo_(patches, L), settings_(s), dff_(makeDeltaFormFactors(s.resolution)) {
+      : gl_(glApi()), geo_(patches, L), settings_(s), dff_(makeDeltaFormFactors(s.resolution)) {
     if (patches.size() + 1 >= kBackColour)
       throw ComputeError(
           "", fmt::format("OSMesa ids are 24-bit: {} patches is too many", patches.size()));
-    ctx_ = OSMesaCreateContextExt(OSMESA_RGBA, 24, 0, 0, nullptr);
+    ctx_ = gl_.OSMesaCreateContextExt(OSMESA_RGBA, 24, 0, 0, nullptr);
     if (!ctx_) throw ComputeError("", "OSMesa could not create a rendering context");
     const int res = s.resolution;
     pixels_.resize(size_t(res) * res);
@@ -67,7 +66,7 @@ class OsmesaHemicube final : public FormFactorEngine {
     far_ = 1.05 * L + near_;
   }
   ~OsmesaHemicube() override {
-    if (ctx_) OSMesaDestroyContext(ctx_);
+    if (ctx_) gl_.OSMesaDestroyContext(ctx_);
   }
 
   unsigned workers() const override { return 1; }
@@ -75,24 +74,24 @@ class OsmesaHemicube final : public FormFactorEngine {
 
   void row(PatchId i, unsigned, FormFactorRow* out) override {
     const int res = settings_.resolution;
-    if (!OSMesaMakeCurrent(ctx_, pixels_.data(), GL_UNSIGNED_BYTE, res, res))
+    if (!gl_.OSMesaMakeCurrent(ctx_, pixels_.data(), GL_UNSIGNED_BYTE, res, res))
       throw ComputeError("", "OSMesa could not make its context current");
-    glDisable(GL_LIGHTING);
-    glDisable(GL_BLEND);
-    glDisable(GL_DITHER);
-    glDisable(GL_TEXTURE_2D);
-    glDisable(GL_MULTISAMPLE);
-    glShadeModel(GL_FLAT);
-    glEnable(GL_DEPTH_TEST);
-    glDepthFunc(GL_LESS);
-    glEnable(GL_CULL_FACE);
+    gl_.glDisable(GL_LIGHTING);
+    gl_.glDisable(GL_BLEND);
+    gl_.glDisable(GL_DITHER);
+    gl_.glDisable(GL_TEXTURE_2D);
+    gl_.glDisable(GL_MULTISAMPLE);
+    gl_.glShadeModel(GL_FLAT);
+    gl_.glEnable(GL_DEPTH_TEST);
+    gl_.glDepthFunc(GL_LESS);
+    gl_.glEnable(GL_CULL_FACE);
     // Eye space is (u, v, -w): a reflection of the right-handed face frame (u, v, w), so a
     // counter-clockwise front face arrives clockwise on screen.
-    glFrontFace(GL_CW);
-    glEnableClientState(GL_VERTEX_ARRAY);
-    glEnableClientState(GL_COLOR_ARRAY);
-    glVertexPointer(3, GL_FLOAT, 0, xyz_.data());
-    glClearColor(0, 0, 0, 0);
+    gl_.glFrontFace(GL_CW);
+    gl_.glEnableClientState(GL_VERTEX_ARRAY);
+    gl_.glEnableClientState(GL_COLOR_ARRAY);
+    gl_.glVertexPointer(3, GL_FLOAT, 0, xyz_.data());
+    gl_.glClearColor(0, 0, 0, 0);
     touched_.clear();
     back_fraction_ = 0.0;
     hemicubeSamples(geo_.patches, settings_, i, &samples_);
@@ -111,11 +110,11 @@ class OsmesaHemicube final : public FormFactorEngine {
                                      {fr.t, fr.n, -fr.b}};
       for (int f = 0; f < 5; ++f) {
         const int H = f == 0 ? res : res / 2;
-        glViewport(0, 0, res, H);
-        glMatrixMode(GL_PROJECTION);
-        glLoadIdentity();
-        glFrustum(-near_, near_, f == 0 ? -near_ : 0.0, near_, near_, far_);
-        glMatrixMode(GL_MODELVIEW);
+        gl_.glViewport(0, 0, res, H);
+        gl_.glMatrixMode(GL_PROJECTION);
+        gl_.glLoadIdentity();
+        gl_.glFrustum(-near_, near_, f == 0 ? -near_ : 0.0, near_, near_, far_);
+        gl_.glMatrixMode(GL_MODELVIEW);
         // Eye coordinates (u, v, -w): rows of the face frame, after moving the eye to the origin.
         const glm::dvec3 &u = axes[f][0], &v = axes[f][1], &w = axes[f][2];
         const glm::dvec3 e = eye - centre_;
@@ -135,23 +134,23 @@ class OsmesaHemicube final : public FormFactorEngine {
                                float(-glm::dot(v, e)),
                                float(glm::dot(w, e)),
                                1};
-        glLoadMatrixf(m);
-        glClear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
+        gl_.glLoadMatrixf(m);
+        gl_.glClear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
         // Front faces with their ids, then back faces in the reserved colour.
         for (int pass = 0; pass < 2; ++pass) {
-          glCullFace(pass == 0 ? GL_BACK : GL_FRONT);
+          gl_.glCullFace(pass == 0 ? GL_BACK : GL_FRONT);
           // Back faces lose depth ties at shared silhouette edges (as in the software hemicube).
           if (pass == 1) {
-            glEnable(GL_POLYGON_OFFSET_FILL);
-            glPolygonOffset(1.0f, 4.0f);
+            gl_.glEnable(GL_POLYGON_OFFSET_FILL);
+            gl_.glPolygonOffset(1.0f, 4.0f);
           } else {
-            glDisable(GL_POLYGON_OFFSET_FILL);
+            gl_.glDisable(GL_POLYGON_OFFSET_FILL);
           }
-          glColorPointer(3, GL_UNSIGNED_BYTE, 0, pass == 0 ? rgb_.data() : back_.data());
-          if (skipBegin > 0) glDrawArrays(GL_TRIANGLES, 0, skipBegin);
-          if (total > skipEnd) glDrawArrays(GL_TRIANGLES, skipEnd, total - skipEnd);
+          gl_.glColorPointer(3, GL_UNSIGNED_BYTE, 0, pass == 0 ? rgb_.data() : back_.data());
+          if (skipBegin > 0) gl_.glDrawArrays(GL_TRIANGLES, 0, skipBegin);
+          if (total > skipEnd) gl_.glDrawArrays(GL_TRIANGLES, skipEnd, total - skipEnd);
         }
-        glReadPixels(0, 0, res, H, GL_RGBA, GL_UNSIGNED_BYTE, pixels_.data());
+        gl_.glReadPixels(0, 0, res, H, GL_RGBA, GL_UNSIGNED_BYTE, pixels_.data());
         const std::vector<double>& table = f == 0 ? dff_.top : dff_.side;
         const unsigned char* px = reinterpret_cast<const unsigned char*>(pixels_.data());
         for (size_t k = 0, n = size_t(res) * H; k < n; ++k) {
@@ -169,7 +168,7 @@ class OsmesaHemicube final : public FormFactorEngine {
         }
       }
     }
-    glFinish();
+    gl_.glFinish();
     out->clear();
     std::sort(touched_.begin(), touched_.end());
     for (PatchId j : touched_) {
@@ -179,6 +178,7 @@ class OsmesaHemicube final : public FormFactorEngine {
   }
 
  private:
+  const GlApi& gl_;  // libOSMesa's entry points, loaded by the first engine made
   PatchGeometry geo_;
   FormFactorSettings settings_;
   DeltaFormFactors dff_;

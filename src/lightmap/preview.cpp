@@ -2,14 +2,13 @@
 // fixed-function GL: each surface textured with the tone-mapped B atlas on its lightmap UVs, no
 // lighting (the light is in the texture), depth test, back faces culled so a camera outside a
 // closed room sees in. Drawn at twice the size and averaged 2 x 2 down (supersampling).
-#include <GL/gl.h>
-#include <GL/osmesa.h>
 #include <fmt/format.h>
 
 #include <glm/gtc/matrix_transform.hpp>
 #include <glm/gtc/type_ptr.hpp>
 
 #include "common/error.h"
+#include "common/gl_api.h"
 #include "common/numeric.h"
 #include "lightmap/lightmap.h"
 
@@ -42,54 +41,56 @@ std::string renderPreview(const Level& level, const Surfaces& surfaces, const Li
         ext.x >= ext.z ? "-X" : "-Z");
   }
 
-  OSMesaContext ctx = OSMesaCreateContextExt(OSMESA_RGBA, 24, 0, 0, nullptr);
+  const GlApi& gl = glApi();
+  OSMesaContext ctx = gl.OSMesaCreateContextExt(OSMESA_RGBA, 24, 0, 0, nullptr);
   if (!ctx) throw ComputeError("preview.png", "OSMesa could not create a rendering context");
   std::vector<uint8_t> pixels(size_t(W) * H * 4);
   struct Guard {
+    const GlApi& gl;
     OSMesaContext c;
-    ~Guard() { OSMesaDestroyContext(c); }
-  } guard{ctx};
-  if (!OSMesaMakeCurrent(ctx, pixels.data(), GL_UNSIGNED_BYTE, W, H))
+    ~Guard() { gl.OSMesaDestroyContext(c); }
+  } guard{gl, ctx};
+  if (!gl.OSMesaMakeCurrent(ctx, pixels.data(), GL_UNSIGNED_BYTE, W, H))
     throw ComputeError("preview.png", "OSMesa could not make its context current");
-  OSMesaPixelStore(OSMESA_Y_UP, 0);  // row 0 at the top, as image files have it
-  glViewport(0, 0, W, H);
-  glClearColor(0.02f, 0.02f, 0.03f, 1.0f);
-  glClear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
-  glEnable(GL_DEPTH_TEST);
-  glDepthFunc(GL_LEQUAL);
-  glEnable(GL_CULL_FACE);
-  glCullFace(GL_BACK);
-  glFrontFace(GL_CCW);
-  glDisable(GL_LIGHTING);
-  glEnable(GL_TEXTURE_2D);
-  glTexEnvi(GL_TEXTURE_ENV, GL_TEXTURE_ENV_MODE, GL_REPLACE);
-  glPixelStorei(GL_UNPACK_ALIGNMENT, 1);
+  gl.OSMesaPixelStore(OSMESA_Y_UP, 0);  // row 0 at the top, as image files have it
+  gl.glViewport(0, 0, W, H);
+  gl.glClearColor(0.02f, 0.02f, 0.03f, 1.0f);
+  gl.glClear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
+  gl.glEnable(GL_DEPTH_TEST);
+  gl.glDepthFunc(GL_LEQUAL);
+  gl.glEnable(GL_CULL_FACE);
+  gl.glCullFace(GL_BACK);
+  gl.glFrontFace(GL_CCW);
+  gl.glDisable(GL_LIGHTING);
+  gl.glEnable(GL_TEXTURE_2D);
+  gl.glTexEnvi(GL_TEXTURE_ENV, GL_TEXTURE_ENV_MODE, GL_REPLACE);
+  gl.glPixelStorei(GL_UNPACK_ALIGNMENT, 1);
 
   // Depth range from the eye to the far side of the level; near at 1e-4 of the level's size
   // (24-bit depth keeps ~1e-3 relative resolution at the far end).
   const double zNear = eps::kDepthBufferNearRelative * L, zFar = glm::length(eye - centre) + L;
-  glMatrixMode(GL_PROJECTION);
+  gl.glMatrixMode(GL_PROJECTION);
   const glm::dmat4 proj = glm::perspective(yfov, double(W) / H, zNear, zFar);
-  glLoadMatrixd(glm::value_ptr(proj));
-  glMatrixMode(GL_MODELVIEW);
+  gl.glLoadMatrixd(glm::value_ptr(proj));
+  gl.glMatrixMode(GL_MODELVIEW);
   // Vertices relative to the eye, formed in double, so float keeps precision far from the origin.
   const glm::dmat4 viewM = glm::lookAt(glm::dvec3(0.0), forward, up);
-  glLoadMatrixd(glm::value_ptr(viewM));
+  gl.glLoadMatrixd(glm::value_ptr(viewM));
 
   std::vector<GLuint> tex(bakedPages.size());
-  glGenTextures(GLsizei(tex.size()), tex.data());
+  gl.glGenTextures(GLsizei(tex.size()), tex.data());
   for (size_t p = 0; p < bakedPages.size(); ++p) {
-    glBindTexture(GL_TEXTURE_2D, tex[p]);
-    glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, GL_LINEAR);
-    glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, GL_LINEAR);
-    glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_S, GL_CLAMP_TO_EDGE);
-    glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_T, GL_CLAMP_TO_EDGE);
-    glTexImage2D(GL_TEXTURE_2D, 0, GL_RGB, maps.atlasSize, maps.pageHeight[p], 0, GL_RGB,
-                 GL_UNSIGNED_BYTE, bakedPages[p].data());
+    gl.glBindTexture(GL_TEXTURE_2D, tex[p]);
+    gl.glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, GL_LINEAR);
+    gl.glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, GL_LINEAR);
+    gl.glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_S, GL_CLAMP_TO_EDGE);
+    gl.glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_T, GL_CLAMP_TO_EDGE);
+    gl.glTexImage2D(GL_TEXTURE_2D, 0, GL_RGB, maps.atlasSize, maps.pageHeight[p], 0, GL_RGB,
+                    GL_UNSIGNED_BYTE, bakedPages[p].data());
   }
   for (uint32_t page = 0; page < maps.pages; ++page) {
-    glBindTexture(GL_TEXTURE_2D, tex[page]);
-    glBegin(GL_TRIANGLES);
+    gl.glBindTexture(GL_TEXTURE_2D, tex[page]);
+    gl.glBegin(GL_TRIANGLES);
     for (SurfaceId sid = 0; sid < surfaces.surfaces.size(); ++sid) {
       const SurfaceLightmap& lm = maps.surfaces[sid];
       if (lm.page != page) continue;
@@ -98,16 +99,16 @@ std::string renderPreview(const Level& level, const Surfaces& surfaces, const Li
         for (int k = 0; k < 3; ++k) {
           const glm::dvec3 x = surfaces.corner(level, t, k);
           const glm::dvec2 uv = atlasUV(maps, sid, s.toPlane(x));
-          glTexCoord2d(uv.x, uv.y);
+          gl.glTexCoord2d(uv.x, uv.y);
           const glm::dvec3 r = x - eye;
-          glVertex3d(r.x, r.y, r.z);
+          gl.glVertex3d(r.x, r.y, r.z);
         }
     }
-    glEnd();
+    gl.glEnd();
   }
-  glFinish();
-  const GLenum err = glGetError();
-  glDeleteTextures(GLsizei(tex.size()), tex.data());
+  gl.glFinish();
+  const GLenum err = gl.glGetError();
+  gl.glDeleteTextures(GLsizei(tex.size()), tex.data());
   if (err != GL_NO_ERROR)
     throw ComputeError("preview.png", fmt::format("OpenGL error {:#x} while drawing", err));
 
