@@ -20,13 +20,11 @@ void preloadGl() { osmesaModule().preload(); }
 const GlApi& glApi() {
   static GlApi api;
   static std::once_flag once;
-  std::call_once(once, [] {
-    GlApi loaded;
+  std::call_once(once, [] {  // a missing symbol throws, and the next call tries again
 #define BAKER_GL_RESOLVE(name) \
-  loaded.name = reinterpret_cast<decltype(loaded.name)>(osmesaModule().symbol(#name));
+  api.name = reinterpret_cast<decltype(api.name)>(osmesaModule().symbol(#name));
     BAKER_GL_FUNCTIONS(BAKER_GL_RESOLVE)
 #undef BAKER_GL_RESOLVE
-    api = loaded;
   });
   return api;
 }

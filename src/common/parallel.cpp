@@ -27,6 +27,7 @@ class WorkerPool {
     std::condition_variable wake;
     std::function<void()> task;  // set while lent
     bool finished = false, quit = false;
+    bool lent = false;  // under the pool's mutex
     std::thread thread;
 
     void loop() {
@@ -65,8 +66,9 @@ class WorkerPool {
     std::lock_guard lock(mutex_);
     Worker* w = nullptr;
     for (size_t i = 0; i < workers_.size() && !w; ++i)
-      if (!lent_[i]) w = workers_[i].get(), lent_[i] = true;
-    if (!w) w = add(), lent_.back() = true;
+      if (!workers_[i]->lent) w = workers_[i].get();
+    if (!w) w = add();
+    w->lent = true;
     {
       std::lock_guard wl(w->mutex);
       w->task = std::move(task);
@@ -84,14 +86,12 @@ class WorkerPool {
       w->task = nullptr;
     }
     std::lock_guard lock(mutex_);
-    for (size_t i = 0; i < workers_.size(); ++i)
-      if (workers_[i].get() == w) lent_[i] = false;
+    w->lent = false;
   }
 
  private:
   Worker* add() {  // under mutex_
     workers_.push_back(std::make_unique<Worker>());
-    lent_.push_back(false);
     Worker* w = workers_.back().get();
     w->thread = std::thread([w] { w->loop(); });
     return w;
@@ -99,7 +99,6 @@ class WorkerPool {
 
   std::mutex mutex_;
   std::vector<std::unique_ptr<Worker>> workers_;
-  std::vector<bool> lent_;
 };
 
 WorkerPool& workerPool() {
@@ -145,8 +144,9 @@ void parallelFor(size_t count, unsigned threads, const std::function<void(size_t
     }
   };
 
-  // The lent workers run `work`, which lives in this frame: they are given back before it ends,
-  // also when the caller's progress callback throws (then the loop is stopped first).
+  // The lent workers run `work`, which lives in this frame: they are given back when the block
+  // below ends, also when the caller's progress callback throws (then the loop is stopped first;
+  // after a normal end every chunk is taken, so stopping changes nothing).
   struct Lent {
     std::atomic<bool>& stop;
     std::vector<WorkerPool::Worker*> workers;
@@ -154,36 +154,37 @@ void parallelFor(size_t count, unsigned threads, const std::function<void(size_t
       stop = true;
       for (WorkerPool::Worker* w : workers) workerPool().finish(w);
     }
-  } lent{stop, {}};
-  for (unsigned w = 1; w < threads; ++w)
-    lent.workers.push_back(workerPool().lend([&work, w] { work(w); }));
-  if (!progress) {
-    work(0);
-  } else {
-    // The caller's thread reports progress between its own chunks.
-    for (;;) {
-      if (stop.load()) break;
-      size_t begin = next.fetch_add(chunk);
-      if (begin >= count) break;
-      size_t end = std::min(count, begin + chunk);
-      try {
-        for (size_t i = begin; i < end; ++i) body(i, 0);
-      } catch (...) {
-        std::lock_guard<std::mutex> lock(errorMutex);
-        if (!error) error = std::current_exception();
-        stop = true;
-        break;
-      }
-      size_t d = done.fetch_add(end - begin) + (end - begin);
-      if (!progress(d, count)) {
-        stop = true;
-        std::lock_guard<std::mutex> lock(errorMutex);
-        if (!error) error = std::make_exception_ptr(Cancelled());
+  };
+  {
+    Lent lent{stop, {}};
+    for (unsigned w = 1; w < threads; ++w)
+      lent.workers.push_back(workerPool().lend([&work, w] { work(w); }));
+    if (!progress) {
+      work(0);
+    } else {
+      // The caller's thread reports progress between its own chunks.
+      for (;;) {
+        if (stop.load()) break;
+        size_t begin = next.fetch_add(chunk);
+        if (begin >= count) break;
+        size_t end = std::min(count, begin + chunk);
+        try {
+          for (size_t i = begin; i < end; ++i) body(i, 0);
+        } catch (...) {
+          std::lock_guard<std::mutex> lock(errorMutex);
+          if (!error) error = std::current_exception();
+          stop = true;
+          break;
+        }
+        size_t d = done.fetch_add(end - begin) + (end - begin);
+        if (!progress(d, count)) {
+          stop = true;
+          std::lock_guard<std::mutex> lock(errorMutex);
+          if (!error) error = std::make_exception_ptr(Cancelled());
+        }
       }
     }
   }
-  for (WorkerPool::Worker* w : lent.workers) workerPool().finish(w);
-  lent.workers.clear();
   if (error) std::rethrow_exception(error);
   if (progress) progress(count, count);
 }

@@ -59,7 +59,7 @@ Lightmaps bakeLightmaps(const Level& level, const Surfaces& surfaces, const Patc
   }
   for (float c : out.coverage) out.coveredTexels += c > 0.0f;
   packAtlas(settings, texels, &out);
-  out.seams = measureSeams(level, surfaces, out, smoothEdges);
+  out.seams = measureSeams(surfaces, out, smoothEdges);
   out.seams.separatedEdges = separated;
   return out;
 }

@@ -151,7 +151,7 @@ std::vector<SmoothEdge> unseparatedEdges(const Surfaces& surfaces, const Occlude
 // H of surface s's lightmap at world point x, read as a renderer's bilinear filter reads it.
 glm::dvec3 sampleSurfaceH(const Lightmaps& maps, const Surface& f, SurfaceId s,
                           const glm::dvec3& x);
-SeamStats measureSeams(const Level& level, const Surfaces& surfaces, const Lightmaps& maps,
+SeamStats measureSeams(const Surfaces& surfaces, const Lightmaps& maps,
                        const std::vector<SmoothEdge>& edges);
 
 // The exposure that maps the 99th percentile of covered non-emitting texels' B luminance to 0.8

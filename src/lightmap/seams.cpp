@@ -120,9 +120,8 @@ glm::dvec3 sampleSurfaceH(const Lightmaps& maps, const Surface& f, SurfaceId s,
          (1 - tx) * ty * at(i, j + 1) + tx * ty * at(i + 1, j + 1);
 }
 
-SeamStats measureSeams(const Level& level, const Surfaces& surfaces, const Lightmaps& maps,
+SeamStats measureSeams(const Surfaces& surfaces, const Lightmaps& maps,
                        const std::vector<SmoothEdge>& edges) {
-  (void)level;
   SeamStats st;
   st.edges = edges.size();
   // The floor under which a difference is not relative: 1% of the mean covered texel's H, so a
