@@ -79,7 +79,12 @@ Prepared prepare(const BakeSettings& s, const RunContext& ctx, const PlanOptions
   Prepared p{prepareScene(s.level, s.patch, s.wads), {}, nullptr, {}, {}};
   for (const std::string& w : p.scene.warnings) ctx.warning(w);
   p.plan = makePlan(p.scene, options);
-  if (p.plan.shadows.needed) p.occluder = makeOccluder(&p.plan, &p.scene, options);
+  // Also without shadow rays: a bake with --no-lightmaps once skipped the contact eyes and
+  // solved another answer (Cornell's short block 0.9% darker than with lightmaps).
+  if (needsOccluder(p.plan, p.scene))
+    p.occluder = makeOccluder(&p.plan, &p.scene, options);
+  else
+    keepSealTree(&p.plan, &p.scene, options);  // its time, and --save-bsp
   if (describeLevelLights(p.scene.level).count > 0) {
     const auto t0 = Clock::now();
     p.directH = patchDirectIrradiance(p.scene.level, p.scene.patches, *p.occluder, 1, ctx.threads);
@@ -179,10 +184,6 @@ Radiosity solve(const BakeSettings& s, const RunContext& ctx, const Prepared& pr
 Radiosity solveReachable(const BakeSettings& s, const RunContext& ctx, Prepared& prep,
                          const PlanOptions& options) {
   Scene& scene = prep.scene;
-  // No lights and no lightmaps: the seal check's solid BSP serves this check alone (honouring
-  // --load-bsp and --save-bsp), where the level is sealed.
-  if (!prep.occluder && wantsBspForReachability(prep.plan, scene, options))
-    keepSealTree(&prep.plan, &scene, options);
   planReachability(&prep.plan, scene, prep.occluder.get(), options);
   const Reachability& reach = prep.plan.reachability.result;
   if (reach.decided) scene.timings.add("portals", reach.seconds);

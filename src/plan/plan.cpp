@@ -297,16 +297,15 @@ std::unique_ptr<Occluder> makeOccluder(BakePlan* plan, Scene* scene, const PlanO
   return occ;
 }
 
+bool needsOccluder(const BakePlan& plan, const Scene& scene) {
+  return plan.shadows.needed || emittingPatches(scene.patches) > 0;
+}
+
 void keepSealTree(BakePlan* plan, Scene* scene, const PlanOptions& o) {
   scene->timings.add("bsp", plan->seal.seconds);
   plan->seal.seconds = 0.0;  // counted once
   if (!o.saveBsp.empty() && plan->seal.bspExact() && !plan->seal.loaded)
     saveSolidBsp(*plan->bsp, o.saveBsp);
-}
-
-bool wantsBspForReachability(const BakePlan& plan, const Scene&, const PlanOptions& o) {
-  return !plan.shadows.needed && !o.simulateAll && o.shadows != ShadowMethod::Embree &&
-         !plan.nothingEmits && plan.seal.sealed();
 }
 
 void noteDirectLight(BakePlan* plan, const Scene& scene, const std::vector<glm::dvec3>& directH,

@@ -118,13 +118,14 @@ BakePlan makePlan(const Scene& scene, const PlanOptions& options);
 // or where the BSP is not exact (naming the leak).
 std::unique_ptr<Occluder> makeOccluder(BakePlan* plan, Scene* scene, const PlanOptions& options);
 
+// True when the bake needs an occluder: for shadow rays (punctual lights, lightmaps), or, where
+// a patch emits, for the form factors' contact test (Occluder::enclosed finds the patches partly
+// inside a solid, whose hemicubes then stand on their exposed part).
+bool needsOccluder(const BakePlan& plan, const Scene& scene);
+
 // The seal check's time goes to scene->timings "bsp", and --save-bsp writes its tree when it is
 // sealed and exact (makeOccluder calls this; so does a bake that traces no shadow ray).
 void keepSealTree(BakePlan* plan, Scene* scene, const PlanOptions& options);
-
-// True when reachability needs a solid BSP that no shadow ray asked for: a sealed level with
-// something lit and no Embree forced.
-bool wantsBspForReachability(const BakePlan& plan, const Scene& scene, const PlanOptions& options);
 
 // With the direct light of punctual sources known (H0 per patch; empty when there are none):
 // nothing emits when no patch emits and H0 is zero everywhere.
