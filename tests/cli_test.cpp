@@ -580,6 +580,33 @@ TEST(Cli, ReferenceReportsNodesWithStandardErrors) {
 // `sweep --reference pathtrace`: node errors against the path tracer, exactly what `baker
 // reference` (same paths: seed 1, the same count) and a bake give when compared by hand over the
 // non-emitting nodes; the report says which reference it used.
+TEST(Cli, SolversAgreeAtDefaultsWithAndWithoutLightmaps) {
+  // Issue 12: progressive refinement (raw rows, shooting) and Gauss-Seidel (balanced matrix,
+  // gathering) solve one system, so at default settings their node B must agree within 0.2%
+  // (measured 0.12%: progressive stops at 1e-4 of the emitted flux unshot, about 0.02% of B
+  // here, and the rows' residual non-reciprocity that the balancing removes does the rest).
+  // And --no-lightmaps solves the same patches as a full bake: once it skipped the contact
+  // test (no shadow ray needed an occluder), and the short block came out 0.9% darker.
+  CliRun full = run({"bake", cornell(), "--json", "--quiet"});
+  CliRun plain = run({"bake", cornell(), "--no-lightmaps", "--json", "--quiet"});
+  CliRun gs =
+      run({"bake", cornell(), "--no-lightmaps", "--solver", "gauss-seidel", "--json", "--quiet"});
+  for (const CliRun* r : {&full, &plain, &gs}) ASSERT_EQ(r->code, 0) << r->err;
+  const auto jf = nlohmann::json::parse(full.out), jp = nlohmann::json::parse(plain.out),
+             jg = nlohmann::json::parse(gs.out);
+  ASSERT_EQ(jf["nodes"].size(), jp["nodes"].size());
+  ASSERT_EQ(jg["nodes"].size(), jp["nodes"].size());
+  for (size_t n = 0; n < jp["nodes"].size(); ++n) {
+    SCOPED_TRACE(jp["nodes"][n]["name"].get<std::string>());
+    for (int c = 0; c < 3; ++c) {
+      const double p = jp["nodes"][n]["radiosity"][c].get<double>();
+      EXPECT_EQ(jf["nodes"][n]["radiosity"][c].get<double>(), p);
+      if (jp["nodes"][n]["emission"][c].get<double>() > 0.0) continue;
+      EXPECT_NEAR(jg["nodes"][n]["radiosity"][c].get<double>(), p, 0.002 * p);
+    }
+  }
+}
+
 TEST(Cli, SweepAgainstThePathTracer) {
   const std::vector<std::string> common = {"--patch-size", "0.1",     "--texel-size",
                                            "0.02",         "--quiet", "--json"};

@@ -13,6 +13,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <numbers>
 
 #include "common/contour.h"
 #include "common/error.h"
@@ -227,7 +228,14 @@ TEST(Hemicube, ClosedRoomRowsSumToOne) {
         ++covered;
         EXPECT_NEAR(back, 1.0, 1e-9) << "patch " << i;
       } else {
-        EXPECT_EQ(back, 0.0) << "patch " << i;
+        // The software rasteriser is exact here. OSMesa's vertices and view matrix are float
+        // and llvmpipe snaps vertices to 1/256 pixel, so an edge seen almost edge-on may let
+        // one pixel through to a back face: measured on one patch in 29 seeds' rotations of
+        // every hemicube here (3.0e-4, a wall patch beside the table's corner). A top pixel of a
+        // 64-pixel hemicube holds at most 1 / (pi 32^2) = 3.1e-4; allow two.
+        const double allowed =
+            m == FormFactorMethod::OSMesa ? 2.0 / (std::numbers::pi * 32 * 32) : 0.0;
+        EXPECT_LE(back, allowed) << "patch " << i;
       }
     }
     EXPECT_GT(covered, 0);

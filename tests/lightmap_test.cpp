@@ -574,10 +574,14 @@ TEST(Lightmaps, EmittersLeftToThePatchSolutionGiveTheSameLightOnAverage) {
   // that holds only the lamp, the panel's light comes from the patch solution (hemicube rows,
   // interpolated); with an unlimited one (--simulate-all) from exact per-texel integrals. The
   // floor's mean H must agree within 2% (the hemicube's error on the panel's one-bounce light at
-  // res 128 with 0.25 patches is below 1%), and texel by texel within 5%: the interpolation
-  // of a light that varies over a patch (measured worst 3.4%, at the floor's edge, where the
-  // boundary vertices are extrapolated by a fitted plane; averaging their cells instead, as
-  // interior vertices do, gave 16.7% there).
+  // res 128 with 0.25 patches is below 1%), and texel by texel within 10%: the interpolation
+  // of a light that varies over a patch, and the rows' pixel noise. The floor's corner patches
+  // cover about 14 pixels in each of the panel's 64 rotated hemicubes, so each entry is good to
+  // about 30% and their mean to about 4%, and the floor's edge texels are extrapolated from the
+  // boundary patches by a fitted plane (averaging their cells instead, as interior vertices do,
+  // gave 16.7% there): measured 7.4-8.0% worst with seeds 1-3, at the corners (3.4% with
+  // unrotated hemicubes, whose errors are coherent and cancel here but made Cornell's floor see
+  // its lamp 3% small).
   GltfBuilder b;
   const int black = b.addMaterial({"black", glm::dvec3(0.0)});
   const int bright = b.addMaterial({"bright", glm::dvec3(0.0), glm::dvec3(1.0), 20.0});
@@ -599,7 +603,7 @@ TEST(Lightmaps, EmittersLeftToThePatchSolutionGiveTheSameLightOnAverage) {
     if (a.maps.coverage[t] < 1.0f) return;
     sa += a.maps.H[t].x;
     sc += c.maps.H[t].x;
-    EXPECT_NEAR(a.maps.H[t].x, c.maps.H[t].x, 0.05 * c.maps.H[t].x) << "texel " << t;
+    EXPECT_NEAR(a.maps.H[t].x, c.maps.H[t].x, 0.1 * c.maps.H[t].x) << "texel " << t;
     worst = std::max(worst, std::abs(a.maps.H[t].x / c.maps.H[t].x - 1.0));
   });
   EXPECT_NEAR(sa, sc, 0.02 * sc);

@@ -160,8 +160,10 @@ void addFormFactorOptions(CLI::App* cmd, Options& o, const char* methodFlag) {
          "Hemicubes per patch on a k x k sub-grid (1, 4, 9, ...); raycast: points per patch "
          "(default 1; raycast 4)")
       ->check(CLI::Range(1, 256));
-  cmd->add_flag("--rotate", o.rotate, "Turn each hemicube by a random angle about its normal");
-  cmd->add_option("--seed", o.seed, "Seed for --rotate")->capture_default_str();
+  cmd->add_flag("--rotate,!--no-rotate", o.rotate,
+                "Turn each hemicube by a random angle about its normal (default; against aliasing "
+                "of small sources)");
+  cmd->add_option("--seed", o.seed, "Seed for the rotations")->capture_default_str();
   cmd->add_option("--threads", o.threads, "Worker threads (0 = all cores)")
       ->check(CLI::Range(0, 1024));
 }

@@ -23,9 +23,11 @@ struct PatchGeometry {
 struct HemicubeFrame {
   glm::dvec3 t, b, n;
 };
-// The frame for hemicube `sample` of patch i: a fixed tangent from n (Duff et al. 2017), turned
-// about n by a random angle from stream (seed, i, sample) when settings.rotate is set.
-HemicubeFrame hemicubeFrame(const glm::dvec3& n, const FormFactorSettings& settings, PatchId i,
+// The frame for hemicube `sample` of patch i: a fixed tangent from its normal (Duff et al.
+// 2017), turned about it by a random angle when settings.rotate is set. The angle's stream is
+// (seed, the centroid's bits, sample), not the index: a subset of the patches (reachability)
+// renumbers them, and each must keep its rotation.
+HemicubeFrame hemicubeFrame(const Patches& patches, PatchId i, const FormFactorSettings& settings,
                             int sample);
 
 // A counter-based random number in [0, 1) from (seed, a, b): splitmix64 of the three, so the

@@ -3,6 +3,7 @@
 #include <fmt/format.h>
 
 #include <algorithm>
+#include <bit>
 #include <chrono>
 #include <cmath>
 #include <numbers>
@@ -36,19 +37,24 @@ PatchGeometry::PatchGeometry(const Patches& p, double L) : patches(p), sceneSize
   }
 }
 
+namespace {
+// splitmix64's finaliser (Steele, Lea, Flood 2014).
+uint64_t mix(uint64_t z) {
+  z += 0x9e3779b97f4a7c15ull;
+  z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ull;
+  z = (z ^ (z >> 27)) * 0x94d049bb133111ebull;
+  return z ^ (z >> 31);
+}
+}  // namespace
+
 double hashUniform(uint64_t seed, uint64_t a, uint64_t b) {
-  auto mix = [](uint64_t z) {
-    z += 0x9e3779b97f4a7c15ull;
-    z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ull;
-    z = (z ^ (z >> 27)) * 0x94d049bb133111ebull;
-    return z ^ (z >> 31);
-  };
   const uint64_t h = mix(mix(mix(seed) ^ a) ^ b);
   return double(h >> 11) * (1.0 / 9007199254740992.0);
 }
 
-HemicubeFrame hemicubeFrame(const glm::dvec3& n, const FormFactorSettings& s, PatchId i,
+HemicubeFrame hemicubeFrame(const Patches& patches, PatchId i, const FormFactorSettings& s,
                             int sample) {
+  const glm::dvec3& n = patches.normal[i];
   // Duff, Burgess, Christensen, Hery, Kensler, Liani, Villemin 2017, "Building an orthonormal
   // basis, revisited" (JCGT 6(1)): continuous except at the sign flip, no normalisation needed.
   const double sign = std::copysign(1.0, n.z);
@@ -57,7 +63,10 @@ HemicubeFrame hemicubeFrame(const glm::dvec3& n, const FormFactorSettings& s, Pa
   glm::dvec3 t(1.0 + sign * n.x * n.x * a, sign * bb, -sign * n.x);
   glm::dvec3 b(bb, sign + n.y * n.y * a, -n.y);
   if (s.rotate) {
-    const double angle = 2.0 * std::numbers::pi * hashUniform(s.seed, i, uint64_t(sample));
+    const glm::dvec3& at = patches.centroid[i];
+    const uint64_t key = mix(mix(std::bit_cast<uint64_t>(at.x)) ^ std::bit_cast<uint64_t>(at.y)) ^
+                         std::bit_cast<uint64_t>(at.z);
+    const double angle = 2.0 * std::numbers::pi * hashUniform(s.seed, key, uint64_t(sample));
     const double c = std::cos(angle), sn = std::sin(angle);
     const glm::dvec3 t2 = c * t + sn * b;
     b = glm::cross(n, t2);
@@ -174,7 +183,13 @@ void balanceReciprocity(const Patches& P, FormFactorMatrix* m, double tolerance,
   const auto t0 = std::chrono::steady_clock::now();
   const size_t n = P.size();
   auto area = [&](PatchId i) { return share.empty() ? P.area[i] : P.area[i] * share[i]; };
-  // Symmetric exchange K_ij = (A_i F_ij + A_j F_ji) / 2, on the union pattern of F and F^T.
+  // Symmetric exchange K_ij on the union pattern of F and F^T: the two estimates of one exchange
+  // integral, a_i F_ij (i's hemicube) and a_j F_ji (j's), each weighted by the inverse of its
+  // variance. i's hemicube counts the pixels j covers, about a_j times a constant (its solid
+  // angle), and a count's relative error goes as one over its square root, so the weights are
+  // a_j and a_i: K_ij = (a_j X_ij + a_i X_ji) / (a_i + a_j). Equal areas give the plain mean; a
+  // 1 mm lamp over 0.1 m floor patches, which floor hemicubes hit or miss in a pixel, is
+  // estimated from its own hemicube (tests/solver_test.cpp, the tiny lamp).
   std::vector<std::vector<std::pair<PatchId, double>>> K(n);
   std::vector<double> target(n, 0.0), colsum(n, 0.0);
   for (PatchId i = 0; i < n; ++i)
@@ -183,8 +198,9 @@ void balanceReciprocity(const Patches& P, FormFactorMatrix* m, double tolerance,
       const double x = area(i) * m->values[k];
       target[i] += x;
       colsum[j] += x;
-      K[i].push_back({j, 0.5 * x});
-      K[j].push_back({i, 0.5 * x});
+      const double weighted = x * area(j) / (area(i) + area(j));
+      K[i].push_back({j, weighted});
+      K[j].push_back({i, weighted});
     }
   double defect = 0.0;
   for (PatchId j = 0; j < n; ++j)

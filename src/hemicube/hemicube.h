@@ -40,10 +40,13 @@ DeltaFormFactors makeDeltaFormFactors(int resolution);
 struct FormFactorSettings {
   FormFactorMethod method = FormFactorMethod::Hemicube;
   int resolution = 128;  // hemicube pixels along a full face
-  bool rotate = false;   // a random rotation about the normal per hemicube (against aliasing)
-  int samples = 1;       // hemicubes per patch on a sqrt(samples)^2 sub-grid (against the
-                         // proximity error of one centre sample); for raycast: points on
-                         // the receiver and on each source, each
+  // A random rotation about the normal per hemicube: a regular grid of patches otherwise samples
+  // a small source's edges coherently, and its rows all see it too small or too large alike
+  // (Cornell's floor saw the lamp 3% small at resolution 128; docs/measurements.md, issue 12).
+  bool rotate = true;
+  int samples = 1;  // hemicubes per patch on a sqrt(samples)^2 sub-grid (against the
+                    // proximity error of one centre sample); for raycast: points on
+                    // the receiver and on each source, each
   uint64_t seed = 1;
   // Where each patch's hemicubes stand when not on its plain sub-grid (exposedEyes); null: the
   // plain grid everywhere. Not owned.
@@ -122,7 +125,8 @@ HemicubeEyes exposedEyes(const Patches& patches, const Occluder& occluder, int s
 // exchange matrix X_ij = a_i F_ij, a_i the exposed area A_i share_i (`share` from exposedEyes;
 // empty: a = A). Exposed, not whole: a patch half under a block sees and is seen with its visible
 // half, so it is that half's area for which a_i F_ij = a_j F_ji holds (Knight 2008, "The
-// Sinkhorn-Knopp algorithm: convergence and applications"): S = D K D with K = (X + X^T) / 2 and D
+// Sinkhorn-Knopp algorithm: convergence and applications"): S = D K D with K the symmetric
+// inverse-variance mean of X and X^T (K_ij = (a_j X_ij + a_i X_ji) / (a_i + a_j)) and D
 // diagonal, iterated until every row sum is within `tolerance` of its target. A hemicube guarantees
 // row sums but only approximates reciprocity; with both, gathering and shooting solve one system,
 // energy is conserved and a furnace is exact. Rows with nothing in them are left alone.

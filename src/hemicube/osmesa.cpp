@@ -102,7 +102,7 @@ class OsmesaHemicube final : public FormFactorEngine {
     for (size_t s = 0; s < samples_.size(); ++s) {
       const glm::dvec3 eye = samples_[s].point;
       const double weight = samples_[s].weight;
-      const HemicubeFrame fr = hemicubeFrame(geo_.patches.normal[i], settings_, i, int(s));
+      const HemicubeFrame fr = hemicubeFrame(geo_.patches, i, settings_, int(s));
       const glm::dvec3 axes[5][3] = {{fr.t, fr.b, fr.n},
                                      {fr.b, fr.n, fr.t},
                                      {-fr.b, fr.n, -fr.t},

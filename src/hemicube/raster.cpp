@@ -124,7 +124,7 @@ class SoftwareHemicube final : public FormFactorEngine {
     w.culls = 0;
     hemicubeSamples(geo_.patches, settings_, i, &w.samples);
     for (size_t s = 0; s < w.samples.size(); ++s) {
-      const HemicubeFrame frame = hemicubeFrame(geo_.patches.normal[i], settings_, i, int(s));
+      const HemicubeFrame frame = hemicubeFrame(geo_.patches, i, settings_, int(s));
       render(i, w.samples[s].point, frame, w);
       accumulate(w, w.samples[s].weight);
     }

@@ -25,7 +25,10 @@ SolverMethod parseSolverMethod(const std::string& s);  // throws UsageError
 
 struct SolverSettings {
   SolverMethod method = SolverMethod::Progressive;
-  double tolerance = 1e-3;  // progressive: unshot / emitted flux; Gauss-Seidel: max dB / max rho H
+  // Progressive: unshot / emitted flux; Gauss-Seidel: max dB / max rho H. 1e-4: at 1e-3 a
+  // progressive Cornell box stopped 0.22% short of its converged B (measured), for 4% of the
+  // solve on pandora once rows are cached (docs/measurements.md, issue 12).
+  double tolerance = 1e-4;
   uint64_t maxIterations = 0;  // 0 = no limit other than convergence (progressive: 100 N)
   bool ambient = true;         // add the Cohen et al. ambient term when stopped unconverged
   double overshoot = 1.0;      // progressive: shoot this times the unshot light (1 = plain)
