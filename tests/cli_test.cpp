@@ -577,9 +577,6 @@ TEST(Cli, ReferenceReportsNodesWithStandardErrors) {
   EXPECT_EQ(run({"reference", cornell() + ".missing"}).code, 3);
 }
 
-// `sweep --reference pathtrace`: node errors against the path tracer, exactly what `baker
-// reference` (same paths: seed 1, the same count) and a bake give when compared by hand over the
-// non-emitting nodes; the report says which reference it used.
 TEST(Cli, SolversAgreeAtDefaultsWithAndWithoutLightmaps) {
   // Issue 12: progressive refinement (raw rows, shooting) and Gauss-Seidel (balanced matrix,
   // gathering) solve one system, so at default settings their node B must agree within 0.2%
@@ -591,9 +588,16 @@ TEST(Cli, SolversAgreeAtDefaultsWithAndWithoutLightmaps) {
   CliRun plain = run({"bake", cornell(), "--no-lightmaps", "--json", "--quiet"});
   CliRun gs =
       run({"bake", cornell(), "--no-lightmaps", "--solver", "gauss-seidel", "--json", "--quiet"});
-  for (const CliRun* r : {&full, &plain, &gs}) ASSERT_EQ(r->code, 0) << r->err;
+  // --balance-rows: progressive's rows balanced as Gauss-Seidel's are, then its sweeps: the same
+  // answer to within the two stopping rules (each stops when a sweep changed B by 1e-4 of the
+  // largest reflected B, and the tail after that is a few times it; measured 7e-5): 5e-4.
+  CliRun balanced =
+      run({"bake", cornell(), "--no-lightmaps", "--balance-rows", "--json", "--quiet"});
+  for (const CliRun* r : {&full, &plain, &gs, &balanced}) ASSERT_EQ(r->code, 0) << r->err;
   const auto jf = nlohmann::json::parse(full.out), jp = nlohmann::json::parse(plain.out),
-             jg = nlohmann::json::parse(gs.out);
+             jg = nlohmann::json::parse(gs.out), jb = nlohmann::json::parse(balanced.out);
+  EXPECT_TRUE(jb["solver"]["reciprocity"]["balanced"].get<bool>());
+  EXPECT_FALSE(jp["solver"].contains("reciprocity"));
   ASSERT_EQ(jf["nodes"].size(), jp["nodes"].size());
   ASSERT_EQ(jg["nodes"].size(), jp["nodes"].size());
   for (size_t n = 0; n < jp["nodes"].size(); ++n) {
@@ -602,11 +606,16 @@ TEST(Cli, SolversAgreeAtDefaultsWithAndWithoutLightmaps) {
       const double p = jp["nodes"][n]["radiosity"][c].get<double>();
       EXPECT_EQ(jf["nodes"][n]["radiosity"][c].get<double>(), p);
       if (jp["nodes"][n]["emission"][c].get<double>() > 0.0) continue;
-      EXPECT_NEAR(jg["nodes"][n]["radiosity"][c].get<double>(), p, 0.002 * p);
+      const double g = jg["nodes"][n]["radiosity"][c].get<double>();
+      EXPECT_NEAR(g, p, 0.002 * p);
+      EXPECT_NEAR(jb["nodes"][n]["radiosity"][c].get<double>(), g, 5e-4 * g);
     }
   }
 }
 
+// `sweep --reference pathtrace`: node errors against the path tracer, exactly what `baker
+// reference` (same paths: seed 1, the same count) and a bake give when compared by hand over the
+// non-emitting nodes; the report says which reference it used.
 TEST(Cli, SweepAgainstThePathTracer) {
   const std::vector<std::string> common = {"--patch-size", "0.1",     "--texel-size",
                                            "0.02",         "--quiet", "--json"};

@@ -452,6 +452,42 @@ TEST(Solvers, GaussSeidelToleranceIsRelativeToReflectedLight) {
       }
 }
 
+// Issue 12: a furnace baked end to end (loader, patches, hemicube rows, the bake's progressive
+// solve) is uniform, B = E / (1 - rho) at every patch to 1e-6, up to rho = 0.999, once the shot
+// rows are balanced for reciprocity (--balance-rows). The solver tolerance 1e-12 leaves 1e-9
+// after the 1 / (1 - rho) = 1000 of the slowest case (measured 2e-13 .. 5e-10). Without the
+// balance the raw rows' column sums are not 1 and the furnace is not uniform (measured 2.8% ..
+// 6.5% at rho 0.5 .. 0.999; at rho 0.5 the wall patches along the floor and ceiling come out
+// 1-3% low and those between them 1-2.5% high: centre-sampled rows misjudge a neighbour across
+// a corner): the test asserts that too, so it can fail both ways.
+TEST(Solvers, FurnaceBakedWithProgressiveRefinementIsExact) {
+  for (double rho : {0.5, 0.9, 0.99, 0.999}) {
+    SCOPED_TRACE(rho);
+    const std::string path = tempDir() + "/furnace.gltf";
+    furnaceRoom(rho, 1.0).write(path);
+    const double expected = 1.0 / (1.0 - rho);
+    double worst[2] = {0.0, 0.0};
+    for (bool balance : {false, true}) {
+      BakeSettings b;
+      b.level = path;
+      b.patch.patchSize = 0.25;
+      b.patch.maxReflectance = 0.999;
+      b.solver.tolerance = 1e-12;
+      b.solver.maxIterations = 100000000;  // rho 0.999: about 3e4 shots per patch
+      b.solver.balanceRows = balance;
+      b.lightmaps = false;
+      const BakeResult r = runBakePipeline(b, RunContext{});
+      EXPECT_EQ(r.solution.balance.balanced, balance);
+      for (PatchId p = 0; p < r.scene.patches.size(); ++p)
+        for (int c = 0; c < 3; ++c)
+          worst[balance] =
+              std::max(worst[balance], std::abs(r.solution.B[p][c] - expected) / expected);
+    }
+    EXPECT_LT(worst[1], 1e-6);
+    EXPECT_GT(worst[0], 1e-4);
+  }
+}
+
 // ---- Hierarchical radiosity (solver/hierarchical.cpp) -------------------------------------
 
 namespace {

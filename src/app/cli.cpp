@@ -48,6 +48,7 @@ struct Options {
   double tolerance = kSolver.tolerance;
   uint64_t maxIterations = kSolver.maxIterations;
   bool noAmbient = !kSolver.ambient;
+  bool balanceRows = kSolver.balanceRows;
   double overshoot = kSolver.overshoot;
   double linkTolerance = kSolver.linkTolerance;
   std::string shadows = toString(ShadowMethod::Auto);
@@ -198,6 +199,9 @@ void addSolverOptions(CLI::App* cmd, Options& o, bool chooseSolver) {
       ->capture_default_str();
   cmd->add_flag("--no-ambient", o.noAmbient,
                 "Progressive: do not add the ambient term to an unconverged result");
+  cmd->add_flag("--balance-rows,!--no-balance-rows", o.balanceRows,
+                "Progressive: once converged, balance every row for reciprocity and finish with "
+                "Gauss-Seidel sweeps (the answer and exact furnace of Gauss-Seidel, at its cost)");
   cmd->add_option("--overshoot", o.overshoot,
                   "Progressive: shoot this times the unshot light (over-relaxation)")
       ->check(CLI::Range(1.0, 1.9))
@@ -287,6 +291,7 @@ BakeSettings bakeSettings(const Options& o) {
   b.solver.tolerance = o.tolerance;
   b.solver.maxIterations = o.maxIterations;
   b.solver.ambient = !o.noAmbient;
+  b.solver.balanceRows = o.balanceRows;
   b.solver.overshoot = o.overshoot;
   b.solver.linkTolerance = o.linkTolerance;
   b.shadows = parseShadowMethod(o.shadows);

@@ -220,6 +220,7 @@ nlohmann::json settingsJson(const BakeSettings& s, const Scene& scene, unsigned 
           {"tolerance", s.solver.tolerance},
           {"max_iterations", s.solver.maxIterations},
           {"ambient", s.solver.ambient},
+          {"balance_rows", s.solver.balanceRows},
           {"overshoot", s.solver.overshoot},
           {"link_tolerance", s.solver.linkTolerance},
           {"max_matrix_memory",
@@ -249,6 +250,14 @@ nlohmann::json solverJson(const Radiosity& r) {
   if (r.method == SolverMethod::Progressive) {
     j["ambient"] = vec3Json(r.ambient);
     j["absorbable_unshot_fraction"] = r.absorbableUnshot;
+    const RowBalance& b = r.balance;
+    if (b.balanced)
+      j["reciprocity"] = {{"balanced", true},          {"rows_shot", b.rowsShot},
+                          {"rows_added", b.rowsAdded}, {"balance_sweeps", b.balanceSweeps},
+                          {"sweeps", b.sweeps},        {"change", b.change},
+                          {"time_s", b.seconds}};
+    else if (!b.reason.empty())
+      j["reciprocity"] = {{"balanced", false}, {"reason", b.reason}, {"rows_shot", b.rowsShot}};
   }
   if (r.method == SolverMethod::Hierarchical) {
     j["links"] = r.links;

@@ -6,11 +6,13 @@
 #include <bit>
 #include <chrono>
 #include <cmath>
+#include <functional>
 #include <numbers>
 
 #include "common/enum_names.h"
 #include "common/error.h"
 #include "common/numeric.h"
+#include "common/parallel.h"
 #include "common/polygon2.h"
 #include "hemicube/engine_common.h"
 
@@ -179,76 +181,113 @@ HemicubeEyes exposedEyes(const Patches& P, const Occluder& occluder, int samples
 }
 
 void balanceReciprocity(const Patches& P, FormFactorMatrix* m, double tolerance,
-                        const std::vector<double>& share) {
+                        const std::vector<double>& share, unsigned threads) {
   const auto t0 = std::chrono::steady_clock::now();
   const size_t n = P.size();
   auto area = [&](PatchId i) { return share.empty() ? P.area[i] : P.area[i] * share[i]; };
-  // Symmetric exchange K_ij on the union pattern of F and F^T: the two estimates of one exchange
+  // Rows go in fixed chunks, so the sums (and the answer) do not depend on the thread count.
+  constexpr size_t kChunk = 256;
+  const size_t chunks = (n + kChunk - 1) / kChunk;
+  auto forChunks = [&](const std::function<void(size_t, size_t)>& body) {
+    parallelFor(chunks, threads,
+                [&](size_t c, unsigned) { body(c * kChunk, std::min(n, (c + 1) * kChunk)); });
+  };
+  // X^T in CSR, to find both estimates of each exchange.
+  std::vector<uint64_t> tOff(n + 1, 0);
+  for (PatchId j : m->columns) ++tOff[j + 1];
+  for (size_t i = 0; i < n; ++i) tOff[i + 1] += tOff[i];
+  std::vector<PatchId> tCol(m->columns.size());
+  std::vector<double> tVal(m->columns.size());
+  std::vector<double> target(n, 0.0);
+  {
+    std::vector<uint64_t> fill(tOff.begin(), tOff.end() - 1);
+    for (PatchId i = 0; i < n; ++i)
+      for (uint64_t k = m->offsets[i]; k < m->offsets[i + 1]; ++k) {
+        const double x = area(i) * m->values[k];
+        target[i] += x;
+        tCol[fill[m->columns[k]]] = i;
+        tVal[fill[m->columns[k]]++] = x;
+      }
+  }
+  double defect = 0.0;
+  for (PatchId j = 0; j < n; ++j) {
+    double colsum = 0.0;
+    for (uint64_t k = tOff[j]; k < tOff[j + 1]; ++k) colsum += tVal[k];
+    if (target[j] > 0.0) defect = std::max(defect, std::abs(colsum / target[j] - 1.0));
+  }
+  // Symmetric exchange K_ij on the union pattern of X and X^T: the two estimates of one exchange
   // integral, a_i F_ij (i's hemicube) and a_j F_ji (j's), each weighted by the inverse of its
   // variance. i's hemicube counts the pixels j covers, about a_j times a constant (its solid
   // angle), and a count's relative error goes as one over its square root, so the weights are
   // a_j and a_i: K_ij = (a_j X_ij + a_i X_ji) / (a_i + a_j). Equal areas give the plain mean; a
   // 1 mm lamp over 0.1 m floor patches, which floor hemicubes hit or miss in a pixel, is
-  // estimated from its own hemicube (tests/solver_test.cpp, the tiny lamp).
-  std::vector<std::vector<std::pair<PatchId, double>>> K(n);
-  std::vector<double> target(n, 0.0), colsum(n, 0.0);
-  for (PatchId i = 0; i < n; ++i)
-    for (uint64_t k = m->offsets[i]; k < m->offsets[i + 1]; ++k) {
-      const PatchId j = m->columns[k];
-      const double x = area(i) * m->values[k];
-      target[i] += x;
-      colsum[j] += x;
-      const double weighted = x * area(j) / (area(i) + area(j));
-      K[i].push_back({j, weighted});
-      K[j].push_back({i, weighted});
+  // estimated from its own hemicube (tests/solver_test.cpp, the tiny lamp). A side that saw
+  // nothing of the other is an estimate of zero, not a missing one.
+  std::vector<std::vector<std::pair<PatchId, double>>> rows(n);
+  forChunks([&](size_t begin, size_t end) {
+    std::vector<std::pair<PatchId, double>> entries;
+    for (size_t i = begin; i < end; ++i) {
+      entries.clear();
+      const double ai = area(PatchId(i));
+      for (uint64_t k = m->offsets[i]; k < m->offsets[i + 1]; ++k) {
+        const PatchId j = m->columns[k];
+        entries.push_back({j, area(j) * ai * m->values[k] / (ai + area(j))});
+      }
+      for (uint64_t k = tOff[i]; k < tOff[i + 1]; ++k) {
+        const PatchId j = tCol[k];
+        entries.push_back({j, ai * tVal[k] / (ai + area(j))});
+      }
+      std::sort(entries.begin(), entries.end());
+      std::vector<std::pair<PatchId, double>>& row = rows[i];
+      for (const auto& e : entries)
+        if (!row.empty() && row.back().first == e.first)
+          row.back().second += e.second;
+        else
+          row.push_back(e);
     }
-  double defect = 0.0;
-  for (PatchId j = 0; j < n; ++j)
-    if (target[j] > 0.0) defect = std::max(defect, std::abs(colsum[j] / target[j] - 1.0));
-  m->reciprocityDefect = defect;
-  for (auto& row : K) {
-    std::sort(row.begin(), row.end());
-    size_t w = 0;
-    for (size_t r = 0; r < row.size(); ++r) {
-      if (w > 0 && row[w - 1].first == row[r].first)
-        row[w - 1].second += row[r].second;
-      else
-        row[w++] = row[r];
+  });
+  std::vector<uint64_t> kOff(n + 1, 0);
+  for (size_t i = 0; i < n; ++i) kOff[i + 1] = kOff[i] + rows[i].size();
+  std::vector<PatchId> kCol(kOff[n]);
+  std::vector<double> kVal(kOff[n]);
+  forChunks([&](size_t begin, size_t end) {
+    for (size_t i = begin; i < end; ++i) {
+      for (size_t r = 0; r < rows[i].size(); ++r) {
+        kCol[kOff[i] + r] = rows[i][r].first;
+        kVal[kOff[i] + r] = rows[i][r].second;
+      }
+      std::vector<std::pair<PatchId, double>>().swap(rows[i]);
     }
-    row.resize(w);
-  }
+  });
   // d_i <- sqrt(d_i t_i / (K d)_i): the damped symmetric update converges for matrices with
   // total support (Knight 2008, sec. 5); a patch whose row is empty keeps d = 1.
-  std::vector<double> d(n, 1.0), Kd(n);
+  std::vector<double> d(n, 1.0), Kd(n), chunkWorst(chunks);
   int sweeps = 0;
   for (; sweeps < 10000; ++sweeps) {
-    double worst = 0.0;
-    for (PatchId i = 0; i < n; ++i) {
-      double s = 0.0;
-      for (const auto& [j, v] : K[i]) s += v * d[j];
-      Kd[i] = s;
-      if (target[i] > 0.0) worst = std::max(worst, std::abs(d[i] * s / target[i] - 1.0));
-    }
-    if (worst <= tolerance) break;
+    forChunks([&](size_t begin, size_t end) {
+      double worst = 0.0;
+      for (size_t i = begin; i < end; ++i) {
+        double s = 0.0;
+        for (uint64_t k = kOff[i]; k < kOff[i + 1]; ++k) s += kVal[k] * d[kCol[k]];
+        Kd[i] = s;
+        if (target[i] > 0.0) worst = std::max(worst, std::abs(d[i] * s / target[i] - 1.0));
+      }
+      chunkWorst[begin / kChunk] = worst;
+    });
+    if (*std::max_element(chunkWorst.begin(), chunkWorst.end()) <= tolerance) break;
     for (PatchId i = 0; i < n; ++i)
       if (target[i] > 0.0 && Kd[i] > 0.0) d[i] = std::sqrt(d[i] * target[i] / Kd[i]);
   }
-  // F'_ij = d_i K_ij d_j / A_i.
-  FormFactorMatrix out;
-  out.offsets.reserve(n + 1);
-  for (PatchId i = 0; i < n; ++i) {
-    for (const auto& [j, v] : K[i]) {
-      out.columns.push_back(j);
-      out.values.push_back(d[i] * v * d[j] / area(i));
-    }
-    out.offsets.push_back(out.columns.size());
-  }
-  out.back = std::move(m->back);
-  out.seconds = m->seconds;
-  out.reciprocityDefect = defect;
-  out.balanceSweeps = std::max(1, sweeps);
-  out.balanceSeconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  *m = std::move(out);
+  // F'_ij = d_i K_ij d_j / a_i.
+  for (size_t i = 0; i < n; ++i)
+    for (uint64_t k = kOff[i]; k < kOff[i + 1]; ++k)
+      kVal[k] = d[i] * kVal[k] * d[kCol[k]] / area(PatchId(i));
+  m->offsets = std::move(kOff);
+  m->columns = std::move(kCol);
+  m->values = std::move(kVal);
+  m->reciprocityDefect = defect;
+  m->balanceSweeps = std::max(1, sweeps);
+  m->balanceSeconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 }
 
 }  // namespace baker

@@ -132,7 +132,7 @@ HemicubeEyes exposedEyes(const Patches& patches, const Occluder& occluder, int s
 // energy is conserved and a furnace is exact. Rows with nothing in them are left alone.
 void balanceReciprocity(const Patches& patches, FormFactorMatrix* m,
                         double tolerance = eps::kBalanceTolerance,
-                        const std::vector<double>& share = {});
+                        const std::vector<double>& share = {}, unsigned threads = 0);
 
 // The ray-cast form factor from patch i to patch j, averaged over i: at each of i's sample points
 // xi[0..ni) (weights summing to 1), Lambert's contour integral over j's pieces times the weight of

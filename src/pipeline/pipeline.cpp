@@ -156,7 +156,7 @@ Radiosity solve(const BakeSettings& s, const RunContext& ctx, const Prepared& pr
     checkMatrixMemory(s, scene, SP.size());
     FormFactorMatrix F =
         computeFormFactorMatrix(SP, fs, scene.level.size(), ctx.threads, ctx.phase("form factors"));
-    balanceReciprocity(SP, &F, eps::kBalanceTolerance, eyes.share);
+    balanceReciprocity(SP, &F, eps::kBalanceTolerance, eyes.share, ctx.threads);
     *ffSeconds = F.seconds + F.balanceSeconds;
     return solveGaussSeidel(SP, F, directH, solverSettings, ctx.phase("solve"));
   }
@@ -175,7 +175,14 @@ Radiosity solve(const BakeSettings& s, const RunContext& ctx, const Prepared& pr
   if (prep.plan.noReflection) solverSettings.method = SolverMethod::Progressive;
   std::unique_ptr<FormFactorEngine> engine =
       makeFormFactorEngine(SP, fs, scene.level.size(), ctx.threads);
-  r = solveProgressive(SP, *engine, directH, solverSettings, ctx.phase("solve"));
+  // Every reflectance zero: nothing is gathered, so reciprocity cannot change the answer.
+  const bool balance = solverSettings.balanceRows && !prep.plan.noReflection;
+  FormFactorMatrix rows;
+  r = solveProgressive(SP, *engine, directH, solverSettings, ctx.phase("solve"),
+                       balance ? &rows : nullptr);
+  if (solverSettings.balanceRows && !balance) r.balance.reason = "every reflectance is zero";
+  r = balanceShotRows(SP, std::move(rows), directH, solverSettings, eyes.share, ctx.threads,
+                      std::move(r));
   *ffSeconds = r.rowSeconds;
   return r;
 }
@@ -313,7 +320,7 @@ CompareResult runComparePipeline(const BakeSettings& s, const RunContext& ctx) {
   fs.eyes = prep.eyes.points.empty() ? nullptr : &prep.eyes;
   FormFactorMatrix F = computeFormFactorMatrix(scene.patches, fs, scene.level.size(), ctx.threads,
                                                ctx.phase("form factors"));
-  balanceReciprocity(scene.patches, &F, eps::kBalanceTolerance, prep.eyes.share);
+  balanceReciprocity(scene.patches, &F, eps::kBalanceTolerance, prep.eyes.share, ctx.threads);
   scene.timings.add("formfactors", F.seconds + F.balanceSeconds);
   SolverSettings gsSettings = s.solver, prSettings = s.solver;
   gsSettings.method = SolverMethod::GaussSeidel;

@@ -99,6 +99,9 @@ class Shooter {
         r_(startSolution(SolverMethod::Progressive, P.size())) {}
 
   Radiosity run(const ProgressFn& progress);
+  // Every row into *rows (the missing ones computed now) when converged and all were cached;
+  // else rows stays empty and r.balance.reason says why. Call after run.
+  void takeRows(Radiosity* r, FormFactorMatrix* rows);
 
  private:
   void start();
@@ -137,6 +140,7 @@ class Shooter {
   // back share once its row is known; 1 before (nothing known to escape).
   std::vector<double> lands_;
   std::vector<uint8_t> cached_;
+  uint64_t rowsComputed_ = 0;
   std::vector<std::pair<double, PatchId>> batch_;
   std::vector<PatchId> missing_;
   std::vector<FormFactorRow> batchRows_;
@@ -199,6 +203,7 @@ void Shooter::computeMissingRows() {
                 batchBack_[k] = engine_.lastBackfaceFraction(worker);
               });
   r_.rowSeconds += seconds(tRows);
+  rowsComputed_ += missing_.size();
   for (size_t k = 0; k < missing_.size(); ++k) {
     const PatchId i = missing_[k];
     const double bytes = double(batchRows_[k].size()) * sizeof(batchRows_[k][0]);
@@ -309,23 +314,93 @@ Radiosity Shooter::run(const ProgressFn& progress) {
   return std::move(r_);
 }
 
+void Shooter::takeRows(Radiosity* r, FormFactorMatrix* rows) {
+  RowBalance& b = r->balance;
+  b.rowsShot = rowsComputed_;
+  if (!r->converged) {
+    b.reason = "stopped before converging";
+    return;
+  }
+  if (rowsComputed_ > uint64_t(std::count(cached_.begin(), cached_.end(), 1))) {
+    b.reason =
+        fmt::format("the row cache ({:.2g} GB) held only part of the rows", s_.rowCacheBytes / 1e9);
+    return;
+  }
+  const auto t0 = std::chrono::steady_clock::now();
+  missing_.clear();
+  for (PatchId i = 0; i < n_; ++i)
+    if (!cached_[i]) missing_.push_back(i);
+  b.rowsAdded = missing_.size();
+  parallelFor(missing_.size(), engine_.workers(), [&](size_t k, unsigned worker) {
+    engine_.row(missing_[k], worker, &cache_[missing_[k]]);
+    cachedBack_[missing_[k]] = engine_.lastBackfaceFraction(worker);
+  });
+  r->rowSeconds += seconds(t0);
+  rows->offsets.assign(1, 0);
+  rows->columns.clear();
+  rows->values.clear();
+  for (PatchId i = 0; i < n_; ++i) {
+    for (const auto& [j, f] : cache_[i]) {
+      rows->columns.push_back(j);
+      rows->values.push_back(f);
+    }
+    rows->offsets.push_back(rows->columns.size());
+    FormFactorRow().swap(cache_[i]);
+  }
+  rows->back = std::move(cachedBack_);
+  b.seconds = seconds(t0);
+}
+
 }  // namespace
 
 Radiosity solveProgressive(const Patches& P, FormFactorEngine& engine,
                            const std::vector<glm::dvec3>& directH, const SolverSettings& s,
-                           const ProgressFn& progress) {
-  return Shooter(P, engine, directH, s).run(progress);
+                           const ProgressFn& progress, FormFactorMatrix* rows) {
+  Shooter shooter(P, engine, directH, s);
+  Radiosity r = shooter.run(progress);
+  if (rows) shooter.takeRows(&r, rows);
+  return r;
+}
+
+Radiosity balanceShotRows(const Patches& P, FormFactorMatrix rows,
+                          const std::vector<glm::dvec3>& directH, const SolverSettings& s,
+                          const std::vector<double>& share, unsigned threads, Radiosity shot) {
+  if (rows.columns.empty() && rows.offsets.size() <= 1) return shot;
+  const auto t0 = std::chrono::steady_clock::now();
+  balanceReciprocity(P, &rows, eps::kBalanceTolerance, share, threads);
+  Radiosity r = solveGaussSeidel(P, rows, directH, s, {}, &shot.B);
+  double change = 0.0, reflected = 0.0;
+  for (PatchId i = 0; i < P.size(); ++i)
+    for (int c = 0; c < 3; ++c) {
+      change = std::max(change, std::abs(r.B[i][c] - shot.B[i][c]));
+      reflected = std::max(reflected, P.reflectance[i][c] * r.H[i][c]);
+    }
+  RowBalance& b = shot.balance;
+  b.balanced = true;
+  b.balanceSweeps = rows.balanceSweeps;
+  b.sweeps = r.iterations;
+  b.change = reflected > 0.0 ? change / reflected : 0.0;
+  b.seconds += seconds(t0);
+  shot.B = std::move(r.B);
+  shot.H = std::move(r.H);
+  shot.Hdirect = std::move(r.Hdirect);
+  shot.energy = r.energy;
+  shot.converged = r.converged;
+  shot.ambient = glm::dvec3(0.0);
+  shot.seconds += b.seconds;
+  return shot;
 }
 
 Radiosity solveGaussSeidel(const Patches& P, const FormFactorMatrix& F,
                            const std::vector<glm::dvec3>& directH, const SolverSettings& s,
-                           const ProgressFn& progress) {
+                           const ProgressFn& progress, const std::vector<glm::dvec3>* start) {
   const auto t0 = std::chrono::steady_clock::now();
   const size_t n = P.size();
   Radiosity r = startSolution(SolverMethod::GaussSeidel, n);
   std::vector<glm::dvec3> H0(n, glm::dvec3(0.0));
   if (!directH.empty()) H0 = directH;
   for (PatchId i = 0; i < n; ++i) r.B[i] = P.emission[i] + P.reflectance[i] * H0[i];
+  if (start) r.B = *start;
   r.Hdirect = H0;
   // Gather rows G_i = {(j, F_ji A_j / A_i)}: the transpose of the hemicube rows, scaled.
   std::vector<uint64_t> gOff(n + 1, 0);

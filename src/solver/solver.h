@@ -46,6 +46,27 @@ struct SolverSettings {
   // Per patch: 1 where its emission counts as "direct" in Radiosity::Hdirect (the emitters a
   // lightmap recomputes per texel); empty = every emitter.
   std::vector<uint8_t> directEmitters;
+  // Progressive, once converged: compute the rows of the patches that never shot, balance all
+  // rows for reciprocity as Gauss-Seidel does, and finish with Gauss-Seidel sweeps from the shot
+  // B (balanceShotRows). Shooting over raw rows solves with the transpose of the receivers'
+  // views, whose sums are not 1, so without this a furnace is not uniform and progressive
+  // refinement converges to another answer than Gauss-Seidel (issue 12). Off by default: on the
+  // Cornell box it moves node B 0.1-0.2% (to Gauss-Seidel's, within 0.007%) for 0.17 s, on
+  // pandora it takes 16 s (2,487 Sinkhorn sweeps) and puts the 90th percentile node 22.6% from
+  // the path tracer instead of 19.9% (docs/measurements.md).
+  bool balanceRows = false;
+};
+
+// What balanceShotRows did with a progressive solution's rows.
+struct RowBalance {
+  bool balanced = false;
+  std::string reason;      // why not, when not balanced
+  uint64_t rowsShot = 0;   // rows computed while shooting
+  uint64_t rowsAdded = 0;  // rows computed for the balance (patches that never shot)
+  int balanceSweeps = 0;   // Sinkhorn-Knopp sweeps (balanceReciprocity)
+  uint64_t sweeps = 0;     // Gauss-Seidel sweeps from the shot B over the balanced rows
+  double change = 0.0;     // largest |B - B_shot| over the largest reflected B
+  double seconds = 0.0;    // rows added, balance and sweeps
 };
 
 struct HistoryPoint {
@@ -83,17 +104,31 @@ struct Radiosity {
   uint64_t unrefinedLinks = 0;  // hierarchical: links still over the link tolerance at the end
   glm::dvec3 ambient{0.0};      // the ambient exitance added (0 when converged or disabled)
   Energy energy;
+  RowBalance balance;  // progressive
 };
 
 // Progressive refinement, rows from `engine` (computed when first shot, cached within budget).
+// With `rows`: when converged, every row (the missing ones computed now) is moved into it, or it
+// is left empty and the solution's balance.reason says why.
 Radiosity solveProgressive(const Patches& patches, FormFactorEngine& engine,
                            const std::vector<glm::dvec3>& directH, const SolverSettings& settings,
-                           const ProgressFn& progress = {});
+                           const ProgressFn& progress = {}, FormFactorMatrix* rows = nullptr);
+
+// The end of a progressive solve with settings.balanceRows: `rows` (every row, raw, from
+// solveProgressive) balanced for reciprocity with exposed shares `share` (balanceReciprocity),
+// then Gauss-Seidel sweeps from shot.B to settings.tolerance. Returns the shot solution itself
+// when rows is empty. The result keeps the shots' history and count; B, H, Hdirect and energy
+// are the balanced system's, so a furnace is exact and the answer is Gauss-Seidel's.
+Radiosity balanceShotRows(const Patches& patches, FormFactorMatrix rows,
+                          const std::vector<glm::dvec3>& directH, const SolverSettings& settings,
+                          const std::vector<double>& share, unsigned threads, Radiosity shot);
 
 // Gauss-Seidel over a precomputed matrix.
+// Starts from `start` (per patch B) when given, else from B = E + rho H0.
 Radiosity solveGaussSeidel(const Patches& patches, const FormFactorMatrix& F,
                            const std::vector<glm::dvec3>& directH, const SolverSettings& settings,
-                           const ProgressFn& progress = {});
+                           const ProgressFn& progress = {},
+                           const std::vector<glm::dvec3>* start = nullptr);
 
 class Occluder;
 
