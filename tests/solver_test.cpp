@@ -435,6 +435,55 @@ TEST(Solvers, ContactPatchesShootFromTheirExposedPart) {
     EXPECT_LT(r.solution.energy.absorbedBackFaces[c], 1e-4 * r.solution.energy.emitted[c]) << c;
 }
 
+// A floor patch wholly under a block (no bottom face: the box stands on the floor) receives
+// nothing, so its B is exactly 0 in every solver: the hemicube at its centre sees only the
+// block's back faces, and the hierarchical solver's links give it no exposed area. Before the
+// exposed share of such a patch was 0 (it stayed 1), the hierarchical solver lit the Cornell
+// floor under the blocks up to B = 0.0375 (5% of the floor's; this test failed on patch 57,
+// under the tall block).
+TEST(Solvers, PatchesWhollyUnderABlockStayDark) {
+  for (SolverMethod m :
+       {SolverMethod::Progressive, SolverMethod::GaussSeidel, SolverMethod::Hierarchical}) {
+    SCOPED_TRACE(toString(m));
+    const BakeResult r = bakeCornell("cornell_box.gltf", m, 1e-4);
+    const Patches& P = r.scene.patches;
+    NodeId floor = 0;
+    for (NodeId n = 0; n < r.scene.level.nodes.size(); ++n)
+      if (r.scene.level.nodes[n].name == "floor") floor = n;
+    int under = 0;
+    for (const char* blockName : {"short_block", "tall_block"}) {
+      NodeId block = 0;
+      for (NodeId n = 0; n < r.scene.level.nodes.size(); ++n)
+        if (r.scene.level.nodes[n].name == blockName) block = n;
+      // The block's footprint on the floor (y up), from its patches' vertices.
+      glm::dvec2 lo(1e300), hi(-1e300);
+      for (PatchId p = 0; p < P.size(); ++p)
+        if (P.node[p] == block)
+          for (uint32_t q = P.pieceOffsets[p]; q < P.pieceOffsets[p + 1]; ++q)
+            for (uint32_t v = P.vertexOffsets[q]; v < P.vertexOffsets[q + 1]; ++v) {
+              lo = glm::min(lo, glm::dvec2(P.vertices[v].x, P.vertices[v].z));
+              hi = glm::max(hi, glm::dvec2(P.vertices[v].x, P.vertices[v].z));
+            }
+      // The footprint is a rotated square; a patch inside the disc inscribed in the square of
+      // its bounding box's short side over sqrt 2 is surely under it, at any rotation.
+      const glm::dvec2 c = 0.5 * (lo + hi);
+      const double inner = 0.5 * std::min(hi.x - lo.x, hi.y - lo.y) / std::sqrt(2.0);
+      for (PatchId p = 0; p < P.size(); ++p) {
+        if (P.node[p] != floor) continue;
+        bool inside = true;
+        for (uint32_t q = P.pieceOffsets[p]; q < P.pieceOffsets[p + 1]; ++q)
+          for (uint32_t v = P.vertexOffsets[q]; v < P.vertexOffsets[q + 1]; ++v)
+            inside =
+                inside && glm::length(glm::dvec2(P.vertices[v].x, P.vertices[v].z) - c) < inner;
+        if (!inside) continue;
+        ++under;
+        EXPECT_EQ(r.solution.B[p], glm::dvec3(0.0)) << blockName << ", patch " << p;
+      }
+    }
+    EXPECT_GT(under, 0);
+  }
+}
+
 // Gauss-Seidel stops when the largest change is `tolerance` of the largest *reflected* light,
 // not of the largest B: the Cornell box's lamp (B 109) made the walls (B about 1) stop 10% short
 // at 1e-3 before. Truth: the same solve run to 1e-10; every node within 2e-3 relative (the

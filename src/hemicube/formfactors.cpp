@@ -150,6 +150,10 @@ HemicubeEyes exposedEyes(const Patches& P, const Occluder& occluder, int samples
       centroid += sub[q].weight * sub[q].point;
       w += sub[q].weight;
     }
+    // Wholly inside a solid (the floor under a block): nothing of it is exposed, so it sees
+    // and is seen with no area (the hemicube at its centre sees only back faces either way; the
+    // hierarchical solver's links had lit such patches, up to 5% of the floor's B on Cornell).
+    if (exposed == 0) eyes.share[p] = 0.0;
     if (exposed == 0 || exposed == sub.size()) return;  // the plain grid
     eyes.share[p] = w;
     centroid /= w;
@@ -231,11 +235,13 @@ void balanceReciprocity(const Patches& P, FormFactorMatrix* m, double tolerance,
       const double ai = area(PatchId(i));
       for (uint64_t k = m->offsets[i]; k < m->offsets[i + 1]; ++k) {
         const PatchId j = m->columns[k];
-        entries.push_back({j, area(j) * ai * m->values[k] / (ai + area(j))});
+        const double sum = ai + area(j);
+        entries.push_back({j, sum > 0.0 ? area(j) * ai * m->values[k] / sum : 0.0});
       }
       for (uint64_t k = tOff[i]; k < tOff[i + 1]; ++k) {
         const PatchId j = tCol[k];
-        entries.push_back({j, ai * tVal[k] / (ai + area(j))});
+        const double sum = ai + area(j);
+        entries.push_back({j, sum > 0.0 ? ai * tVal[k] / sum : 0.0});
       }
       std::sort(entries.begin(), entries.end());
       std::vector<std::pair<PatchId, double>>& row = rows[i];
@@ -278,10 +284,12 @@ void balanceReciprocity(const Patches& P, FormFactorMatrix* m, double tolerance,
     for (PatchId i = 0; i < n; ++i)
       if (target[i] > 0.0 && Kd[i] > 0.0) d[i] = std::sqrt(d[i] * target[i] / Kd[i]);
   }
-  // F'_ij = d_i K_ij d_j / a_i.
-  for (size_t i = 0; i < n; ++i)
+  // F'_ij = d_i K_ij d_j / a_i; a patch with no exposed area sees nothing.
+  for (size_t i = 0; i < n; ++i) {
+    const double ai = area(PatchId(i));
     for (uint64_t k = kOff[i]; k < kOff[i + 1]; ++k)
-      kVal[k] = d[i] * kVal[k] * d[kCol[k]] / area(PatchId(i));
+      kVal[k] = ai > 0.0 ? d[i] * kVal[k] * d[kCol[k]] / ai : 0.0;
+  }
   m->offsets = std::move(kOff);
   m->columns = std::move(kCol);
   m->values = std::move(kVal);
