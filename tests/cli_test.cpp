@@ -186,6 +186,7 @@ TEST(Cli, CompareAgreesAndGaussSeidelRefusesAHugeMatrix) {
   EXPECT_EQ(run({"bake", cornell(), "--solver", "jacobi"}).code, 2);
   EXPECT_EQ(run({"bake", cornell(), "--samples", "3"}).code, 2);
   EXPECT_EQ(run({"bake", cornell(), "--hemicube-res", "33"}).code, 2);
+  EXPECT_EQ(run({"bake", cornell(), "--rotate", "--no-rotate"}).code, 2);
 }
 
 TEST(Cli, ShadowsFromTheBspMatchEmbreeAndOpenLevelsFallBack) {

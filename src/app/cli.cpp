@@ -41,7 +41,7 @@ struct Options {
   std::string method = toString(kFormFactors.method);
   int hemicubeRes = kFormFactors.resolution;
   int samples = 0;  // 0: the method's default (1 hemicube; 4 = 2 x 2 points for raycast)
-  bool rotate = kFormFactors.rotate;
+  bool noRotate = !kFormFactors.rotate;
   uint64_t seed = kFormFactors.seed;
   unsigned threads = 0;
   std::string solver = toString(kSolver.method);
@@ -161,9 +161,13 @@ void addFormFactorOptions(CLI::App* cmd, Options& o, const char* methodFlag) {
          "Hemicubes per patch on a k x k sub-grid (1, 4, 9, ...); raycast: points per patch "
          "(default 1; raycast 4)")
       ->check(CLI::Range(1, 256));
-  cmd->add_flag("--rotate,!--no-rotate", o.rotate,
-                "Turn each hemicube by a random angle about its normal (default; against aliasing "
-                "of small sources)");
+  CLI::Option* noRotate = cmd->add_flag(
+      "--no-rotate", o.noRotate,
+      "Do not turn the hemicubes (by default each is turned by a random angle about its normal, "
+      "against coherent aliasing of small sources)");
+  cmd->add_flag("--rotate")
+      ->description("Turn each hemicube by a random angle about its normal (the default)")
+      ->excludes(noRotate);
   cmd->add_option("--seed", o.seed, "Seed for the rotations")->capture_default_str();
   cmd->add_option("--threads", o.threads, "Worker threads (0 = all cores)")
       ->check(CLI::Range(0, 1024));
@@ -177,7 +181,7 @@ FormFactorSettings formFactorSettings(const Options& o) {
   fs.resolution = o.hemicubeRes;
   fs.samples = o.samples > 0 ? o.samples : (fs.method == FormFactorMethod::Raycast ? 4 : 1);
   subSampleGrid(fs.samples);
-  fs.rotate = o.rotate;
+  fs.rotate = !o.noRotate;
   fs.seed = o.seed;
   return fs;
 }
@@ -199,7 +203,7 @@ void addSolverOptions(CLI::App* cmd, Options& o, bool chooseSolver) {
       ->capture_default_str();
   cmd->add_flag("--no-ambient", o.noAmbient,
                 "Progressive: do not add the ambient term to an unconverged result");
-  cmd->add_flag("--balance-rows,!--no-balance-rows", o.balanceRows,
+  cmd->add_flag("--balance-rows", o.balanceRows,
                 "Progressive: once converged, balance every row for reciprocity and finish with "
                 "Gauss-Seidel sweeps (the answer and exact furnace of Gauss-Seidel, at its cost)");
   cmd->add_option("--overshoot", o.overshoot,
