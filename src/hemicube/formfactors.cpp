@@ -14,6 +14,7 @@
 #include "common/numeric.h"
 #include "common/parallel.h"
 #include "common/polygon2.h"
+#include "common/random.h"
 #include "hemicube/engine_common.h"
 
 namespace baker {
@@ -40,13 +41,8 @@ PatchGeometry::PatchGeometry(const Patches& p, double L) : patches(p), sceneSize
 }
 
 namespace {
-// splitmix64's finaliser (Steele, Lea, Flood 2014).
-uint64_t mix(uint64_t z) {
-  z += 0x9e3779b97f4a7c15ull;
-  z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ull;
-  z = (z ^ (z >> 27)) * 0x94d049bb133111ebull;
-  return z ^ (z >> 31);
-}
+// One splitmix64 step: the golden-ratio increment, then common/random.h's finaliser.
+uint64_t mix(uint64_t z) { return Rng::mix(z + 0x9E3779B97F4A7C15ull); }
 }  // namespace
 
 double hashUniform(uint64_t seed, uint64_t a, uint64_t b) {
@@ -92,29 +88,36 @@ std::unique_ptr<FormFactorEngine> makeFormFactorEngine(const Patches& patches,
   }
 }
 
+FormFactorMatrix matrixFromRows(std::vector<FormFactorRow>* rows, std::vector<double> back) {
+  FormFactorMatrix m;
+  m.offsets.reserve(rows->size() + 1);
+  for (FormFactorRow& r : *rows) {
+    for (const auto& [j, f] : r) {
+      m.columns.push_back(j);
+      m.values.push_back(f);
+    }
+    m.offsets.push_back(m.columns.size());
+    FormFactorRow().swap(r);
+  }
+  m.back = std::move(back);
+  return m;
+}
+
 FormFactorMatrix computeFormFactorMatrix(const Patches& patches, const FormFactorSettings& s,
                                          double L, unsigned threads, const ProgressFn& progress) {
   const auto t0 = std::chrono::steady_clock::now();
   std::unique_ptr<FormFactorEngine> engine = makeFormFactorEngine(patches, s, L, threads);
   const size_t n = patches.size();
   std::vector<FormFactorRow> rows(n);
-  FormFactorMatrix m;
-  m.back.resize(n);
+  std::vector<double> back(n);
   parallelFor(
       n, engine->workers(),
       [&](size_t i, unsigned worker) {
         engine->row(PatchId(i), worker, &rows[i]);
-        m.back[i] = engine->lastBackfaceFraction(worker);
+        back[i] = engine->lastBackfaceFraction(worker);
       },
       progress, 1);
-  m.offsets.reserve(n + 1);
-  for (const FormFactorRow& r : rows) {
-    for (const auto& [j, f] : r) {
-      m.columns.push_back(j);
-      m.values.push_back(f);
-    }
-    m.offsets.push_back(m.columns.size());
-  }
+  FormFactorMatrix m = matrixFromRows(&rows, std::move(back));
   m.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return m;
 }
@@ -153,8 +156,11 @@ HemicubeEyes exposedEyes(const Patches& P, const Occluder& occluder, int samples
     // Wholly inside a solid (the floor under a block): nothing of it is exposed, so it sees
     // and is seen with no area (the hemicube at its centre sees only back faces either way; the
     // hierarchical solver's links had lit such patches, up to 5% of the floor's B on Cornell).
-    if (exposed == 0) eyes.share[p] = 0.0;
-    if (exposed == 0 || exposed == sub.size()) return;  // the plain grid
+    if (exposed == 0) {
+      eyes.share[p] = 0.0;
+      return;
+    }
+    if (exposed == sub.size()) return;  // the plain grid
     eyes.share[p] = w;
     centroid /= w;
     std::vector<SubSample>& out = eyes.points[p];

@@ -105,6 +105,8 @@ struct FormFactorMatrix {
     return offsets.size() * 8 + columns.size() * 4 + values.size() * 8 + back.size() * 8;
   }
 };
+// Per-patch rows (and their back shares) as a matrix in CSR form; each row is freed once copied.
+FormFactorMatrix matrixFromRows(std::vector<FormFactorRow>* rows, std::vector<double> back);
 FormFactorMatrix computeFormFactorMatrix(const Patches& patches, const FormFactorSettings& settings,
                                          double sceneSize, unsigned threads = 0,
                                          const ProgressFn& progress = {});

@@ -336,18 +336,7 @@ void Shooter::takeRows(Radiosity* r, FormFactorMatrix* rows) {
     cachedBack_[missing_[k]] = engine_.lastBackfaceFraction(worker);
   });
   r->rowSeconds += seconds(t0);
-  rows->offsets.assign(1, 0);
-  rows->columns.clear();
-  rows->values.clear();
-  for (PatchId i = 0; i < n_; ++i) {
-    for (const auto& [j, f] : cache_[i]) {
-      rows->columns.push_back(j);
-      rows->values.push_back(f);
-    }
-    rows->offsets.push_back(rows->columns.size());
-    FormFactorRow().swap(cache_[i]);
-  }
-  rows->back = std::move(cachedBack_);
+  *rows = matrixFromRows(&cache_, std::move(cachedBack_));
   b.seconds = seconds(t0);
 }
 
@@ -365,7 +354,7 @@ Radiosity solveProgressive(const Patches& P, FormFactorEngine& engine,
 Radiosity balanceShotRows(const Patches& P, FormFactorMatrix rows,
                           const std::vector<glm::dvec3>& directH, const SolverSettings& s,
                           const std::vector<double>& share, unsigned threads, Radiosity shot) {
-  if (rows.columns.empty() && rows.offsets.size() <= 1) return shot;
+  if (rows.offsets.size() <= 1) return shot;  // solveProgressive gave no rows
   const auto t0 = std::chrono::steady_clock::now();
   balanceReciprocity(P, &rows, eps::kBalanceTolerance, share, threads);
   Radiosity r = solveGaussSeidel(P, rows, directH, s, {}, &shot.B);
