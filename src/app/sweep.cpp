@@ -81,6 +81,7 @@ struct Truth {
   std::vector<glm::dvec3> nodeB;
   std::vector<uint8_t> counts;  // per node: has area in the reference and does not emit
   std::vector<double> probe;
+  std::vector<double> probeStderr;  // the path tracer's, per probe (empty for the finest run)
   std::string name;
   double nodeStderrMax = 0.0, probeStderrMedian = 0.0;  // the path tracer's own noise
 };
@@ -168,7 +169,8 @@ Truth pathTracedTruth(const BakeResult& ref, const std::vector<Probe>& probes,
     const double sum = e.mean.x + e.mean.y + e.mean.z;
     t.probe.push_back(sum);
     const glm::dvec3& se = e.stderr_;
-    if (sum > 0.0) rel.push_back(std::sqrt(glm::dot(se, se)) / sum);  // channels independent-ish
+    t.probeStderr.push_back(std::sqrt(glm::dot(se, se)));  // channels independent-ish
+    if (sum > 0.0) rel.push_back(t.probeStderr.back() / sum);
   }
   if (!rel.empty()) {
     std::nth_element(rel.begin(), rel.begin() + long(rel.size() / 2), rel.end());
@@ -183,14 +185,16 @@ Truth pathTracedTruth(const BakeResult& ref, const std::vector<Probe>& probes,
 // Texels: channel sums at the probes, relative with a floor of 1e-3 of the mean (so a probe deep
 // in a shadow does not dominate by dividing by almost nothing). Probes the reference leaves unlit
 // (below that floor) are left out: they lie where nothing can see (the floor under a block), and
-// the patch interpolation puts arbitrary light there.
-void texelError(const Lightmaps& maps, const std::vector<Probe>& probes,
-                const std::vector<double>& refProbe, nlohmann::json* run) {
+// the patch interpolation puts arbitrary light there. The worst few are listed with where they
+// are, so a user sees where the error concentrates (contact, corners, penumbrae).
+void texelError(const BakeResult& r, const std::vector<Probe>& probes, const Truth& truth,
+                nlohmann::json* run) {
+  const Lightmaps& maps = r.maps;
+  const std::vector<double>& refProbe = truth.probe;
   double probeMean = 0.0;
   for (double v : refProbe) probeMean += v / double(refProbe.size());
   double sq = 0.0, mx = 0.0;
-  size_t used = 0;
-  std::vector<double> errors;
+  std::vector<std::pair<double, size_t>> errors;  // (error, probe)
   for (size_t p = 0; p < probes.size(); ++p) {
     const glm::dvec3 h = lookup(maps, probes[p].surface, probes[p].q);
     const double e = std::abs(h.x + h.y + h.z - refProbe[p]) /
@@ -198,17 +202,29 @@ void texelError(const Lightmaps& maps, const std::vector<Probe>& probes,
     if (refProbe[p] < kNodeErrorFloor * probeMean) continue;  // unlit in the reference: hidden
     sq += e * e;
     mx = std::max(mx, e);
-    errors.push_back(e);
-    ++used;
+    errors.push_back({e, p});
   }
+  const size_t used = errors.size();
   (*run)["texel_error_rms"] = used ? std::sqrt(sq / double(used)) : 0.0;
   (*run)["texel_error_max"] = mx;
   // The median is what most of a lightmap shows; RMS and max are led by the few probes near
   // contact shadows, where patch-grid interpolation of the indirect light is coarsest.
   std::sort(errors.begin(), errors.end());
-  (*run)["texel_error_median"] = errors.empty() ? 0.0 : errors[errors.size() / 2];
-  (*run)["texel_error_p95"] = errors.empty() ? 0.0 : errors[(errors.size() * 95) / 100];
+  (*run)["texel_error_median"] = errors.empty() ? 0.0 : errors[errors.size() / 2].first;
+  (*run)["texel_error_p95"] = errors.empty() ? 0.0 : errors[(errors.size() * 95) / 100].first;
   (*run)["texels"] = maps.H.size();
+  nlohmann::json worst = nlohmann::json::array();
+  for (size_t k = 0; k < std::min<size_t>(used, 20); ++k) {
+    const auto [e, p] = errors[used - 1 - k];
+    const Surface& f = r.scene.surfaces.surfaces[probes[p].surface];
+    const glm::dvec3 x = f.fromPlane(probes[p].q), h = lookup(maps, probes[p].surface, probes[p].q);
+    nlohmann::json w = {{"surface", probes[p].surface}, {"node", r.scene.level.nodes[f.node].name},
+                        {"point", {x.x, x.y, x.z}},     {"reference", refProbe[p]},
+                        {"baked", h.x + h.y + h.z},     {"error", e}};
+    if (p < truth.probeStderr.size()) w["reference_stderr"] = truth.probeStderr[p];
+    worst.push_back(w);
+  }
+  (*run)["worst_probes"] = worst;
 }
 
 // Every combination, first axis slowest; values checked before any work.
@@ -351,7 +367,7 @@ nlohmann::json runSweep(const BakeSettings& base, const std::vector<SweepAxis>& 
                           {"node_error_max", nodeMax},
                           {"node_error_mean", nodeMean},
                           {"reference", !reference.pathTrace && k == refIndex}};
-    if (!probes.empty()) texelError(r.maps, probes, truth.probe, &run);
+    if (!probes.empty()) texelError(r, probes, truth, &run);
     runs.push_back(run);
   }
   nlohmann::json vary = nlohmann::json::object();
