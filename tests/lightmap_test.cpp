@@ -529,6 +529,53 @@ TEST(Lightmaps, IndirectLightAtABlockBaseIsTheExposedPartsLight) {
   EXPECT_GT(nearBlockMin, 0.98);
 }
 
+// A texel whose sample lies inside a solid (the floor under a block standing on it) is hidden:
+// no light lands there. A renderer reads a lightmap bilinearly, so such a texel, left dark,
+// darkened the visible floor within a texel of the block's foot (on the Cornell box a probe
+// 1.7 mm beside the short block read 23% low). Now it is filled from its visible neighbours.
+// Truth: a black floor and block (no interreflection) under a point light on the block's lit
+// side, so the floor beside that side gets I cos / r^2, unshadowed. Read a quarter of a texel
+// outside the edge, between the last visible texel and the first hidden one: within 2% of the
+// inverse-square law (it changes by about 1% per texel there, and the hidden texel holds its
+// visible neighbours' mean, from a texel further out: measured 0.74%; left dark, 49.6% off).
+TEST(Lightmaps, HiddenTexelsUnderABlockDoNotDarkenTheFloorBesideIt) {
+  GltfBuilder b;
+  const int black = b.addMaterial({"black", glm::dvec3(0.0)});
+  b.addMesh(quadXY("floor", {0, 0}, {2, 2}, 0, false, black));
+  MeshSpec block = boxMesh("block", 0.3f, 0.0f, 0.4f, black);
+  block.indices.erase(block.indices.begin() + 6, block.indices.begin() + 12);  // open below
+  block.translation = {1.005, 1.005, 0.0};  // edges between texel centres, not on them
+  b.addMesh(block);
+  const glm::dvec3 light(-1.0, 1.0, 2.0);
+  b.addPointLight("bulb", light, 10.0, {1.0, 1.0, 1.0});
+  LightmapSettings ls;
+  ls.texelSize = 0.02;
+  Baked r = bake(makeScene(b, 0.2), ls);
+  EXPECT_GT(r.maps.hiddenTexels, 600u);  // the 0.6 x 0.6 footprint is 900 texels
+  const SurfaceId floor = surfaceOfNode(r, "floor");
+  const Surface& f = r.scene.surfaces.surfaces[floor];
+  const SurfaceLightmap& m = r.maps.surfaces[floor];
+  auto bilinear = [&](glm::dvec2 q) {
+    const glm::dvec2 t = (q - m.origin) / m.texelSize - 0.5;
+    const int i0 = int(std::floor(t.x)), j0 = int(std::floor(t.y));
+    const double fx = t.x - i0, fy = t.y - j0;
+    auto at = [&](int i, int j) {
+      return double(r.maps.H[m.firstTexel + uint64_t(j) * m.width + i].x);
+    };
+    return (1 - fy) * ((1 - fx) * at(i0, j0) + fx * at(i0 + 1, j0)) +
+           fy * ((1 - fx) * at(i0, j0 + 1) + fx * at(i0 + 1, j0 + 1));
+  };
+  double worst = 0.0;
+  for (double y = 0.8; y <= 1.2; y += 0.01) {
+    const glm::dvec3 x(0.705 - 0.25 * ls.texelSize, y, 0.0);
+    const glm::dvec3 d = light - x;
+    const double rr = glm::length(d), expect = 10.0 * (d.z / rr) / (rr * rr);
+    worst = std::max(worst, std::abs(bilinear(f.toPlane(x)) - expect) / expect);
+  }
+  std::printf("floor beside the block: worst %.4f%% off the inverse-square law\n", 100 * worst);
+  EXPECT_LT(worst, 0.02);
+}
+
 TEST(Lightmaps, ConvexRoomNeedsNoShadowRaysAndGivesTheSameTexels) {
   // Issue 7's rule: in a convex room (six inward walls, the ceiling emitting, a point light
   // inside) no surface can shadow another, so no ray is traced. The texels must equal those of a

@@ -89,12 +89,12 @@ void printBakeSummary(const nlohmann::json& r, std::ostream& out) {
   if (r.contains("lightmaps")) {
     const auto& l = r["lightmaps"];
     out << fmt::format(
-        "lightmaps: {} texels of {:.3g} units ({} covered) on {} atlas page(s) of {} wide, fill "
-        "{:.0f}%, "
-        "{} shadow rays\n",
+        "lightmaps: {} texels of {:.3g} units ({} covered, {} of them inside solids and filled "
+        "from their neighbours) on {} atlas page(s) of {} wide, fill {:.0f}%, {} shadow rays\n",
         l["texels"].get<uint64_t>(), l["texel_size"].get<double>(),
-        l["covered_texels"].get<uint64_t>(), l["pages"].get<int>(), l["atlas_size"].get<int>(),
-        100.0 * l["fill"].get<double>(), l["shadow_rays"].get<uint64_t>());
+        l["covered_texels"].get<uint64_t>(), l.value("hidden_texels", uint64_t(0)),
+        l["pages"].get<int>(), l["atlas_size"].get<int>(), 100.0 * l["fill"].get<double>(),
+        l["shadow_rays"].get<uint64_t>());
     out << "direct light: " << r["plan"]["lightmap_split"]["reason"].get<std::string>() << "\n";
     const auto& seams = l["seams"];
     if (seams["points"].get<uint64_t>() > 0)

@@ -38,6 +38,7 @@ nlohmann::json lightmapJson(const BakeResult& r, const BakeSettings& s) {
                       {"surfaces", maps.surfaces.size()},
                       {"texels", maps.H.size()},
                       {"covered_texels", maps.coveredTexels},
+                      {"hidden_texels", maps.hiddenTexels},
                       {"samples", maps.samples},
                       {"shadow_rays", maps.shadowRays},
                       {"atlas_size", maps.atlasSize},

@@ -5,10 +5,11 @@
 
 namespace baker {
 
-void dilateSurface(const SurfaceLightmap& m, Lightmaps* outp) {
+void dilateSurface(const SurfaceLightmap& m, const std::vector<uint8_t>& hidden, Lightmaps* outp) {
   Lightmaps& out = *outp;
   std::vector<uint8_t> filled(size_t(m.width) * m.height);
-  for (size_t k = 0; k < filled.size(); ++k) filled[k] = out.coverage[m.firstTexel + k] > 0.0f;
+  for (size_t k = 0; k < filled.size(); ++k)
+    filled[k] = out.coverage[m.firstTexel + k] > 0.0f && (hidden.empty() || !hidden[k]);
   std::vector<uint8_t> nextFilled;
   for (bool changed = true; changed;) {
     changed = false;

@@ -21,15 +21,22 @@ namespace {
 // left out of the interpolation (exposed = 0), like a patch nothing reached.
 void exposedIndirect(const Patches& P, const Radiosity& r, const Occluder& occluder,
                      unsigned threads, std::vector<glm::dvec3>* indirect,
-                     std::vector<uint8_t>* exposedAny) {
+                     std::vector<uint8_t>* exposedAny, std::vector<uint8_t>* partlyEnclosed) {
   indirect->assign(P.size(), glm::dvec3(0.0));
   exposedAny->assign(P.size(), 1);
+  partlyEnclosed->assign(P.size(), 0);
   parallelFor(P.size(), threads, [&](size_t p, unsigned) {
     std::vector<SubSample> sub;
     patchSubSamples(P, PatchId(p), 4, &sub);
     double exposed = 0.0;
-    for (const SubSample& q : sub)
-      if (!occluder.enclosed(q.point, P.normal[p])) exposed += q.weight;
+    bool enclosedAny = false;
+    for (const SubSample& q : sub) {
+      if (!occluder.enclosed(q.point, P.normal[p]))
+        exposed += q.weight;
+      else
+        enclosedAny = true;
+    }
+    (*partlyEnclosed)[p] = enclosedAny;
     const glm::dvec3 h = glm::max(r.H[p] - r.Hdirect[p], glm::dvec3(0.0));
     (*exposedAny)[p] = exposed > 0.0;
     (*indirect)[p] = exposed > 0.0 ? h / std::min(1.0, exposed) : glm::dvec3(0.0);
@@ -83,7 +90,7 @@ PatchField::PatchField(const Surfaces& surfaces, const Patches& P, const Radiosi
     }
   }
   std::vector<uint8_t> exposedAny;
-  exposedIndirect(P, r, occluder, threads, &indirect_, &exposedAny);
+  exposedIndirect(P, r, occluder, threads, &indirect_, &exposedAny, &partlyEnclosed_);
   const size_t count = surfaces.surfaces.size();
   for (SurfaceId s = 0; s < count; ++s)
     vertexOffsets_.push_back(vertexOffsets_.back() +
@@ -164,6 +171,16 @@ glm::dvec3 PatchField::at(SurfaceId sid, glm::dvec2 q) const {
   const double w = 0.5 * (1.0 - best / band);
   const Surface& o = surfaces_.surfaces[other];
   return (1.0 - w) * own + w * ownAt(other, o.toPlane(foot));
+}
+
+bool PatchField::mayBeEnclosed(SurfaceId sid, glm::dvec2 q) const {
+  const Surface& s = surfaces_.surfaces[sid];
+  const glm::ivec2 g = P_.gridSize[sid];
+  const glm::dvec2 ext = s.boundsMax - s.boundsMin;
+  const int a = std::clamp(int((q.x - s.boundsMin.x) / (ext.x / g.x)), 0, g.x - 1);
+  const int b = std::clamp(int((q.y - s.boundsMin.y) / (ext.y / g.y)), 0, g.y - 1);
+  const PatchId p = P_.cellPatch[P_.cellOffsets[sid] + size_t(b) * g.x + a];
+  return p != kInvalidPatch && partlyEnclosed_[p];
 }
 
 glm::dvec3 PatchField::ownAt(SurfaceId sid, glm::dvec2 q) const {

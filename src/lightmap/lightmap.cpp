@@ -32,7 +32,7 @@ Lightmaps bakeLightmaps(const Level& level, const Surfaces& surfaces, const Patc
                          settings.blendSmoothEdges ? smoothEdges : std::vector<SmoothEdge>{});
 
   std::vector<uint64_t> raysPerSurface(surfaces.surfaces.size(), 0),
-      samplesPerSurface(surfaces.surfaces.size(), 0);
+      samplesPerSurface(surfaces.surfaces.size(), 0), hiddenPerSurface(surfaces.surfaces.size(), 0);
   // Largest surfaces first, so the dynamic schedule ends with small ones.
   std::vector<SurfaceId> order(surfaces.surfaces.size());
   std::iota(order.begin(), order.end(), 0);
@@ -50,12 +50,14 @@ Lightmaps bakeLightmaps(const Level& level, const Surfaces& surfaces, const Patc
                                P.maxReflectance, scratch[worker], &out);
         raysPerSurface[sid] = st.rays;
         samplesPerSurface[sid] = st.samples;
-        dilateSurface(out.surfaces[sid], &out);
+        hiddenPerSurface[sid] = st.hidden;
+        dilateSurface(out.surfaces[sid], scratch[worker].hidden, &out);
       },
       ctx.phase("lightmaps"), 1);
   for (SurfaceId s = 0; s < surfaces.surfaces.size(); ++s) {
     out.shadowRays += raysPerSurface[s];
     out.samples += samplesPerSurface[s];
+    out.hiddenTexels += hiddenPerSurface[s];
   }
   for (float c : out.coverage) out.coveredTexels += c > 0.0f;
   packAtlas(settings, texels, &out);

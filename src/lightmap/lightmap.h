@@ -87,6 +87,9 @@ struct Lightmaps {
   uint32_t pages = 0;
   double fill = 0.0;  // covered texels / page texels
   uint64_t coveredTexels = 0, samples = 0, shadowRays = 0;
+  // Covered texels whose every sample point lies inside a solid (the floor under a block): never
+  // seen, so filled from their visible neighbours by dilation, as padding is.
+  uint64_t hiddenTexels = 0;
   std::vector<std::string> warnings;
   SeamStats seams;  // measured after packing (seams.cpp)
 };
@@ -110,6 +113,9 @@ class PatchField {
              const std::vector<SmoothEdge>& smoothEdges = {});
   // Indirect H at point q (surface frame) of surface s.
   glm::dvec3 at(SurfaceId s, glm::dvec2 q) const;
+  // False where no point of the cell under q can lie inside a solid: its patch was found wholly
+  // exposed at its 4 x 4 sub-points (texels then skip the enclosure test).
+  bool mayBeEnclosed(SurfaceId s, glm::dvec2 q) const;
 
  private:
   glm::dvec3 ownAt(SurfaceId s, glm::dvec2 q) const;  // from surface s's patches alone
@@ -119,6 +125,7 @@ class PatchField {
   std::vector<SmoothEdge> edges_;
   std::vector<uint32_t> edgeOffsets_, edgeOfSurface_;  // per surface, its edges' indices
   std::vector<glm::dvec3> indirect_;                   // per patch
+  std::vector<uint8_t> partlyEnclosed_;                // per patch: a sub-point inside a solid
   std::vector<uint64_t> vertexOffsets_{0};             // per surface, into vertex_ / vertexValid_
   std::vector<glm::dvec3> vertex_;                     // (gx + 1) x (gy + 1) per surface, row-major
   std::vector<uint8_t> vertexValid_;

@@ -33,19 +33,21 @@ struct TexelScratch {
   Receiver receiver;
   LightScratch light;
   std::vector<glm::dvec2> points;
+  std::vector<uint8_t> hidden;  // per texel of the surface last lit: every sample inside a solid
 };
 
 struct SurfaceTexelStats {
-  uint64_t rays = 0, samples = 0;
+  uint64_t rays = 0, samples = 0, hidden = 0;
 };
 SurfaceTexelStats lightSurfaceTexels(const Level& level, const Surfaces& surfaces, SurfaceId s,
                                      const LightSources& lights, const PatchField& field,
                                      const Occluder& occluder, const LightmapSettings& settings,
                                      double maxReflectance, TexelScratch& scratch, Lightmaps* out);
 
-// Step 4 (dilate.cpp): each pass gives every empty texel of surface s with filled 8-neighbours
-// their mean, until nothing changes.
-void dilateSurface(const SurfaceLightmap& m, Lightmaps* out);
+// Step 4 (dilate.cpp): each pass gives every empty texel of surface s (not covered, or
+// `hidden`: per texel of s, may be empty) with filled 8-neighbours their mean, until nothing
+// changes.
+void dilateSurface(const SurfaceLightmap& m, const std::vector<uint8_t>& hidden, Lightmaps* out);
 
 // Step 5 (atlas.cpp): atlas pages by skyline packing; `texels` from layoutLightmaps.
 void packAtlas(const LightmapSettings& settings, double texels, Lightmaps* out);

@@ -82,6 +82,11 @@ glm::dvec3 materialAt(const Level& level, const Surfaces& surfaces, const Surfac
   return factor * sampleTexture(level.textures[ref.texture], map.at(q));
 }
 
+// The share of a texel its surface covers.
+float coverageOf(double area, double texelSize) {
+  return float(std::min(1.0, area / (texelSize * texelSize)));
+}
+
 }  // namespace
 
 SurfaceTexelStats lightSurfaceTexels(const Level& level, const Surfaces& surfaces, SurfaceId sid,
@@ -94,6 +99,7 @@ SurfaceTexelStats lightSurfaceTexels(const Level& level, const Surfaces& surface
   const int N = settings.supersample;
   Coverage& c = scratch.coverage;
   computeCoverage(level, surfaces, s, m, N, &c);
+  scratch.hidden.assign(size_t(m.width) * m.height, 0);
   selectForSurface(lights, sid, &scratch.receiver);
   ShadowRays rays{occluder, 2.0 * level.size() + 1.0};
   SurfaceTexelStats stats;
@@ -108,6 +114,19 @@ SurfaceTexelStats lightSurfaceTexels(const Level& level, const Surfaces& surface
         if (c.mask[idx] & (uint64_t(1) << q))
           pts.push_back(a + m.texelSize * glm::dvec2((q % N + 0.5) / N, (q / N + 0.5) / N));
       if (pts.empty()) pts.push_back(c.centroid[idx]);  // a texel the surface only grazes
+      // Sample points inside a solid (the floor under a block) are dropped: no light lands
+      // there, and a renderer's bilinear filter reading such a texel beside the block's foot
+      // would darken the visible floor next to it. A texel with nothing left is hidden and
+      // filled from its visible neighbours by dilation (dilateSurface).
+      std::erase_if(pts, [&](glm::dvec2 q) {
+        return field.mayBeEnclosed(sid, q) && occluder.enclosed(s.fromPlane(q), s.normal);
+      });
+      if (pts.empty()) {
+        scratch.hidden[idx] = 1;
+        ++stats.hidden;
+        out->coverage[m.firstTexel + idx] = coverageOf(c.area[idx], m.texelSize);
+        continue;
+      }
       glm::dvec3 H(0.0);
       for (const glm::dvec2& q : pts) {
         glm::dvec3 h = field.at(sid, q);
@@ -126,7 +145,7 @@ SurfaceTexelStats lightSurfaceTexels(const Level& level, const Surfaces& surface
       const size_t t = m.firstTexel + idx;
       out->H[t] = glm::vec3(H);
       out->B[t] = glm::vec3(E + rho * H);
-      out->coverage[t] = float(std::min(1.0, c.area[idx] / (m.texelSize * m.texelSize)));
+      out->coverage[t] = coverageOf(c.area[idx], m.texelSize);
     }
   stats.rays = rays.traced;
   return stats;
