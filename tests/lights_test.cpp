@@ -157,3 +157,51 @@ TEST(DirectSplit, HdirectIsExactlyTheFirstBounceOfTheTexelEmitters) {
   // Without texels (an empty split) every emitter's first bounce is direct.
   EXPECT_TRUE(DirectSplit{}.direct(0));
 }
+
+// Emission leaves an emitter's front only (SPEC.md). A vertical emitting panel (x = 1, facing
+// +x, E = 3) under a ceiling (z = 2, facing down) that spans both sides of it: ceiling points at
+// x > 1 see the panel's front, those at x < 1 its back. The point evaluation takes the contour
+// integral's |F|, blind to the side, and the per-surface preselection passes the ceiling (part
+// of it is in front), so points behind got the same light as their mirror images in front
+// (pandora's ceilings were lit by the backs of light fixtures, up to 100 times their direct
+// light). Truth in front: E times the form factor by brute-force quadrature of
+// cos cos / (pi r^2) over the panel on a 1000 x 1000 grid (relative error about 1e-6; bound 1e-4).
+TEST(EmitterLight, NothingReachesPointsBehindAnEmitter) {
+  GltfBuilder b;
+  const int black = b.addMaterial({"black", glm::dvec3(0.0)});
+  const int glow = b.addMaterial({"glow", glm::dvec3(0.0), glm::dvec3(1.0), 3.0});
+  b.addMesh(quadXY("ceiling", {0, 0}, {2, 1}, 2.0f, true, black));
+  MeshSpec panel;
+  panel.name = "panel";
+  panel.material = glow;
+  panel.positions = {{1, 0, 0.5f}, {1, 1, 0.5f}, {1, 1, 1.5f}, {1, 0, 1.5f}};  // normal +x
+  panel.indices = {0, 1, 2, 0, 2, 3};
+  b.addMesh(panel);
+  const TestScene s = makeScene(b, 0.25);
+  const DirectSplit split = chooseDirectSplit(s.level, s.surfaces, s.patches, INFINITY, 4);
+  const LightSources lights = makeLightSources(s.level, s.surfaces, s.patches, split, {}, 4);
+  const EmbreeOccluder occ(s.patches, s.level.size());
+  SurfaceId ceiling = 0;
+  for (SurfaceId f = 0; f < s.surfaces.surfaces.size(); ++f)
+    if (s.surfaces.surfaces[f].normal.z < -0.9) ceiling = f;
+  Receiver receiver;
+  selectForSurface(lights, ceiling, &receiver);
+  auto lightAt = [&](glm::dvec3 x) {
+    ShadowRays rays{occ, 10.0};
+    LightScratch scratch;
+    glm::dvec3 h(0.0);
+    addDirectIrradiance(lights, receiver, x, glm::dvec3(0, 0, -1), rays, scratch, &h);
+    return h.x;
+  };
+  const glm::dvec3 front(1.5, 0.4, 2.0), behind(0.5, 0.4, 2.0);
+  double F = 0.0;
+  const int n = 1000;
+  for (int i = 0; i < n; ++i)
+    for (int j = 0; j < n; ++j) {
+      const glm::dvec3 y(1.0, (i + 0.5) / n, 0.5 + (j + 0.5) / n), d = y - front;
+      const double r2 = glm::dot(d, d), r = std::sqrt(r2);
+      F += (-d.z / r) * (-d.x / r) / (M_PI * r2) / (double(n) * n);
+    }
+  EXPECT_NEAR(lightAt(front), 3.0 * F, 1e-4 * 3.0 * F);
+  EXPECT_EQ(lightAt(behind), 0.0);
+}

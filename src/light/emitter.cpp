@@ -191,6 +191,13 @@ void EmitterSurface::addIrradiance(const glm::dvec3& x, const glm::dvec3& n,
                                    const std::vector<uint32_t>& parts, ShadowRays& rays,
                                    LightScratch& sc, glm::dvec3* h) const {
   if (parts.empty()) return;
+  // Emission leaves the front only (SPEC.md): a point behind the emitter's plane sees its back.
+  // The contour integral is blind to the side (it takes |F|), and canLight only asks whether
+  // some corner of the receiving surface is in front, so this is per point: a Quake light
+  // fixture's side faces lit the ceiling above them, up to 100 times its true direct light on
+  // pandora's ceiling patches.
+  const Surface& emitter = surfaces_.surfaces[surface_];
+  if (!(glm::dot(emitter.normal, x) - emitter.offset > 0.0)) return;
   sc.ff.resize(std::max(sc.ff.size(), parts.size()));
   sc.vis.resize(std::max(sc.vis.size(), parts.size()));
   const bool clear = !rays.occluder.canBlock();
