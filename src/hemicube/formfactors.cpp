@@ -135,6 +135,7 @@ void MatrixRowEngine::row(PatchId i, unsigned, FormFactorRow* out) {
 
 HemicubeEyes exposedEyes(const Patches& P, const Occluder& occluder, int samples,
                          unsigned threads) {
+  constexpr int kContactGrid = 2;
   HemicubeEyes eyes;
   eyes.points.resize(P.size());
   eyes.share.assign(P.size(), 1.0);
@@ -164,9 +165,16 @@ HemicubeEyes exposedEyes(const Patches& P, const Occluder& occluder, int samples
     eyes.share[p] = w;
     centroid /= w;
     std::vector<SubSample>& out = eyes.points[p];
-    if (k > 1) {
+    // At least 2 x 2: such a patch lies beside the wall of the solid it is under, so its light
+    // leaves at close range, where one point misjudges the share that reaches the wall (a
+    // point's form factor to the wall beside it falls convexly with the distance, so the
+    // exposed centroid's is below the part's mean). With one eye the Cornell box's blocks came
+    // out 0.2% darker by shooting than by Gauss-Seidel; with 2 x 2, within 0.05% of it, for
+    // 10% more form-factor time (docs/measurements.md).
+    const int kc = std::max(k, kContactGrid);
+    if (kc > 1) {
       std::vector<SubSample> grid;
-      patchSubSamples(P, PatchId(p), k, &grid);
+      patchSubSamples(P, PatchId(p), kc, &grid);
       double sum = 0.0;
       for (const SubSample& g : grid)
         if (!occluder.enclosed(g.point, P.normal[p])) {

@@ -116,9 +116,10 @@ FormFactorMatrix computeFormFactorMatrix(const Patches& patches, const FormFacto
 // light on its visible half (B averages over the whole patch, the hidden half at zero), so that
 // light must leave from there. From the plain centre it left into the block's inside (all lost
 // on back faces) whenever the centre was covered; from a plain sub-grid, the covered share of it.
-// One hemicube: the exposed sub-point nearest the exposed part's centroid; k x k: the exposed
-// ones among them, weights renormalised. Patches wholly exposed or wholly enclosed keep the plain
-// grid (an empty list), so levels without contact are unchanged.
+// The exposed points of a k x k sub-grid (k at least 2), weights renormalised; where none of
+// them is exposed, the exposed sub-point nearest the exposed part's centroid. Patches wholly
+// exposed or wholly enclosed keep the plain grid (an empty list), so levels without contact are
+// unchanged.
 HemicubeEyes exposedEyes(const Patches& patches, const Occluder& occluder, int samples,
                          unsigned threads);
 
