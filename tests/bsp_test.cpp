@@ -369,7 +369,7 @@ TEST(Portals, UnreachablePatchesReceiveNothingInTheFullSolution) {
         findReachable(s.level, s.patches, buildSolidBsp(s.level, s.surfaces), lightPoints(s.level));
     ASSERT_TRUE(r.decided) << r.reason;
     withDark += r.unreachablePatches > 0;
-    const auto H0 = patchDirectIrradiance(s.level, s.patches, occ, 1, 0);
+    const auto H0 = patchDirectIrradiance(s.level, s.patches, occ, 1, 1, 0);
     auto engine = makeFormFactorEngine(s.patches, FormFactorSettings{}, s.level.size());
     SolverSettings ss;
     ss.tolerance = 1e-9;

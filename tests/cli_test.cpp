@@ -294,8 +294,8 @@ TEST(Cli, AutoPicksTheBspOnASealedLevelOfTouchingBoxes) {
   const std::unique_ptr<baker::Occluder> bsp = baker::makeOccluder(&plan, &s, o);
   ASSERT_STREQ(bsp->name(), "bsp");
   const baker::EmbreeOccluder embree(s.patches, s.level.size());
-  const auto viaBsp = baker::patchDirectIrradiance(s.level, s.patches, *bsp, 1, 0),
-             viaEmbree = baker::patchDirectIrradiance(s.level, s.patches, embree, 1, 0);
+  const auto viaBsp = baker::patchDirectIrradiance(s.level, s.patches, *bsp, 1, 1, 0),
+             viaEmbree = baker::patchDirectIrradiance(s.level, s.patches, embree, 1, 1, 0);
   ASSERT_EQ(viaBsp.size(), s.patches.size());
   for (size_t p = 0; p < viaBsp.size(); ++p)
     for (int c = 0; c < 3; ++c)

@@ -35,7 +35,7 @@ Baked bake(TestScene scene, LightmapSettings ls) {
   Baked b{std::move(scene), {}, {}, {}};
   const TestScene& s = b.scene;
   EmbreeOccluder occ(s.patches, s.level.size());
-  const auto H0 = patchDirectIrradiance(s.level, s.patches, occ, 1, 0);
+  const auto H0 = patchDirectIrradiance(s.level, s.patches, occ, 1, 1, 0);
   b.split =
       chooseDirectSplit(s.level, s.surfaces, s.patches, ls.texelEmitterBudget, ls.emitterPoints);
   FormFactorSettings fs;

@@ -20,7 +20,7 @@ TEST(PunctualLights, PointLightFollowsTheInverseSquareLaw) {
   b.addPointLight("bulb", {0.3, -0.4, 2.0}, 10.0, {1.0, 0.5, 0.25});
   TestScene s = makeScene(b, 0.5);
   EmbreeOccluder occ(s.patches, s.level.size());
-  auto H = patchDirectIrradiance(s.level, s.patches, occ, 1, 1);
+  auto H = patchDirectIrradiance(s.level, s.patches, occ, 1, 1, 1);
   ASSERT_EQ(H.size(), s.patches.size());
   for (PatchId p = 0; p < s.patches.size(); ++p) {
     const glm::dvec3 d = glm::dvec3(0.3, -0.4, 2.0) - s.patches.centroid[p];
@@ -39,7 +39,7 @@ TEST(PunctualLights, BoxCastsAShadow) {
   b.addPointLight("bulb", {0, 0, 2}, 10.0);
   TestScene s = makeScene(b, 0.25);
   EmbreeOccluder occ(s.patches, s.level.size());
-  auto H = patchDirectIrradiance(s.level, s.patches, occ, 1, 1);
+  auto H = patchDirectIrradiance(s.level, s.patches, occ, 1, 1, 1);
   int shadowed = 0, lit = 0;
   for (PatchId p = 0; p < s.patches.size(); ++p) {
     if (s.patches.node[p] != 0) continue;
@@ -95,7 +95,7 @@ TEST(PunctualLights, LightInAClosedRoomConservesEnergy) {
   b.addPointLight("bulb", {1.0, 0.7, 0.6}, 5.0);
   TestScene s = makeScene(b, 0.15);
   EmbreeOccluder occ(s.patches, s.level.size());
-  auto H0 = patchDirectIrradiance(s.level, s.patches, occ, 1, 1);
+  auto H0 = patchDirectIrradiance(s.level, s.patches, occ, 1, 1, 1);
   FormFactorSettings fs;
   fs.resolution = 64;
   auto engine = makeFormFactorEngine(s.patches, fs, s.level.size());

@@ -77,7 +77,7 @@ TEST(Plan, ALightOutsideAClosedRoomLightsNothing) {
   EXPECT_FALSE(plan.nothingEmits);  // not known before the light is traced
   ASSERT_TRUE(plan.shadows.needed);
   std::unique_ptr<Occluder> occ = makeOccluder(&plan, &s, o);
-  const std::vector<glm::dvec3> H0 = patchDirectIrradiance(s.level, s.patches, *occ, 1, 1);
+  const std::vector<glm::dvec3> H0 = patchDirectIrradiance(s.level, s.patches, *occ, 1, 1, 1);
   for (const glm::dvec3& h : H0) ASSERT_EQ(h, glm::dvec3(0.0));
   noteDirectLight(&plan, s, H0, o);
   EXPECT_TRUE(plan.nothingEmits);

@@ -525,6 +525,11 @@ TEST(Solvers, FurnaceBakedWithProgressiveRefinementIsExact) {
       b.solver.maxIterations = 100000000;  // rho 0.999: about 3e4 shots per patch
       b.solver.balanceRows = balance;
       b.lightmaps = false;
+      // Every wall's first bounce by Lambert's contour integral (exact per point in a convex
+      // room, so H0 = E at every sub-point): the default budget leaves the sixth wall to the
+      // hemicube rows, and a first bounce half integrated, half rasterised is uniform only to
+      // the rows' 3e-3 (measured).
+      b.lightmap.texelEmitterBudget = INFINITY;
       const BakeResult r = runBakePipeline(b, RunContext{});
       EXPECT_EQ(r.solution.balance.balanced, balance);
       for (PatchId p = 0; p < r.scene.patches.size(); ++p)
@@ -534,6 +539,46 @@ TEST(Solvers, FurnaceBakedWithProgressiveRefinementIsExact) {
     }
     EXPECT_LT(worst[1], 1e-6);
     EXPECT_GT(worst[0], 1e-4);
+  }
+}
+
+// The bake gives patches the lamp's first bounce by the contour integral at sub-points
+// (pipeline sampleEmitters), not by its hemicube row. Energy as SPEC.md counts it must hold all
+// the same: `emitted` is the lamp's sum A E exactly (1e-12: a sum of the same products), and in
+// a closed room nothing escapes but the quadrature's error in the landed direct light (the mean
+// of 2 x 2 to 4 x 4 points per patch, and 4 visibility points on the lamp in the floating box's
+// penumbra): within 0.5% of what was emitted, measured 0.080% in every channel. The progressive
+// tolerance is a share of that emitted flux (the sum of channels), so the bake stops where it is
+// asked to: its final unshot fraction is at most the tolerance (measured 1.0e-4 at 1e-4).
+TEST(Solvers, BakedClosedRoomCountsTheLampsEmissionAndLosesNone) {
+  const std::string path = tempDir() + "/litroom.gltf";
+  litRoom(true).write(path);
+  BakeSettings b;
+  b.level = path;
+  b.patch.patchSize = 0.1;
+  b.lightmaps = false;
+  const BakeResult r = runBakePipeline(b, RunContext{});
+  const Patches& P = r.scene.patches;
+  glm::dvec3 lamp(0.0);
+  for (PatchId p = 0; p < P.size(); ++p) lamp += P.area[p] * P.emission[p];
+  ASSERT_GT(lamp.x, 0.0);
+  ASSERT_FALSE(r.plan.split.texelEmitter.empty());
+  const Energy& e = r.solution.energy;
+  for (int c = 0; c < 3; ++c) {
+    EXPECT_NEAR(e.emitted[c], lamp[c], 1e-12 * lamp[c]);
+    EXPECT_NEAR(e.absorbed[c] + e.unshot[c], e.emitted[c], 5e-3 * e.emitted[c]);
+    std::printf("channel %d: escaped %.4f%% of emitted, unshot %.2e\n", c,
+                100 * e.escaped[c] / e.emitted[c], e.unshot[c] / e.emitted[c]);
+  }
+  EXPECT_LE(r.solution.finalValue, b.solver.tolerance);
+  std::printf("final unshot fraction %.3g, %llu shots\n", r.solution.finalValue,
+              (unsigned long long)r.solution.iterations);
+  // The lamp's own B is its emission plus what it reflects of the room's light.
+  for (PatchId p = 0; p < P.size(); ++p) {
+    if (P.emission[p] == glm::dvec3(0.0)) continue;
+    for (int c = 0; c < 3; ++c)
+      EXPECT_NEAR(r.solution.B[p][c], P.emission[p][c] + P.reflectance[p][c] * r.solution.H[p][c],
+                  1e-12 * r.solution.B[p][c]);
   }
 }
 

@@ -200,11 +200,11 @@ nlohmann::json planJson(const BakePlan& plan) {
     j["leak"] = {
         {"source", l.source}, {"from", vec3Json(l.from)}, {"to", vec3Json(l.to)}, {"path", path}};
   }
-  if (plan.lightmaps)
-    j["lightmap_split"] = {{"name", "direct light"},
-                           {"texel_emitter_surfaces", plan.split.texelEmitterSurfaces},
-                           {"patch_emitter_surfaces", plan.split.patchEmitterSurfaces},
-                           {"reason", plan.split.reason}};
+  // With or without texels: the same emitters give the patches their first bounce per point.
+  j["lightmap_split"] = {{"name", "direct light"},
+                         {"texel_emitter_surfaces", plan.split.texelEmitterSurfaces},
+                         {"patch_emitter_surfaces", plan.split.patchEmitterSurfaces},
+                         {"reason", plan.split.reason}};
   return j;
 }
 
@@ -287,7 +287,7 @@ nlohmann::json patchAreaJson(const Patches& patches) {
 
 nlohmann::json bakeReportJson(const BakeResult& r, const BakeSettings& s, unsigned threads) {
   nlohmann::json plan = planJson(r.plan);
-  if (r.plan.lightmaps) plan["lightmap_split"]["punctual_lights"] = r.scene.level.lights.size();
+  plan["lightmap_split"]["punctual_lights"] = r.scene.level.lights.size();
   if (!r.leakFiles.empty()) plan["leak"]["files"] = r.leakFiles;
   nlohmann::json report = {{"scene", sceneJson(r.scene)},
                            {"settings", settingsJson(s, r.scene, threads)},

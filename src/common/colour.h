@@ -1,6 +1,7 @@
 // Colour encodings shared by the loaders and the outputs.
 #pragma once
 #include <cmath>
+#include <glm/glm.hpp>
 
 namespace baker {
 
@@ -8,5 +9,9 @@ namespace baker {
 inline double srgbToLinear(double c) {
   return c <= 0.04045 ? c / 12.92 : std::pow((c + 0.055) / 1.055, 2.4);
 }
+
+// The sum of an RGB triple's channels: one number for "how much light" (flux comparisons,
+// shooting order), not a luminance.
+inline double sum3(const glm::dvec3& v) { return v.x + v.y + v.z; }
 
 }  // namespace baker

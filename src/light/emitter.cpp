@@ -13,6 +13,7 @@
 #include <cmath>
 
 #include "bspray/portals.h"
+#include "common/colour.h"
 #include "common/contour.h"
 #include "common/numeric.h"
 #include "light/light.h"
@@ -20,8 +21,6 @@
 
 namespace baker {
 namespace {
-
-double sum3(const glm::dvec3& v) { return v.x + v.y + v.z; }
 
 // Can emitting patch j light any point of surface s? Some vertex of j in front of s's plane,
 // and some corner of s in front of j. Conservative (visibility is left to the rays).
@@ -257,18 +256,20 @@ std::string splitReason(const DirectSplit& split, size_t emitters, double cost, 
     return fmt::format(
         "no emitting surface fits the budget of {:.0f} rays and edges per texel on average, so "
         "all {} stay in the patch solution (large emitters give smooth light; --simulate-all "
-        "lights them per texel)",
+        "lights them per point)",
         budget, split.patchEmitterSurfaces);
   if (split.patchEmitterSurfaces == 0)
     return fmt::format(
-        "{} lit per texel (cost {:.0f} of {:.0f} rays and edges per texel on average)",
+        "{} lit per point: texels, and the patches' first bounce (cost {:.0f} of {:.0f} rays and "
+        "edges per texel on average)",
         split.texelEmitterSurfaces == 1
             ? std::string("the one emitting surface is")
             : fmt::format("all {} emitting surfaces are", split.texelEmitterSurfaces),
         cost, budget);
   return fmt::format(
-      "the {} brightest emitting surfaces ({:.1f}% of the emitted flux) are lit per texel; the "
-      "other {} stay in the patch solution (budget {:.0f} rays and edges per texel on average)",
+      "the {} brightest emitting surfaces ({:.1f}% of the emitted flux) are lit per point "
+      "(texels, and the patches' first bounce); the other {} stay in the patch solution (budget "
+      "{:.0f} rays and edges per texel on average)",
       split.texelEmitterSurfaces, 100.0 * fluxIn / fluxAll, split.patchEmitterSurfaces, budget);
 }
 

@@ -132,9 +132,21 @@ void addDirectIrradiance(const LightSources& lights, const Receiver& receiver, c
                          glm::dvec3* sum);
 
 // H0 per patch: the average over `samples` sub-patch points (a k x k grid) of the visible light
-// of every source the form factors do not carry. Empty when the level has no such source.
+// of every source the form factors do not carry, taken again over `refine` points where those
+// disagree by more than half of the brightest (a shadow's edge crosses the patch). Empty when
+// the level has no such source.
 std::vector<glm::dvec3> patchDirectIrradiance(const Level& level, const Patches& patches,
-                                              const Occluder& occluder, int samples,
+                                              const Occluder& occluder, int samples, int refine,
                                               unsigned threads);
+
+// Per patch: the same mean (and refinement) of the direct light of the emitting surfaces
+// `split` lights per point (texelEmitter), as texels take it (each emitter selected for the
+// patch's surface, bounded by `regions`). The pipeline gives patches their first bounce from
+// these emitters this way instead of through hemicube rows.
+std::vector<glm::dvec3> patchEmitterIrradiance(const Level& level, const Surfaces& surfaces,
+                                               const Patches& patches, const DirectSplit& split,
+                                               const SourceRegions& regions, int emitterPoints,
+                                               const Occluder& occluder, int samples, int refine,
+                                               unsigned threads);
 
 }  // namespace baker

@@ -4,6 +4,7 @@
 
 #include <cmath>
 
+#include "common/colour.h"
 #include "common/parallel.h"
 #include "light/light.h"
 
@@ -36,34 +37,79 @@ void addDirectIrradiance(const LightSources& lights, const Receiver& receiver, c
     lights.sources[k]->addIrradiance(x, n, receiver.parts[k], rays, scratch, sum);
 }
 
-std::vector<glm::dvec3> patchDirectIrradiance(const Level& level, const Patches& P,
-                                              const Occluder& occ, int samples, unsigned threads) {
-  LightSources all;
-  addLevelLights(level, P, std::make_shared<const SourceRegions>(), &all);
-  std::vector<const LightSource*> direct;
-  for (const auto& src : all.sources)
-    if (!src->carriedByFormFactors()) direct.push_back(src.get());
-  if (direct.empty()) return {};
+namespace {
+
+// The light of every source at point x (normal n), summed in the sources' order.
+glm::dvec3 pointIrradiance(const LightSources& sources, const Receiver& receiver,
+                           const glm::dvec3& x, const glm::dvec3& n, ShadowRays& rays,
+                           LightScratch& scratch) {
+  glm::dvec3 sum(0.0);
+  for (size_t src = 0; src < sources.sources.size(); ++src) {
+    glm::dvec3 e(0.0);
+    sources.sources[src]->addIrradiance(x, n, receiver.parts[src], rays, scratch, &e);
+    sum += e;
+  }
+  return sum;
+}
+
+// Per patch: the mean over a k x k grid of sub-patch points (samples = k * k) of the visible
+// light of every source, each selected for the patch's surface; rays to infinity `far` long.
+// Where the points disagree by more than kRefineSpread of the brightest (a shadow's edge or a
+// steep falloff crosses the patch), the mean is taken again over the finer `refine` grid:
+// a midpoint rule's error is the variation it misses. Fixed grids, so no dependence on threads.
+std::vector<glm::dvec3> patchIrradiance(const LightSources& sources, const Patches& P,
+                                        const Occluder& occ, int samples, int refine, double far,
+                                        unsigned threads) {
+  constexpr double kRefineSpread = 0.5;
   std::vector<glm::dvec3> H(P.size(), glm::dvec3(0.0));
-  const int k = subSampleGrid(samples);
-  const double far = 2.0 * level.size() + 1.0;
-  const std::vector<uint32_t> whole{0};  // a patch takes every part of these sources
+  if (sources.sources.empty()) return H;
+  const int k = subSampleGrid(samples), kFine = subSampleGrid(std::max(refine, samples));
   parallelFor(P.size(), threads, [&](size_t i, unsigned) {
+    Receiver receiver;
+    selectForSurface(sources, P.surface[i], &receiver);
     std::vector<SubSample> pts;
     patchSubSamples(P, PatchId(i), k, &pts);
     ShadowRays rays{occ, far};
     LightScratch scratch;
     glm::dvec3 sum(0.0);
-    // Per point and source, weight times that source's light: the order of the sums is fixed.
-    for (const SubSample& s : pts)
-      for (const LightSource* src : direct) {
-        glm::dvec3 e(0.0);
-        src->addIrradiance(s.point, P.normal[i], whole, rays, scratch, &e);
-        if (e != glm::dvec3(0.0)) sum += s.weight * e;
-      }
+    double lo = INFINITY, hi = 0.0;
+    for (const SubSample& s : pts) {
+      const glm::dvec3 e = pointIrradiance(sources, receiver, s.point, P.normal[i], rays, scratch);
+      sum += s.weight * e;
+      lo = std::min(lo, sum3(e));
+      hi = std::max(hi, sum3(e));
+    }
+    if (kFine > k && hi - lo > kRefineSpread * hi) {
+      patchSubSamples(P, PatchId(i), kFine, &pts);
+      sum = glm::dvec3(0.0);
+      for (const SubSample& s : pts)
+        sum += s.weight * pointIrradiance(sources, receiver, s.point, P.normal[i], rays, scratch);
+    }
     H[i] = sum;
   });
   return H;
+}
+
+}  // namespace
+
+std::vector<glm::dvec3> patchDirectIrradiance(const Level& level, const Patches& P,
+                                              const Occluder& occ, int samples, int refine,
+                                              unsigned threads) {
+  LightSources all;
+  addLevelLights(level, P, std::make_shared<const SourceRegions>(), &all);
+  if (all.sources.empty()) return {};
+  return patchIrradiance(all, P, occ, samples, refine, 2.0 * level.size() + 1.0, threads);
+}
+
+std::vector<glm::dvec3> patchEmitterIrradiance(const Level& level, const Surfaces& surfaces,
+                                               const Patches& P, const DirectSplit& split,
+                                               const SourceRegions& regions, int emitterPoints,
+                                               const Occluder& occ, int samples, int refine,
+                                               unsigned threads) {
+  LightSources emitters;
+  addEmitterSources(level, surfaces, P, split, std::make_shared<const SourceRegions>(regions),
+                    emitterPoints, &emitters);
+  return patchIrradiance(emitters, P, occ, samples, refine, 2.0 * level.size() + 1.0, threads);
 }
 
 }  // namespace baker

@@ -13,6 +13,7 @@
 
 #include "bspray/leakfile.h"
 #include "common/atomic_file.h"
+#include "common/colour.h"
 #include "common/error.h"
 #include "common/numeric.h"
 #include "light/light.h"
@@ -70,13 +71,77 @@ struct Prepared {
   Scene scene;
   BakePlan plan;
   std::unique_ptr<Occluder> occluder;  // null when nothing needed shadows
-  std::vector<glm::dvec3> directH;     // H0 per patch; empty without punctual sources
+  std::vector<glm::dvec3> directH;     // H0 per patch; empty without direct light
   HemicubeEyes eyes;                   // hemicubes on the exposed part of patches in contact
+  // With point-sampled emitters (sampleEmitters): the patches as the solvers see them, those
+  // emitters' emission zeroed (their first bounce is in directH), and that first bounce alone.
+  Patches solvePatches;
+  std::vector<glm::dvec3> emitterH;
+  double sampledEmitterFlux = 0.0;  // their flux, sum A E over channels
+  const Patches& solved() const { return emitterH.empty() ? scene.patches : solvePatches; }
 };
+
+// Sub-points per patch for direct light: a 2 x 2 grid, taken again on 4 x 4 where the four
+// disagree by more than half of the brightest (a shadow's edge across the patch): the patch's
+// mean of the light at points, as texels take it per sample. Against the path tracer at 0.02%
+// standard error, the Cornell box's worst node is 0.26% with 2 x 2, 0.19% with 4 x 4 everywhere,
+// 0.29% with this rule (its floor +0.10%: the three differ by the quadrature of the lamp's
+// falloff, within 0.2%). On pandora the rule costs 4.1 s where 2 x 2 costs 2.4 s and 4 x 4 7.6 s,
+// for a node median against the path tracer of 4.5% (2 x 2: 5.05%, 4 x 4: 4.3%) and a 90th
+// percentile of 13.5% (14.9%, 13.6%); docs/measurements.md.
+constexpr int kDirectSamplesPerPatch = 4;
+constexpr int kDirectRefinedPerPatch = 16;
+
+// The emitters the split lights per point (texels, and here patches): their first bounce onto
+// every patch by the same sources the texels use (Lambert's contour integral over the emitter's
+// patches times the visible share of points on them), added to directH, in place of their
+// hemicube rows. A hemicube sees a small emitter as a few hundred pixels whose count moves with
+// the rotation: the Cornell box's floor patches took the lamp's light 2-3% off each, and every
+// bounce after inherited it. Where nothing occludes the contour integral is exact, so a
+// closed room's direct light still sums to the emitted flux at every point.
+// `reachable` (per patch, may be empty): patches outside it get none (the solution leaves them
+// exactly 0, and the energy must not count light landing there).
+void sampleEmitters(const BakeSettings& s, const RunContext& ctx, const SourceRegions& regions,
+                    const std::vector<uint8_t>& reachable, Prepared* p) {
+  const std::vector<uint8_t>& mark = p->plan.split.texelEmitter;
+  if (!p->occluder || std::find(mark.begin(), mark.end(), 1) == mark.end()) return;
+  const auto t0 = Clock::now();
+  const Patches& P = p->scene.patches;
+  p->emitterH = patchEmitterIrradiance(p->scene.level, p->scene.surfaces, P, p->plan.split, regions,
+                                       s.lightmap.emitterPoints, *p->occluder,
+                                       kDirectSamplesPerPatch, kDirectRefinedPerPatch, ctx.threads);
+  for (PatchId i = 0; i < P.size() && !reachable.empty(); ++i)
+    if (!reachable[i]) p->emitterH[i] = glm::dvec3(0.0);
+  if (p->directH.empty()) p->directH.assign(P.size(), glm::dvec3(0.0));
+  for (PatchId i = 0; i < P.size(); ++i) p->directH[i] += p->emitterH[i];
+  p->solvePatches = P;
+  for (PatchId i = 0; i < P.size(); ++i)
+    if (mark[i]) {
+      p->sampledEmitterFlux += P.area[i] * sum3(P.emission[i]);
+      p->solvePatches.emission[i] = glm::dvec3(0.0);
+    }
+  p->scene.timings.add("lights", since(t0));
+}
+
+// After the solve: the point-sampled emitters' own emission back into their B, and the energy
+// as SPEC.md counts it (emitted: sum A E over every emitter; the solvers counted those
+// emitters' light where it landed, sum A H), so what left an open level directly is escaped.
+void restoreEmitters(const Prepared& p, Radiosity* r) {
+  if (p.emitterH.empty()) return;
+  const Patches& P = p.scene.patches;
+  for (PatchId i = 0; i < P.size(); ++i) {
+    if (p.plan.split.texelEmitter[i]) {
+      r->B[i] += P.emission[i];
+      r->energy.emitted += P.area[i] * P.emission[i];
+    }
+    r->energy.emitted -= P.area[i] * p.emitterH[i];
+  }
+  r->energy.escaped = r->energy.emitted - r->energy.absorbed - r->energy.unshot;
+}
 
 Prepared prepare(const BakeSettings& s, const RunContext& ctx, const PlanOptions& options,
                  bool bake) {
-  Prepared p{prepareScene(s.level, s.patch, s.wads), {}, nullptr, {}, {}};
+  Prepared p{prepareScene(s.level, s.patch, s.wads), {}, nullptr, {}, {}, {}, {}, 0.0};
   for (const std::string& w : p.scene.warnings) ctx.warning(w);
   p.plan = makePlan(p.scene, options);
   // Also without shadow rays: a bake with --no-lightmaps once skipped the contact eyes and
@@ -87,7 +152,8 @@ Prepared prepare(const BakeSettings& s, const RunContext& ctx, const PlanOptions
     keepSealTree(&p.plan, &p.scene, options);  // its time, and --save-bsp
   if (describeLevelLights(p.scene.level).count > 0) {
     const auto t0 = Clock::now();
-    p.directH = patchDirectIrradiance(p.scene.level, p.scene.patches, *p.occluder, 1, ctx.threads);
+    p.directH = patchDirectIrradiance(p.scene.level, p.scene.patches, *p.occluder,
+                                      kDirectSamplesPerPatch, kDirectRefinedPerPatch, ctx.threads);
     p.scene.timings.add("lights", since(t0));
   }
   if (p.occluder && p.occluder->canBlock()) {
@@ -194,17 +260,19 @@ Radiosity solveReachable(const BakeSettings& s, const RunContext& ctx, Prepared&
   planReachability(&prep.plan, scene, prep.occluder.get(), options);
   const Reachability& reach = prep.plan.reachability.result;
   if (reach.decided) scene.timings.add("portals", reach.seconds);
+  const bool cut = prep.plan.cutsPatches();
+  sampleEmitters(s, ctx, prep.plan.regions, cut ? reach.reachable : std::vector<uint8_t>{}, &prep);
   SolverSettings solverSettings = s.solver;
-  // Without lightmaps nothing is recomputed per texel; Hdirect then counts every emitter.
+  // Hdirect: the emitters the texels recompute (and every emitter when no split was made).
   solverSettings.directEmitters = prep.plan.split.texelEmitter;
   // Issue 7, open levels: the tolerance counts only light that can still land somewhere.
   solverSettings.absorbableTolerance = !s.simulateAll;
-  const bool cut = prep.plan.cutsPatches();
+  solverSettings.sampledEmitterFlux = prep.sampledEmitterFlux;
   std::vector<PatchId> oldOf;
   Patches reachable;
   std::vector<glm::dvec3> directH = prep.directH;
   if (cut) {
-    reachable = subsetPatches(scene.patches, reach.reachable, &oldOf);
+    reachable = subsetPatches(prep.solved(), reach.reachable, &oldOf);
     directH = gather(prep.directH, oldOf);
     solverSettings.directEmitters = gather(prep.plan.split.texelEmitter, oldOf);
   }
@@ -215,9 +283,10 @@ Radiosity solveReachable(const BakeSettings& s, const RunContext& ctx, Prepared&
     cutEyes.points = gather(prep.eyes.points, oldOf);
     cutEyes.share = gather(prep.eyes.share, oldOf);
   }
-  Radiosity r = solve(s, ctx, prep, cut ? reachable : scene.patches, directH,
+  Radiosity r = solve(s, ctx, prep, cut ? reachable : prep.solved(), directH,
                       cut ? cutEyes : prep.eyes, solverSettings, &ffSeconds);
   if (cut) scatter(&r, oldOf, scene.patches.size());
+  restoreEmitters(prep, &r);
   checkFinite(r, scene.level.path);
   scene.timings.add("formfactors", ffSeconds);
   scene.timings.add("solve", since(t0) - ffSeconds);
@@ -314,22 +383,28 @@ CompareResult runComparePipeline(const BakeSettings& s, const RunContext& ctx) {
   Prepared prep = prepare(s, ctx, options, false);
   prep.plan.lightmapsSkipped.clear();  // compare bakes no texels by design, not by request
   prep.plan.reachability.reason = "not checked: compare solves every patch with both solvers";
+  sampleEmitters(s, ctx, SourceRegions{}, {}, &prep);
   Scene& scene = prep.scene;
-  checkMatrixMemory(s, scene, scene.patches.size());
+  const Patches& SP = prep.solved();
+  checkMatrixMemory(s, scene, SP.size());
   FormFactorSettings fs = s.formFactors;
   fs.eyes = prep.eyes.points.empty() ? nullptr : &prep.eyes;
-  FormFactorMatrix F = computeFormFactorMatrix(scene.patches, fs, scene.level.size(), ctx.threads,
-                                               ctx.phase("form factors"));
-  balanceReciprocity(scene.patches, &F, eps::kBalanceTolerance, prep.eyes.share, ctx.threads);
+  FormFactorMatrix F =
+      computeFormFactorMatrix(SP, fs, scene.level.size(), ctx.threads, ctx.phase("form factors"));
+  balanceReciprocity(SP, &F, eps::kBalanceTolerance, prep.eyes.share, ctx.threads);
   scene.timings.add("formfactors", F.seconds + F.balanceSeconds);
   SolverSettings gsSettings = s.solver, prSettings = s.solver;
   gsSettings.method = SolverMethod::GaussSeidel;
   prSettings.method = SolverMethod::Progressive;
   CompareResult c;
   const auto t0 = Clock::now();
-  c.gaussSeidel = solveGaussSeidel(scene.patches, F, prep.directH, gsSettings);
+  gsSettings.directEmitters = prSettings.directEmitters = prep.plan.split.texelEmitter;
+  prSettings.sampledEmitterFlux = prep.sampledEmitterFlux;
+  c.gaussSeidel = solveGaussSeidel(SP, F, prep.directH, gsSettings);
   MatrixRowEngine rows(F);
-  c.progressive = solveProgressive(scene.patches, rows, prep.directH, prSettings);
+  c.progressive = solveProgressive(SP, rows, prep.directH, prSettings);
+  restoreEmitters(prep, &c.gaussSeidel);
+  restoreEmitters(prep, &c.progressive);
   scene.timings.add("solve", since(t0));
   checkFinite(c.gaussSeidel, scene.level.path);
   checkFinite(c.progressive, scene.level.path);
@@ -341,9 +416,10 @@ CompareResult runComparePipeline(const BakeSettings& s, const RunContext& ctx) {
     const Occluder& occ = linkOccluder(prep, &own);
     const auto tH = Clock::now();
     HemicubeEyes ownEyes;
-    c.hierarchical = solveHierarchical(scene.patches, occ,
-                                       linkEyes(scene.patches, occ, fs, ctx.threads, &ownEyes),
+    hrSettings.directEmitters = prep.plan.split.texelEmitter;
+    c.hierarchical = solveHierarchical(SP, occ, linkEyes(SP, occ, fs, ctx.threads, &ownEyes),
                                        prep.directH, hrSettings, ctx.threads, fs.seed);
+    restoreEmitters(prep, &c.hierarchical);
     scene.timings.add("hierarchical", since(tH));
     checkFinite(c.hierarchical, scene.level.path);
     std::tie(c.hierarchicalMaxRelDiff, c.hierarchicalMeanRelDiff) =

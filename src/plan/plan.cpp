@@ -257,14 +257,12 @@ BakePlan makePlan(const Scene& scene, const PlanOptions& o) {
   if (plan.shadows.needed && plan.shadows.method == ShadowMethod::None)
     plan.skipped.push_back({"shadow rays", plan.shadows.reason});
   plan.lightmaps = o.lightmaps;
-  if (o.lightmaps) {
-    // --simulate-all: every emitter per texel, for checking.
-    plan.split =
-        chooseDirectSplit(scene.level, scene.surfaces, scene.patches,
-                          o.simulateAll ? INFINITY : o.texelEmitterBudget, o.emitterPoints);
-  } else {
-    plan.lightmapsSkipped = "--no-lightmaps: the patch solution only";
-  }
+  // With or without texels: the emitters lit per point give the patches their first bounce
+  // too, so a bake's patch solution does not depend on --no-lightmaps. --simulate-all: every
+  // emitter per point, for checking.
+  plan.split = chooseDirectSplit(scene.level, scene.surfaces, scene.patches,
+                                 o.simulateAll ? INFINITY : o.texelEmitterBudget, o.emitterPoints);
+  if (!o.lightmaps) plan.lightmapsSkipped = "--no-lightmaps: the patch solution only";
   plan.reachability.reason = o.simulateAll ? "--simulate-all: every patch is solved"
                                            : "not checked: every patch is solved";
   return plan;

@@ -27,6 +27,7 @@
 #include <chrono>
 #include <cmath>
 
+#include "common/colour.h"
 #include "common/enum_names.h"
 #include "common/error.h"
 #include "common/numeric.h"
@@ -38,7 +39,6 @@ namespace {
 double seconds(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 }
-double sum3(const glm::dvec3& v) { return v.x + v.y + v.z; }
 double abs3(const glm::dvec3& v) { return std::abs(v.x) + std::abs(v.y) + std::abs(v.z); }
 
 }  // namespace
@@ -119,7 +119,7 @@ class Shooter {
     return m;
   }
   void record(uint64_t it) {
-    r_.history.push_back({it, seconds(t0_), emitted_ > 0 ? unshotFlux_ / emitted_ : 0.0});
+    r_.history.push_back({it, seconds(t0_), scale_ > 0 ? unshotFlux_ / scale_ : 0.0});
   }
 
   static constexpr size_t kBatch = 16;
@@ -132,6 +132,9 @@ class Shooter {
   std::chrono::steady_clock::time_point t0_ = std::chrono::steady_clock::now();
   std::vector<glm::dvec3> unshot_, unshotEmission_;
   double emitted_ = 0.0, totalArea_ = 0.0, unshotFlux_ = 0.0, landing_ = 0.0, cacheBytes_ = 0.0;
+  // What the tolerance is a share of: the flux the shots start from plus the emitters' own flux
+  // where their first bounce came in directH (SolverSettings::sampledEmitterFlux).
+  double scale_ = 0.0;
   glm::dvec3 rhoArea_{0.0}, backFlux_{0.0};
   uint64_t maxIter_ = 0, it_ = 1;  // it_: the number of the next shot
   std::vector<FormFactorRow> cache_;
@@ -165,6 +168,7 @@ void Shooter::start() {
   lands_.assign(n_, 1.0);
   cached_.assign(n_, 0);
   unshotFlux_ = landing_ = emitted_;
+  scale_ = emitted_ + s_.sampledEmitterFlux;
 }
 
 // The shooters: the kBatch patches with the most unshot flux (ties by id). Their missing rows are
@@ -259,7 +263,7 @@ void Shooter::shootBatch() {
     r_.iterations = it_;
     if (it_ < 64 || it_ % 16 == 0) record(it_);
     ++it_;
-    if (unshotFlux_ <= s_.tolerance * emitted_) break;
+    if (unshotFlux_ <= s_.tolerance * scale_) break;
   }
   // Recomputed each batch, not only updated incrementally, so rounding never drifts.
   unshotFlux_ = 0.0;
@@ -268,8 +272,8 @@ void Shooter::shootBatch() {
 }
 
 void Shooter::finish() {
-  r_.finalValue = emitted_ > 0 ? unshotFlux_ / emitted_ : 0.0;
-  r_.absorbableUnshot = emitted_ > 0 ? measure(true) / emitted_ : 0.0;
+  r_.finalValue = scale_ > 0 ? unshotFlux_ / scale_ : 0.0;
+  r_.absorbableUnshot = scale_ > 0 ? measure(true) / scale_ : 0.0;
   if (r_.history.empty() || r_.history.back().iteration != r_.iterations) record(r_.iterations);
   // Energy before the ambient term: the ambient estimate is light not yet delivered.
   r_.energy = frontBalance(P_, directH_, r_.H);
@@ -296,17 +300,17 @@ void Shooter::finish() {
 Radiosity Shooter::run(const ProgressFn& progress) {
   start();
   record(0);
-  if (emitted_ > 0.0) {
-    while (it_ <= maxIter_ && landing_ > s_.tolerance * emitted_) {
+  if (scale_ > 0.0) {
+    while (it_ <= maxIter_ && landing_ > s_.tolerance * scale_) {
       selectBatch();
       if (batch_.empty()) break;
       computeMissingRows();
       shootBatch();
       const double done =
-          std::log(std::max(landing_ / emitted_, eps::kTinyPositive)) / std::log(s_.tolerance);
+          std::log(std::max(landing_ / scale_, eps::kTinyPositive)) / std::log(s_.tolerance);
       if (progress && !progress(size_t(std::min(1.0, done) * 1000), 1000)) throw Cancelled();
     }
-    r_.converged = landing_ <= s_.tolerance * emitted_;  // exact: every batch ends with a recount
+    r_.converged = landing_ <= s_.tolerance * scale_;  // exact: every batch ends with a recount
   } else {
     r_.converged = true;
   }

@@ -46,6 +46,11 @@ struct SolverSettings {
   // Per patch: 1 where its emission counts as "direct" in Radiosity::Hdirect (the emitters a
   // lightmap recomputes per texel); empty = every emitter.
   std::vector<uint8_t> directEmitters;
+  // Progressive: the flux (sum of channels of A E) of emitters whose emission was taken out of
+  // the patches because their first bounce is in directH (the pipeline's point-sampled
+  // emitters). It counts in what the tolerance is a share of, as SPEC.md's emitted flux: else a
+  // bake would stop at 1e-4 of the reflected light alone, a stricter rule than it asks for.
+  double sampledEmitterFlux = 0.0;
   // Progressive, once converged: compute the rows of the patches that never shot, balance all
   // rows for reciprocity as Gauss-Seidel does, and finish with Gauss-Seidel sweeps from the shot
   // B (balanceShotRows). Shooting over raw rows solves with the transpose of the receivers'
