@@ -9,6 +9,7 @@
 #include "bspray/occluder.h"
 #include "ff_util.h"
 #include "pipeline/pipeline.h"
+#include "reference/pathtrace.h"
 
 using namespace baker;
 using namespace baker::test;
@@ -433,6 +434,32 @@ TEST(Solvers, ContactPatchesShootFromTheirExposedPart) {
   const BakeResult r = bakeCornell("cornell_box_closed.gltf", SolverMethod::Progressive, 1e-3);
   for (int c = 0; c < 3; ++c)
     EXPECT_LT(r.solution.energy.absorbedBackFaces[c], 1e-4 * r.solution.energy.emitted[c]) << c;
+}
+
+// The hierarchical solver's exact links gather B from a source patch's part their receiver
+// sees. A floor patch running under a block has B averaged over all of it, the hidden part
+// reflecting nothing, so seen from the block's wall (which sees only the exposed part) it must
+// shine with E + (B - E) / share. It shone with B: the Cornell blocks came out 0.81% (short)
+// and 0.50% (tall) dark against the path tracer, the only nodes below it. Truth: the path
+// tracer at its default 0.1% standard error per node. Bound 0.5% per channel: the
+// hierarchical solver's own spread elsewhere at the default link tolerance (walls +0.2-0.4%
+// against a 32 M-path reference) plus that 0.1%; measured +0.26% and -0.02%.
+TEST(Solvers, HierarchicalBlocksSeeTheFloorBesideThemAtItsExposedRadiosity) {
+  const BakeResult r = bakeCornell("cornell_box.gltf", SolverMethod::Hierarchical, 1e-4);
+  const PathTracer tracer(r.scene.level, 0.99);
+  const ReferenceResult ref = tracer.traceNodesOrDefault(0, 1, 0);
+  const auto nodes = nodeSolutions(r.scene, r.solution);
+  int checked = 0;
+  for (size_t n = 0; n < nodes.size(); ++n) {
+    const std::string& name = r.scene.level.nodes[n].name;
+    if (name != "short_block" && name != "tall_block") continue;
+    for (int c = 0; c < 3; ++c) {
+      const double truth = ref.nodes[n].radiosity.mean[c];
+      EXPECT_NEAR(nodes[n].radiosity[c], truth, 5e-3 * truth) << name << " channel " << c;
+    }
+    ++checked;
+  }
+  EXPECT_EQ(checked, 2);
 }
 
 // A floor patch wholly under a block (no bottom face: the box stands on the floor) receives

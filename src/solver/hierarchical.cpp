@@ -51,8 +51,9 @@ namespace baker {
 namespace {
 
 constexpr double kPi = std::numbers::pi;
-constexpr int kClusterRays = 4;  // visibility rays per link above two patches
-constexpr int kLeafGrid = 2;     // patch-to-patch links: 2 x 2 sub-sample points each side
+constexpr int kClusterRays = 4;        // visibility rays per link above two patches
+constexpr int kLeafGrid = 2;           // patch-to-patch links: 2 x 2 sub-sample points each side
+constexpr int kContactSourceGrid = 4;  // a source partly inside a solid: 4 x 4, as its share
 // The constant of the delta^2 term: chosen, not derived; the tests measure what it gives.
 constexpr double kPointErrorScale = 3.0;
 // Rays all blocked: the visible share they could have missed (about 3/n at 95% confidence for
@@ -227,6 +228,12 @@ class Hierarchy {
   std::vector<double> cumArea_;    // over bvh_.order: exposed area before each position
   std::vector<SubSample> points_;  // per patch: [pointOffsets_[p], pointOffsets_[p+1])
   std::vector<uint32_t> pointOffsets_;
+  // Per patch, the points its light is seen at as a source of an exact link: points_ outside
+  // contact; for a patch partly inside a solid, a grid over all of it (the enclosed points are
+  // blocked from every receiver), so the visible share of its area is measured, not of its
+  // exposed part alone.
+  std::vector<SubSample> sourcePoints_;
+  std::vector<uint32_t> sourceOffsets_;
   // Per node: the irradiance error a link into it may carry, linkTolerance times its patches'
   // mean H (as last solved), at least linkTolerance times kDimFloor of the mean source radiosity.
   std::vector<double> allowed_;
@@ -318,6 +325,7 @@ void Hierarchy::buildTree() {
   // on pandora: inside the stair, where every ray is blocked).
   std::vector<SubSample> sub;
   pointOffsets_.assign(1, 0);
+  sourceOffsets_.assign(1, 0);
   for (PatchId p = 0; p < P_.size(); ++p) {
     if (eyes_ && p < eyes_->points.size() && !eyes_->points[p].empty()) {
       sub = eyes_->points[p];
@@ -337,6 +345,9 @@ void Hierarchy::buildTree() {
     }
     points_.insert(points_.end(), sub.begin(), sub.end());
     pointOffsets_.push_back(uint32_t(points_.size()));
+    if (share_[p] < 1.0) patchSubSamples(P_, p, kContactSourceGrid, &sub);
+    sourcePoints_.insert(sourcePoints_.end(), sub.begin(), sub.end());
+    sourceOffsets_.push_back(uint32_t(sourcePoints_.size()));
   }
 }
 
@@ -436,7 +447,7 @@ void Hierarchy::decide(Pair pr, std::vector<Link>* links, std::vector<Pair>* mor
     const PatchId p = leafPatch_[r], q = leafPatch_[s];
     const double F = rayCastPairFormFactor(
         P_, p, q, &points_[pointOffsets_[p]], pointOffsets_[p + 1] - pointOffsets_[p],
-        &points_[pointOffsets_[q]], pointOffsets_[q + 1] - pointOffsets_[q], occ_);
+        &sourcePoints_[sourceOffsets_[q]], sourceOffsets_[q + 1] - sourceOffsets_[q], occ_);
     if (F > 0.0) links->push_back(makeLink(r, s, F, 0.0, true));
     return;
   }
@@ -541,7 +552,16 @@ void Hierarchy::pull(const std::vector<glm::dvec3>& B) {
   for (size_t n = N; n-- > 0;) {
     if (leaf(uint32_t(n))) {
       const PatchId p = leafPatch_[n];
-      Bleaf_[n] = B[p];
+      // What an exact link sees: the exitance of the patch's exposed part. B is the mean over
+      // all of the patch, whose part inside a solid reflects nothing (its H is the exposed
+      // part's times the share), so the exposed part reflects (B - E) / share. The link's F
+      // counts the part of the patch its receiver sees (sourcePoints_): from afar all of it but
+      // the hidden points, from the wall of the solid it runs under only the exposed part. With
+      // B itself the blocks' faces took the floor beside them at its diluted B: the Cornell
+      // blocks 0.5-0.8% dark.
+      Bleaf_[n] = share_[p] > 0.0 && share_[p] < 1.0
+                      ? P_.emission[p] + (B[p] - P_.emission[p]) / share_[p]
+                      : B[p];
       flux[n] = area_[n] * B[p];
       moment[n] = (flux[n].x + flux[n].y + flux[n].z) * P_.centroid[p];
       for (int c = 0; c < 3; ++c) Pn_[n].c[c] = flux[n][c] * P_.normal[p];
