@@ -252,9 +252,9 @@ void addLightmapOptions(CLI::App* cmd, Options& o) {
          "--atlas-size", o.atlasSize,
          "Atlas page side in texels (default: the smallest power of two that fits, at most 4096)")
       ->check(CLI::Range(16, 16384));
-  cmd->add_option(
-         "--emitter-points", o.emitterPoints,
-         "Visibility points per emitting surface for per-texel direct light (soft shadows)")
+  cmd->add_option("--emitter-points", o.emitterPoints,
+                  "Visibility points per emitting surface for direct light per point: texels (soft "
+                  "shadows) and the patches' first bounce")
       ->check(CLI::Range(1, 1024))
       ->capture_default_str();
   cmd->add_option("--exposure", o.exposure,

@@ -169,7 +169,7 @@ HemicubeEyes exposedEyes(const Patches& P, const Occluder& occluder, int samples
     // leaves at close range, where one point misjudges the share that reaches the wall (a
     // point's form factor to the wall beside it falls convexly with the distance, so the
     // exposed centroid's is below the part's mean). With one eye the Cornell box's blocks came
-    // out 0.2% darker by shooting than by Gauss-Seidel; with 2 x 2, within 0.05% of it, for
+    // out 0.2% darker by shooting than by Gauss-Seidel; with 2 x 2 within 0.05% of it, for
     // 10% more form-factor time (docs/measurements.md).
     const int kc = std::max(k, kContactGrid);
     if (kc > 1) {
