@@ -14,6 +14,7 @@
 #include "bspray/occluder.h"
 #include "bspray/portals.h"
 #include "ff_util.h"
+#include "hemicube/hemicube.h"
 #include "light/light.h"
 #include "solver/solver.h"
 
@@ -21,6 +22,11 @@ using namespace baker;
 using namespace baker::test;
 
 namespace {
+
+// The patches' exposed shares as the pipeline measures them (exposedEyes) for the lightmaps.
+std::vector<double> contactShares(const TestScene& s, const Occluder& occ) {
+  return exposedEyes(s.patches, occ, 1, 0).share;
+}
 
 struct Baked {
   TestScene scene;
@@ -44,7 +50,8 @@ Baked bake(TestScene scene, LightmapSettings ls) {
   ss.tolerance = 1e-6;
   ss.directEmitters = b.split.texelEmitter;
   b.solution = solveProgressive(s.patches, *engine, H0, ss);
-  b.maps = bakeLightmaps(s.level, s.surfaces, s.patches, b.solution, occ, b.split, {}, ls);
+  b.maps = bakeLightmaps(s.level, s.surfaces, s.patches, b.solution, occ, contactShares(s, occ),
+                         b.split, {}, ls);
   return b;
 }
 
@@ -422,8 +429,9 @@ TEST(Lightmaps, NoLightLeaksThroughAWallWithEitherShadowMethod) {
     } else {
       occ = std::make_unique<EmbreeOccluder>(r.scene.patches, r.scene.level.size());
     }
-    const Lightmaps maps = bakeLightmaps(r.scene.level, r.scene.surfaces, r.scene.patches,
-                                         r.solution, *occ, r.split, {}, ls);
+    const Lightmaps maps =
+        bakeLightmaps(r.scene.level, r.scene.surfaces, r.scene.patches, r.solution, *occ,
+                      contactShares(r.scene, *occ), r.split, {}, ls);
     double litA = 0.0;
     for (SurfaceId s = 0; s < maps.surfaces.size(); ++s) {
       const std::string& node = r.scene.level.nodes[r.scene.surfaces.surfaces[s].node].name;
@@ -458,14 +466,15 @@ TEST(Lightmaps, SourcesInOtherSealedRegionsAreNotTracedAndChangeNoTexel) {
   EXPECT_EQ(reach.regions, 2u);
   EXPECT_EQ(reach.litRegions, 2u);
   EXPECT_EQ(reach.unreachablePatches, 0u);
+  const std::vector<double> share = contactShares(r.scene, occ);
   const Lightmaps all = bakeLightmaps(r.scene.level, r.scene.surfaces, r.scene.patches, r.solution,
-                                      occ, r.split, {}, ls);
+                                      occ, share, r.split, {}, ls);
   SourceRegions bounded;
   bounded.surface = surfaceRegions(r.scene.patches, reach);
   bounded.patch = reach.patchRegions;
   bounded.light = reach.lightRegions;
   const Lightmaps fewer = bakeLightmaps(r.scene.level, r.scene.surfaces, r.scene.patches,
-                                        r.solution, occ, r.split, bounded, ls);
+                                        r.solution, occ, share, r.split, bounded, ls);
   ASSERT_EQ(all.H.size(), fewer.H.size());
   for (size_t t = 0; t < all.H.size(); ++t) ASSERT_EQ(all.H[t], fewer.H[t]) << "texel " << t;
   EXPECT_LT(fewer.shadowRays, all.shadowRays);
@@ -602,8 +611,9 @@ TEST(Lightmaps, ConvexRoomNeedsNoShadowRaysAndGivesTheSameTexels) {
   LightmapSettings ls;
   ls.texelSize = 0.05;
   Baked r = bake(scene, ls);  // traced with Embree
+  // Nothing can be enclosed without an occluder: no shares (every patch wholly exposed).
   const Lightmaps clear = bakeLightmaps(r.scene.level, r.scene.surfaces, r.scene.patches,
-                                        r.solution, NoOccluder(), r.split, {}, ls);
+                                        r.solution, NoOccluder(), {}, r.split, {}, ls);
   EXPECT_GT(r.maps.shadowRays, 100000u);
   EXPECT_EQ(clear.shadowRays, 0u);
   ASSERT_EQ(clear.H.size(), r.maps.H.size());

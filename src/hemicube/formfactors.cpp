@@ -171,19 +171,16 @@ HemicubeEyes exposedEyes(const Patches& P, const Occluder& occluder, int samples
     // exposed centroid's is below the part's mean). With one eye the Cornell box's blocks came
     // out 0.2% darker by shooting than by Gauss-Seidel; with 2 x 2 within 0.05% of it, for
     // 10% more form-factor time (docs/measurements.md).
-    const int kc = std::max(k, kContactGrid);
-    if (kc > 1) {
-      std::vector<SubSample> grid;
-      patchSubSamples(P, PatchId(p), kc, &grid);
-      double sum = 0.0;
-      for (const SubSample& g : grid)
-        if (!occluder.enclosed(g.point, P.normal[p])) {
-          out.push_back(g);
-          sum += g.weight;
-        }
-      for (SubSample& g : out) g.weight /= sum;
-      if (!out.empty()) return;
-    }
+    std::vector<SubSample> grid;
+    patchSubSamples(P, PatchId(p), std::max(k, kContactGrid), &grid);
+    double sum = 0.0;
+    for (const SubSample& g : grid)
+      if (!occluder.enclosed(g.point, P.normal[p])) {
+        out.push_back(g);
+        sum += g.weight;
+      }
+    for (SubSample& g : out) g.weight /= sum;
+    if (!out.empty()) return;
     size_t best = 0;
     double bestD = INFINITY;
     for (size_t q = 0; q < sub.size(); ++q) {

@@ -49,9 +49,10 @@ struct LevelLights {
 };
 LevelLights describeLevelLights(const Level& level);
 
-// Which emitters are lit per texel and which stay at patch resolution, and why (see above).
+// Which emitters are lit per point (texels, and the patches' first bounce) and which stay in the
+// form factors, and why (see above).
 struct DirectSplit {
-  std::vector<uint8_t> texelEmitter;  // per patch: 1 = its emission is recomputed per texel
+  std::vector<uint8_t> texelEmitter;  // per patch: 1 = its light is computed per point
   uint32_t texelEmitterSurfaces = 0, patchEmitterSurfaces = 0;
   std::string reason;
   // Per patch: does the patch solution's Hdirect count this patch's emission? Every emitter

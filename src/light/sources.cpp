@@ -39,19 +39,6 @@ void addDirectIrradiance(const LightSources& lights, const Receiver& receiver, c
 
 namespace {
 
-// The light of every source at point x (normal n), summed in the sources' order.
-glm::dvec3 pointIrradiance(const LightSources& sources, const Receiver& receiver,
-                           const glm::dvec3& x, const glm::dvec3& n, ShadowRays& rays,
-                           LightScratch& scratch) {
-  glm::dvec3 sum(0.0);
-  for (size_t src = 0; src < sources.sources.size(); ++src) {
-    glm::dvec3 e(0.0);
-    sources.sources[src]->addIrradiance(x, n, receiver.parts[src], rays, scratch, &e);
-    sum += e;
-  }
-  return sum;
-}
-
 // Per patch: the mean over a k x k grid of sub-patch points (samples = k * k) of the visible
 // light of every source, each selected for the patch's surface; rays to infinity `far` long.
 // Where the points disagree by more than kRefineSpread of the brightest (a shadow's edge or a
@@ -74,7 +61,8 @@ std::vector<glm::dvec3> patchIrradiance(const LightSources& sources, const Patch
     glm::dvec3 sum(0.0);
     double lo = INFINITY, hi = 0.0;
     for (const SubSample& s : pts) {
-      const glm::dvec3 e = pointIrradiance(sources, receiver, s.point, P.normal[i], rays, scratch);
+      glm::dvec3 e(0.0);
+      addDirectIrradiance(sources, receiver, s.point, P.normal[i], rays, scratch, &e);
       sum += s.weight * e;
       lo = std::min(lo, sum3(e));
       hi = std::max(hi, sum3(e));
@@ -82,8 +70,11 @@ std::vector<glm::dvec3> patchIrradiance(const LightSources& sources, const Patch
     if (kFine > k && hi - lo > kRefineSpread * hi) {
       patchSubSamples(P, PatchId(i), kFine, &pts);
       sum = glm::dvec3(0.0);
-      for (const SubSample& s : pts)
-        sum += s.weight * pointIrradiance(sources, receiver, s.point, P.normal[i], rays, scratch);
+      for (const SubSample& s : pts) {
+        glm::dvec3 e(0.0);
+        addDirectIrradiance(sources, receiver, s.point, P.normal[i], rays, scratch, &e);
+        sum += s.weight * e;
+      }
     }
     H[i] = sum;
   });

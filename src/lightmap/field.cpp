@@ -16,31 +16,18 @@ namespace {
 // carried by the patch's exposed part only. A patch half under a block received its flux on the
 // visible half alone (the hemicube never saw the other), but its H spreads that flux over its
 // whole area: half the light the visible texels should get. So H is divided by the share of the
-// patch that is not enclosed in a solid (Occluder::enclosed at a k x k grid of sub-points, k = 4:
-// shares in steps of about 1/16). A patch with no exposed point keeps no indirect light and is
-// left out of the interpolation (exposed = 0), like a patch nothing reached.
-void exposedIndirect(const Patches& P, const Radiosity& r, const Occluder& occluder,
-                     unsigned threads, std::vector<glm::dvec3>* indirect,
-                     std::vector<uint8_t>* exposedAny, std::vector<uint8_t>* partlyEnclosed) {
+// patch that is not enclosed in a solid (exposedEyes' share: Occluder::enclosed at a 4 x 4 grid
+// of sub-points, shares in steps of about 1/16; empty: every patch wholly exposed). A patch with
+// no exposed point keeps no indirect light and is left out of the interpolation, like a patch
+// nothing reached.
+void exposedIndirect(const Patches& P, const Radiosity& r, const std::vector<double>& share,
+                     std::vector<glm::dvec3>* indirect) {
   indirect->assign(P.size(), glm::dvec3(0.0));
-  exposedAny->assign(P.size(), 1);
-  partlyEnclosed->assign(P.size(), 0);
-  parallelFor(P.size(), threads, [&](size_t p, unsigned) {
-    std::vector<SubSample> sub;
-    patchSubSamples(P, PatchId(p), 4, &sub);
-    double exposed = 0.0;
-    bool enclosedAny = false;
-    for (const SubSample& q : sub) {
-      if (!occluder.enclosed(q.point, P.normal[p]))
-        exposed += q.weight;
-      else
-        enclosedAny = true;
-    }
-    (*partlyEnclosed)[p] = enclosedAny;
+  for (PatchId p = 0; p < P.size(); ++p) {
+    const double exposed = share.empty() ? 1.0 : share[p];
     const glm::dvec3 h = glm::max(r.H[p] - r.Hdirect[p], glm::dvec3(0.0));
-    (*exposedAny)[p] = exposed > 0.0;
     (*indirect)[p] = exposed > 0.0 ? h / std::min(1.0, exposed) : glm::dvec3(0.0);
-  });
+  }
 }
 
 // At the surface's edge the mean of the cells around a vertex is their centre value, not the
@@ -75,9 +62,9 @@ bool edgePlaneFit(const PatchId* cellPatch, glm::ivec2 g, int a, int b,
 }  // namespace
 
 PatchField::PatchField(const Surfaces& surfaces, const Patches& P, const Radiosity& r,
-                       const Occluder& occluder, unsigned threads,
+                       const std::vector<double>& share, unsigned threads,
                        const std::vector<SmoothEdge>& smoothEdges)
-    : surfaces_(surfaces), P_(P), edges_(smoothEdges) {
+    : surfaces_(surfaces), P_(P), edges_(smoothEdges), share_(share) {
   edgeOffsets_.assign(surfaces.surfaces.size() + 1, 0);
   for (const SmoothEdge& e : edges_) ++edgeOffsets_[e.a + 1], ++edgeOffsets_[e.b + 1];
   for (size_t s = 0; s < surfaces.surfaces.size(); ++s) edgeOffsets_[s + 1] += edgeOffsets_[s];
@@ -89,8 +76,7 @@ PatchField::PatchField(const Surfaces& surfaces, const Patches& P, const Radiosi
       edgeOfSurface_[fill[edges_[i].b]++] = i;
     }
   }
-  std::vector<uint8_t> exposedAny;
-  exposedIndirect(P, r, occluder, threads, &indirect_, &exposedAny, &partlyEnclosed_);
+  exposedIndirect(P, r, share_, &indirect_);
   const size_t count = surfaces.surfaces.size();
   for (SurfaceId s = 0; s < count; ++s)
     vertexOffsets_.push_back(vertexOffsets_.back() +
@@ -107,7 +93,7 @@ PatchField::PatchField(const Surfaces& surfaces, const Patches& P, const Radiosi
          ++p)
       surfaceLit = r.H[p] != glm::dvec3(0.0);
     for (PatchId p = P.surfacePatchOffsets[sid]; p < P.surfacePatchOffsets[sid + 1]; ++p)
-      usable[p] = exposedAny[p] && (!surfaceLit || r.H[p] != glm::dvec3(0.0));
+      usable[p] = exposedShare(p) > 0.0 && (!surfaceLit || r.H[p] != glm::dvec3(0.0));
   });
   parallelFor(count, threads, [&](size_t sid, unsigned) {
     const glm::ivec2 g = P.gridSize[sid];
@@ -180,7 +166,7 @@ bool PatchField::mayBeEnclosed(SurfaceId sid, glm::dvec2 q) const {
   const int a = std::clamp(int((q.x - s.boundsMin.x) / (ext.x / g.x)), 0, g.x - 1);
   const int b = std::clamp(int((q.y - s.boundsMin.y) / (ext.y / g.y)), 0, g.y - 1);
   const PatchId p = P_.cellPatch[P_.cellOffsets[sid] + size_t(b) * g.x + a];
-  return p != kInvalidPatch && partlyEnclosed_[p];
+  return p != kInvalidPatch && exposedShare(p) < 1.0;
 }
 
 glm::dvec3 PatchField::ownAt(SurfaceId sid, glm::dvec2 q) const {

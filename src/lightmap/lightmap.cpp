@@ -14,7 +14,8 @@
 namespace baker {
 
 Lightmaps bakeLightmaps(const Level& level, const Surfaces& surfaces, const Patches& P,
-                        const Radiosity& r, const Occluder& occluder, const DirectSplit& split,
+                        const Radiosity& r, const Occluder& occluder,
+                        const std::vector<double>& exposedShare, const DirectSplit& split,
                         const SourceRegions& regions, const LightmapSettings& settings,
                         const RunContext& ctx) {
   if (settings.supersample < 1 || settings.supersample > 8)
@@ -28,7 +29,7 @@ Lightmaps bakeLightmaps(const Level& level, const Surfaces& surfaces, const Patc
   uint64_t separated = 0;
   const std::vector<SmoothEdge> smoothEdges = unseparatedEdges(
       surfaces, occluder, smoothSharedEdges(level, surfaces), out.texelSize, &separated);
-  const PatchField field(surfaces, P, r, occluder, ctx.threads,
+  const PatchField field(surfaces, P, r, exposedShare, ctx.threads,
                          settings.blendSmoothEdges ? smoothEdges : std::vector<SmoothEdge>{});
 
   std::vector<uint64_t> raysPerSurface(surfaces.surfaces.size(), 0),

@@ -100,16 +100,18 @@ double defaultTexelSize(const Surfaces& surfaces, double texelsPerLevel = 131072
 
 // The indirect light of the patch solution as a smooth field over each surface: per patch
 // H - Hdirect (never negative), carried by the patch's exposed part only (a patch half under a
-// block received its flux on its visible half, so its H is divided by its exposed share,
-// Occluder::enclosed at 4 x 4 sub-points), averaged onto the vertices of the patch grid and
-// interpolated bilinearly (Cohen & Wallace 1993, sec. 9.2: "vertex radiosities by averaging the
-// adjacent elements"); at a surface's edge, a least-squares plane through the cells nearby
-// instead, so a falloff towards a corner is not flattened by half a cell.
+// block received its flux on its visible half, so its H is divided by its exposed share, as
+// exposedEyes measured it for the hemicubes: Occluder::enclosed at 4 x 4 sub-points), averaged onto
+// the vertices of the patch grid and interpolated bilinearly (Cohen & Wallace 1993, sec. 9.2:
+// "vertex radiosities by averaging the adjacent elements"); at a surface's edge, a least-squares
+// plane through the cells nearby instead, so a falloff towards a corner is not flattened by half a
+// cell.
 class PatchField {
  public:
-  // `smoothEdges`: where the field is blended with the neighbour's (field.cpp, at()).
+  // `share`: per patch its exposed share (HemicubeEyes::share; empty: every patch wholly
+  // exposed). `smoothEdges`: where the field is blended with the neighbour's (field.cpp, at()).
   PatchField(const Surfaces& surfaces, const Patches& patches, const Radiosity& solution,
-             const Occluder& occluder, unsigned threads,
+             const std::vector<double>& share, unsigned threads,
              const std::vector<SmoothEdge>& smoothEdges = {});
   // Indirect H at point q (surface frame) of surface s.
   glm::dvec3 at(SurfaceId s, glm::dvec2 q) const;
@@ -119,13 +121,14 @@ class PatchField {
 
  private:
   glm::dvec3 ownAt(SurfaceId s, glm::dvec2 q) const;  // from surface s's patches alone
+  double exposedShare(PatchId p) const { return share_.empty() ? 1.0 : share_[p]; }
 
   const Surfaces& surfaces_;
   const Patches& P_;
   std::vector<SmoothEdge> edges_;
   std::vector<uint32_t> edgeOffsets_, edgeOfSurface_;  // per surface, its edges' indices
+  std::vector<double> share_;                          // per patch (may be empty: all 1)
   std::vector<glm::dvec3> indirect_;                   // per patch
-  std::vector<uint8_t> partlyEnclosed_;                // per patch: a sub-point inside a solid
   std::vector<uint64_t> vertexOffsets_{0};             // per surface, into vertex_ / vertexValid_
   std::vector<glm::dvec3> vertex_;                     // (gx + 1) x (gy + 1) per surface, row-major
   std::vector<uint8_t> vertexValid_;
@@ -133,11 +136,13 @@ class PatchField {
 
 // Texels of every surface: direct light from `split`'s texel emitters and the level's other
 // light sources (light/light.h, bounded by `regions`) per sample point, plus the PatchField's
-// indirect light; dilated into the padding and packed into atlas pages.
+// indirect light; dilated into the padding and packed into atlas pages. `exposedShare`: per
+// patch, as exposedEyes measured it with `occluder` (empty: no patch lies partly in a solid).
 Lightmaps bakeLightmaps(const Level& level, const Surfaces& surfaces, const Patches& patches,
                         const Radiosity& solution, const Occluder& occluder,
-                        const DirectSplit& split, const SourceRegions& regions,
-                        const LightmapSettings& settings, const RunContext& ctx = {});
+                        const std::vector<double>& exposedShare, const DirectSplit& split,
+                        const SourceRegions& regions, const LightmapSettings& settings,
+                        const RunContext& ctx = {});
 
 // An atlas page as linear float RGB, atlasSize x pageHeight[page], row 0 at the top (image order).
 // `which`: the H or the B texels. Texels no surface uses are black.

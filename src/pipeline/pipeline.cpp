@@ -297,8 +297,9 @@ Lightmaps bakeTexels(const BakeSettings& s, const RunContext& ctx, Prepared& pre
                      const Radiosity& r) {
   Scene& scene = prep.scene;
   const auto t0 = Clock::now();
-  Lightmaps maps = bakeLightmaps(scene.level, scene.surfaces, scene.patches, r, *prep.occluder,
-                                 prep.plan.split, prep.plan.regions, s.lightmap, ctx);
+  Lightmaps maps =
+      bakeLightmaps(scene.level, scene.surfaces, scene.patches, r, *prep.occluder, prep.eyes.share,
+                    prep.plan.split, prep.plan.regions, s.lightmap, ctx);
   scene.timings.add("lightmaps", since(t0));
   for (const std::string& w : maps.warnings) {
     ctx.warning(w);

@@ -11,8 +11,8 @@
 //    unsealed portals) -> shadows from the solid BSP when it is exact, and the regions of empty
 //    space no light can reach left out of everything (bspray/portals.h); otherwise Embree, and
 //    a leaking level's leak path;
-//  - lightmaps: which emitters are lit per texel and which stay at patch resolution
-//    (light/light.h DirectSplit).
+//  - which emitters are lit per point (texels, and the patches' first bounce) and which stay
+//    in the form factors (light/light.h DirectSplit).
 //
 // Needs: Level, Surfaces, Patches (a Scene). Gives: BakePlan, and the Occluder it calls for.
 #pragma once
@@ -100,7 +100,7 @@ struct BakePlan {
   bool noReflection = false;     // every reflectance is 0: one bounce from the emitters
   bool lightmaps = false;        // an effect, listed last (after the solve's own effects)
   std::string lightmapsSkipped;  // why not, when they are not baked ("" for compare: by design)
-  DirectSplit split;             // with lightmaps
+  DirectSplit split;             // with or without lightmaps (the patches' first bounce)
   SourceRegions regions;         // from the reachability check, where it decided
   // The patches solved (reachability.result.reachable where it left some out).
   bool cutsPatches() const {
