@@ -134,6 +134,7 @@ class SoftwareHemicube final : public FormFactorEngine {
  private:
   struct Edge {
     glm::dvec2 a, d;  // start and unit direction, pixels
+    double dxdy;      // d.x / d.y (0 for a horizontal edge): x moves this much per row
     bool includeTies;
   };
   struct Scratch {
@@ -224,10 +225,22 @@ class SoftwareHemicube final : public FormFactorEngine {
     return true;
   }
 
-  // The smallest depth in tile (tx, ty) of a res-wide face H rows high.
+  // The smallest depth in tile (tx, ty) of a res-wide face H rows high. A whole tile keeps one
+  // running minimum per column, so the compiler can take the eight at once (one dependent
+  // chain of 64 minimums was 7% of a Cornell bake's form factors).
   static float tileMin(const float* depth, int res, int H, int tx, int ty) {
     const int x0 = tx * kTile, y0 = ty * kTile;
     float far = std::numeric_limits<float>::infinity();
+    if (x0 + kTile <= res && y0 + kTile <= H) {
+      float column[kTile];
+      std::fill(column, column + kTile, far);
+      for (int y = y0; y < y0 + kTile; ++y) {
+        const float* row = depth + size_t(y) * res + x0;
+        for (int x = 0; x < kTile; ++x) column[x] = std::min(column[x], row[x]);
+      }
+      for (int x = 0; x < kTile; ++x) far = std::min(far, column[x]);
+      return far;
+    }
     for (int y = y0; y < std::min(H, y0 + kTile); ++y)
       for (int x = x0; x < std::min(res, x0 + kTile); ++x)
         far = std::min(far, depth[size_t(y) * res + x]);
@@ -417,7 +430,8 @@ class SoftwareHemicube final : public FormFactorEngine {
       if (len < eps::kMicroEdge) continue;
       const double flat = eps::kEdgeDirection * len;
       const bool includeTies = d.y < -flat || (std::abs(d.y) <= flat && d.x < 0.0);
-      w.edges.push_back({a, d / len, includeTies});
+      const glm::dvec2 u = d / len;
+      w.edges.push_back({a, u, u.y == 0.0 ? 0.0 : u.x / u.y, includeTies});
     }
     if (w.edges.size() < 3) return;
     std::vector<PatchId>& ids = w.ids[f];
@@ -439,7 +453,7 @@ class SoftwareHemicube final : public FormFactorEngine {
       double xl = lo.x, xr = hi.x;
       for (const Edge& e : w.edges) {
         if (e.d.y == 0.0) continue;
-        const double xc = e.a.x + (py - e.a.y) * e.d.x / e.d.y;
+        const double xc = e.a.x + (py - e.a.y) * e.dxdy;
         if (e.d.y < 0.0)
           xl = std::max(xl, xc);  // a downward edge bounds the run on the left
         else
@@ -485,6 +499,9 @@ class SoftwareHemicube final : public FormFactorEngine {
       const std::vector<double>& table = f == 0 ? dff_.top : dff_.side;
       const std::vector<PatchId>& ids = w.ids[f];
       const size_t count = f == 0 ? size_t(res) * res : size_t(res) * res / 2;
+      // A patch covers runs of pixels: whether it is new to this row of form factors is asked
+      // once per run (acc is above 0 after its first pixel, each delta form factor being so).
+      PatchId last = kInvalidPatch;
       for (size_t k = 0; k < count; ++k) {
         const PatchId id = ids[k];
         if (id == kInvalidPatch) continue;
@@ -492,7 +509,10 @@ class SoftwareHemicube final : public FormFactorEngine {
           w.back += weight * table[k];
           continue;
         }
-        if (w.acc[id] == 0.0) w.touched.push_back(id);
+        if (id != last) {
+          if (w.acc[id] == 0.0) w.touched.push_back(id);
+          last = id;
+        }
         w.acc[id] += weight * table[k];
       }
     }
