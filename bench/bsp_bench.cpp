@@ -37,6 +37,56 @@ GltfBuilder sealedFurnished(int k) {
   return b;
 }
 
+// Bundles as the lightmaps trace them: kBundle segments from one empty point to points scattered
+// within 2% of the level's size around another (the points of one emitter seen from a texel),
+// through the BSP's walk and Embree's one-origin query (rtcOccluded8 marked coherent).
+void bundles(const char* name, const TestScene& s, const SolidBsp& bsp,
+             const EmbreeOccluder& embree, int N) {
+  constexpr int kBundle = 16;
+  std::mt19937_64 rng(2);
+  std::uniform_real_distribution<double> u(0.001, 0.999), v(-1.0, 1.0);
+  const glm::dvec3 lo = s.level.boundsMin, ext = s.level.boundsMax - s.level.boundsMin;
+  const double r = 0.02 * s.level.size();
+  auto empty = [&](const glm::dvec3& p) {
+    return glm::all(glm::greaterThan(p, lo)) && glm::all(glm::lessThan(p, lo + ext)) &&
+           !bsp.solidAt(p);
+  };
+  std::vector<glm::dvec3> origin, ends;
+  while (int(ends.size()) < N) {
+    const glm::dvec3 p = lo + glm::dvec3(u(rng), u(rng), u(rng)) * ext;
+    const glm::dvec3 q = lo + glm::dvec3(u(rng), u(rng), u(rng)) * ext;
+    if (!empty(p) || !empty(q)) continue;
+    origin.push_back(p);
+    for (int k = 0; k < kBundle;) {
+      const glm::dvec3 e = q + r * glm::dvec3(v(rng), v(rng), v(rng));
+      if (!empty(e)) continue;
+      ends.push_back(e);
+      ++k;
+    }
+  }
+  const size_t bundlesN = origin.size();
+  std::vector<uint8_t> single(ends.size()), embreeHit(ends.size());
+  double t0 = now();
+  for (size_t b = 0; b < bundlesN; ++b)
+    for (int k = 0; k < kBundle; ++k)
+      single[b * kBundle + k] = bsp.occluded(origin[b], ends[b * kBundle + k]);
+  const double tSingle = now() - t0;
+  t0 = now();
+  for (size_t b = 0; b < bundlesN; ++b)
+    embree.occludedMany(origin[b], &ends[b * kBundle], kBundle, &embreeHit[b * kBundle]);
+  const double tEmbree = now() - t0;
+  size_t hitsS = 0, hitsE = 0;
+  for (size_t k = 0; k < ends.size(); ++k) {
+    hitsS += single[k];
+    hitsE += embreeHit[k];
+  }
+  const double M = double(ends.size()) / 1e6;
+  std::printf(
+      "| %s, bundles of %d | BSP | %.2f M/s | %zu occluded |\n| %s, bundles of %d | Embree "
+      "rtcOccluded8 coherent | %.2f M/s | %zu |\n",
+      name, kBundle, M / tSingle, hitsS, name, kBundle, M / tEmbree, hitsE);
+}
+
 void run(const char* name, const TestScene& s, int N) {
   const SolidBsp bsp = buildSolidBsp(s.level, s.surfaces);
   std::printf(
@@ -76,6 +126,7 @@ void run(const char* name, const TestScene& s, int N) {
     a.push_back(p);
     b.push_back(q);
   }
+
   double t0 = now();
   int hits = 0;
   for (int k = 0; k < N; ++k) hits += bsp.occluded(a[k], b[k]);
@@ -134,6 +185,7 @@ void run(const char* name, const TestScene& s, int N) {
       "| %s | BSP | %.2f M/s | %d occluded |\n| %s | Embree rtcOccluded1 | %.2f M/s | %d |\n| %s | "
       "Embree rtcOccluded8 | %.2f M/s | %d |\n",
       name, N / tBsp / 1e6, hits, name, N / tEmbree / 1e6, hitsE, name, N / tPacket / 1e6, hitsP);
+  bundles(name, s, bsp, embree, N);
   for (const BspWeights& w : {BspWeights{8, 1, 2, 24}, BspWeights{1, 8, 2, 24},
                               BspWeights{32, 0, 0, 24}, BspWeights{32, 0, 0, 0}}) {
     const SolidBsp t = buildSolidBsp(s.level, s.surfaces, w);
