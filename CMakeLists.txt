@@ -61,6 +61,7 @@ add_library(baker_core STATIC
   src/level/texture.cpp
   src/surface/surface.cpp
   src/patch/patch.cpp
+  src/patch/refine.cpp
   src/hemicube/delta_ff.cpp
   src/hemicube/formfactors.cpp
   src/hemicube/raster.cpp

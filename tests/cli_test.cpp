@@ -98,6 +98,12 @@ TEST(Cli, ExitCodesAndErrorFormat) {
   EXPECT_EQ(samples.code, 2);
   EXPECT_EQ(samples.err.rfind("baker: error: --samples 3 must be a square", 0), 0u) << samples.err;
 
+  EXPECT_EQ(run({"bake", cornell(), "--refine", "5", "--quiet"}).code, 2);
+  EXPECT_EQ(run({"bake", cornell(), "--refine-threshold", "0", "--quiet"}).code, 2);
+  CliRun compareRefine = run({"compare", cornell(), "--refine", "1", "--quiet"});
+  EXPECT_EQ(compareRefine.code, 2);
+  EXPECT_NE(compareRefine.err.find("refine with bake"), std::string::npos) << compareRefine.err;
+
   CliRun help = run({"info", "--help"});
   EXPECT_EQ(help.code, 0);
   EXPECT_NE(help.out.find("--patch-size"), std::string::npos);
@@ -123,6 +129,12 @@ TEST(Cli, BakeWritesAReportWithTheSpecKeys) {
   EXPECT_LT(j["energy"]["absorbed"][0].get<double>(), j["energy"]["emitted"][0].get<double>());
   for (auto& n : j["nodes"])
     EXPECT_TRUE(n.contains("irradiance") && n.contains("radiosity")) << n["name"];
+  // Refinement is off by default; the plan still says what it would split, naming the flag.
+  EXPECT_EQ(j["plan"]["refinement"]["passes"], 0);
+  EXPECT_EQ(j["plan"]["refinement"]["patches"], j["scene"]["patches"]);
+  EXPECT_GT(j["plan"]["refinement"]["above_threshold"].get<uint64_t>(), 0u);
+  CliRun text = run({"bake", cornell(), "--patch-size", "0.08", "--no-lightmaps", "--quiet"});
+  EXPECT_NE(text.out.find("skipped refinement: off (--refine 0)"), std::string::npos) << text.out;
   // The lightmap files the report lists are there, with nothing else and no temporary file.
   ASSERT_TRUE(j.contains("lightmaps"));
   std::set<std::string> listed{"report.json"};

@@ -16,6 +16,8 @@
 #include "ff_util.h"
 #include "hemicube/hemicube.h"
 #include "light/light.h"
+#include "pipeline/pipeline.h"
+#include "reference/pathtrace.h"
 #include "solver/solver.h"
 
 using namespace baker;
@@ -700,4 +702,83 @@ TEST(Lightmaps, NoSeamAcrossTheCornellBoxLeftWallsDiagonal) {
   ls.blendSmoothEdges = false;
   const Baked separate = bake(scene, ls);
   EXPECT_GT(separate.maps.seams.medianJump, 0.015);
+}
+
+TEST(Lightmaps, RefinementBringsContactTexelsCloserToThePathTracer) {
+  // Error-driven refinement (patch/refine.h) against the path tracer, at the Cornell box's
+  // worst texel probes (`baker sweep --reference pathtrace`): the short block's shadowed face
+  // 1.65 cm and 14.85 cm above the floor, its side 1.65 cm above it, the left wall 2.5 cm above
+  // it. Unrefined they are 7-41% off (the floor patches in front, half in the block's shadow,
+  // carry one radiosity each; the face's bottom patches one irradiance); split where the
+  // indirect light jumps, 1-5%. The path tracer's standard error there is about 1% (65536
+  // paths per probe), so the bounds (refined mean under 6% and under 0.35 of the unrefined)
+  // leave room for it and for the hemicube's rotation noise at resolution 64.
+  BakeSettings s;
+  s.level = std::string(std::getenv("BAKER_SOURCE_DIR")) + "/data/cornell/cornell_box.gltf";
+  s.formFactors.resolution = 64;
+  const BakeResult plain = runBakePipeline(s, RunContext{});
+  s.refinement.passes = 1;
+  const BakeResult refined = runBakePipeline(s, RunContext{});
+  ASSERT_GT(refined.plan.refinement.cellsRefined, 0u);
+  ASSERT_GT(refined.scene.patches.size(), plain.scene.patches.size());
+  struct Probe {
+    const char* node;
+    glm::dvec3 x;
+  };
+  const Probe probes[] = {
+      {"short_block", {0.242, 0.0165, 0.0993}}, {"short_block", {0.21, 0.0165, 0.0895}},
+      {"short_block", {0.178, 0.0165, 0.0797}}, {"short_block", {0.274, 0.1485, 0.1091}},
+      {"short_block", {0.0964, 0.0165, 0.177}}, {"left_wall", {0.5513, 0.0249, 0.3049}}};
+  const Surfaces& S = plain.scene.surfaces;
+  std::vector<SurfaceId> on;
+  std::vector<ReferencePoint> points;
+  for (const Probe& p : probes) {
+    // The node's surface whose plane the point lies on.
+    SurfaceId best = 0;
+    double nearest = INFINITY;
+    for (SurfaceId k = 0; k < S.surfaces.size(); ++k) {
+      const Surface& f = S.surfaces[k];
+      if (plain.scene.level.nodes[f.node].name != p.node) continue;
+      const double d = std::abs(glm::dot(f.normal, p.x) - f.offset);
+      if (d < nearest) nearest = d, best = k;
+    }
+    ASSERT_LT(nearest, 1e-4) << p.node;
+    on.push_back(best);
+    points.push_back({p.x, S.surfaces[best].normal});
+  }
+  const PathTracer tracer(plain.scene.level, s.patch.maxReflectance);
+  const std::vector<Estimate> truth = tracer.tracePoints(points, 65536, 1, 0);
+  // The lightmap as a renderer reads it: bilinear over texel centres, channels summed.
+  auto texel = [&](const Lightmaps& m, SurfaceId k, glm::dvec2 q) {
+    const SurfaceLightmap& l = m.surfaces[k];
+    const glm::dvec2 t = (q - l.origin) / l.texelSize - 0.5;
+    const int i0 = std::clamp(int(std::floor(t.x)), 0, l.width - 2),
+              j0 = std::clamp(int(std::floor(t.y)), 0, l.height - 2);
+    const double fx = std::clamp(t.x - i0, 0.0, 1.0), fy = std::clamp(t.y - j0, 0.0, 1.0);
+    auto at = [&](int i, int j) {
+      const glm::vec3 h = m.H[l.firstTexel + uint64_t(j) * l.width + i];
+      return double(h.x) + h.y + h.z;
+    };
+    return (1 - fy) * ((1 - fx) * at(i0, j0) + fx * at(i0 + 1, j0)) +
+           fy * ((1 - fx) * at(i0, j0 + 1) + fx * at(i0 + 1, j0 + 1));
+  };
+  double before = 0.0, after = 0.0;
+  for (size_t k = 0; k < points.size(); ++k) {
+    const double ref = truth[k].mean.x + truth[k].mean.y + truth[k].mean.z;
+    const glm::dvec2 q = S.surfaces[on[k]].toPlane(points[k].position);
+    const double e0 = std::abs(texel(plain.maps, on[k], q) - ref) / ref;
+    const double e1 = std::abs(texel(refined.maps, on[k], q) - ref) / ref;
+    std::printf(
+        "%s at [%.4f, %.4f, %.4f]: path tracer %.4f (se %.2f%%), unrefined %+.1f%%, "
+        "refined %+.1f%%\n",
+        probes[k].node, points[k].position.x, points[k].position.y, points[k].position.z, ref,
+        100 * glm::length(truth[k].stderr_) / ref, 100 * (texel(plain.maps, on[k], q) - ref) / ref,
+        100 * (texel(refined.maps, on[k], q) - ref) / ref);
+    before += e0 / double(points.size());
+    after += e1 / double(points.size());
+  }
+  std::printf("mean error %.2f%% -> %.2f%% (%zu -> %zu patches)\n", 100 * before, 100 * after,
+              plain.scene.patches.size(), refined.scene.patches.size());
+  EXPECT_LT(after, 0.06);
+  EXPECT_LT(after, 0.35 * before);
 }

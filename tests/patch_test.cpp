@@ -7,6 +7,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <set>
 
 #include "common/error.h"
 #include "ff_util.h"
@@ -40,15 +41,22 @@ TEST(Patches, UnitFaceAtQuarterGivesFourByFour) {
   for (size_t p = 0; p < 16; ++p) EXPECT_NEAR(r.patches.area[p], 0.0625, 1e-15);
 }
 
-TEST(Patches, AreasSumToSurfaceAreaAndLieInside) {
-  // A room plus an L-shaped floor piece and a triangle at an odd angle; patch size chosen so
-  // that grid lines cut triangles everywhere.
+// A room plus a triangle at an odd angle; at patch size 0.17 grid lines cut triangles
+// everywhere.
+namespace {
+GltfBuilder roomAndOddTriangle() {
   GltfBuilder b;
   b.addMesh(roomBox("room", {0, 0, 0}, {1.3f, 2.1f, 0.7f}, -1));
   MeshSpec odd;
   odd.name = "odd";
   odd.positions = {{0.1f, 0.2f, 0.3f}, {0.9f, 0.4f, 0.35f}, {0.3f, 1.7f, 0.6f}};
   b.addMesh(odd);
+  return b;
+}
+}  // namespace
+
+TEST(Patches, AreasSumToSurfaceAreaAndLieInside) {
+  const GltfBuilder b = roomAndOddTriangle();
   Built r = build(b, 0.17);
   const Patches& P = r.patches;
   for (SurfaceId s = 0; s < r.surfaces.surfaces.size(); ++s) {
@@ -166,17 +174,17 @@ TEST(Patches, ReflectanceIsClampedWithAWarningNamingTheMaterial) {
   EXPECT_NE(r.patches.warnings[0].find("pure_white"), std::string::npos);
 }
 
-TEST(Patches, TextureIsAveragedOverEachPatch) {
-  // A 2 x 1 texture, linear 0 | 1 with bilinear filtering and clamping: the reconstruction is
-  // 0 for u < 1/4, 2(u - 1/4) up to u = 3/4, then 1. Over u in [0, 1/2] its mean is 1/8; over
-  // [1/2, 1], 7/8. Tolerance 2e-3: the midpoint rule on 16 x 16 sub-triangles misplaces the
-  // kink at u = 1/4 by at most one sub-triangle (width 1/32 of the patch).
+namespace {
+
+// A unit quad with a 2 x 1 texture, linear 0 | 1 with bilinear filtering and clamping: the
+// reconstruction is 0 for u < 1/4, 2(u - 1/4) up to u = 3/4, then 1; reflectance 0.8 times it.
+std::pair<Level, Surfaces> texturedQuad() {
   const std::string dir = tempDir();
   const unsigned char px[6] = {0, 0, 0, 255, 255, 255};
   auto out = OIIO::ImageOutput::create(dir + "/t.png");
   OIIO::ImageSpec spec(2, 1, 3, OIIO::TypeDesc::UINT8);
-  ASSERT_TRUE(out->open(dir + "/t.png", spec));
-  ASSERT_TRUE(out->write_image(OIIO::TypeDesc::UINT8, px));
+  EXPECT_TRUE(out->open(dir + "/t.png", spec));
+  EXPECT_TRUE(out->write_image(OIIO::TypeDesc::UINT8, px));
   out->close();
   GltfBuilder b;
   MaterialSpec ms{"tex", {0.8, 0.8, 0.8}};
@@ -191,6 +199,16 @@ TEST(Patches, TextureIsAveragedOverEachPatch) {
   writeFile(dir + "/t.gltf", j.dump());
   Level L = loadLevel(dir + "/t.gltf");
   Surfaces S = buildSurfaces(L);
+  return {std::move(L), std::move(S)};
+}
+
+}  // namespace
+
+TEST(Patches, TextureIsAveragedOverEachPatch) {
+  // Over u in [0, 1/2] the texture's mean is 1/8; over [1/2, 1], 7/8. Tolerance 2e-3: the
+  // midpoint rule on 16 x 16 sub-triangles misplaces the kink at u = 1/4 by at most one
+  // sub-triangle (width 1/32 of the patch).
+  const auto [L, S] = texturedQuad();
   PatchSettings ps;
   ps.patchSize = 0.5;
   Patches P = buildPatches(L, S, ps);
@@ -280,5 +298,99 @@ TEST(Patches, SubsetKeepsEveryKeptPatchWhole) {
       EXPECT_EQ(q, kInvalidPatch);
     else
       EXPECT_EQ(oldOf[q], p);
+  }
+}
+
+TEST(Patches, SplitCellsTileTheirCellAndLeaveTheOthersAsTheyWere) {
+  // Error-driven refinement (refine.h) cuts chosen grid cells into 2 x 2 or 4 x 4 patches. Area
+  // is conserved exactly (the sub-cells partition the cell's pieces: 1e-12, rounding of the
+  // sums), a cell not split keeps its patch bit for bit, and the finer grid maps every cell of a
+  // split one to a patch of that split.
+  const GltfBuilder b = roomAndOddTriangle();
+  const Built plain = build(b, 0.17);
+  PatchSettings ps;
+  ps.patchSize = 0.17;
+  for (SurfaceId s = 0; s < plain.surfaces.surfaces.size(); ++s) {
+    const glm::ivec2 g = plain.patches.gridSize[s];
+    std::vector<uint8_t> split(size_t(g.x) * g.y, 1);
+    for (size_t c = 0; c < split.size(); ++c) split[c] = c % 5 == 0 ? 4 : c % 3 == 0 ? 2 : 1;
+    ps.cellSplit.push_back(split);
+  }
+  const Patches R = buildPatches(plain.level, plain.surfaces, ps);
+  const Patches& P = plain.patches;
+  EXPECT_GT(R.size(), 2 * P.size());
+  for (SurfaceId s = 0; s < plain.surfaces.surfaces.size(); ++s) {
+    const int K = R.gridFactor[s];
+    const glm::ivec2 g = P.gridSize[s];
+    ASSERT_EQ(R.gridSize[s], g * K) << "surface " << s;
+    double sumP = 0.0, sumR = 0.0;
+    for (PatchId p = P.surfacePatchOffsets[s]; p < P.surfacePatchOffsets[s + 1]; ++p)
+      sumP += P.area[p];
+    for (PatchId p = R.surfacePatchOffsets[s]; p < R.surfacePatchOffsets[s + 1]; ++p)
+      sumR += R.area[p];
+    EXPECT_NEAR(sumR, sumP, 1e-12 * sumP) << "surface " << s;
+    for (int j = 0; j < g.y; ++j)
+      for (int i = 0; i < g.x; ++i) {
+        const PatchId p = P.cellPatch[P.cellOffsets[s] + size_t(j) * g.x + i];
+        const uint8_t sp = ps.cellSplit[s][size_t(j) * g.x + i];
+        std::set<PatchId> in;
+        for (int fj = j * K; fj < (j + 1) * K; ++fj)
+          for (int fi = i * K; fi < (i + 1) * K; ++fi)
+            in.insert(R.cellPatch[R.cellOffsets[s] + size_t(fj) * g.x * K + fi]);
+        if (p == kInvalidPatch) {
+          EXPECT_EQ(in, std::set<PatchId>{kInvalidPatch});
+          continue;
+        }
+        in.erase(kInvalidPatch);  // a split cell the surface covers in part has empty sub-cells
+        ASSERT_FALSE(in.empty());
+        if (R.split[*in.begin()] == 1) {
+          // Unsplit (asked to, or a cell that took in a sliver, or a sliver merged away): the
+          // same patch, bit for bit.
+          ASSERT_EQ(in.size(), 1u);
+          const PatchId q = *in.begin();
+          EXPECT_EQ(R.area[q], P.area[p]);
+          EXPECT_EQ(R.centroid[q], P.centroid[p]);
+          continue;
+        }
+        double area = 0.0;
+        for (PatchId q : in) {
+          EXPECT_EQ(R.split[q], sp);
+          area += R.area[q];
+        }
+        EXPECT_NEAR(area, P.area[p], 1e-12 * P.area[p]);
+        // A full interior cell becomes sp x sp patches of equal area.
+        const glm::dvec2 ext =
+            plain.surfaces.surfaces[s].boundsMax - plain.surfaces.surfaces[s].boundsMin;
+        const double cellArea = (ext.x / g.x) * (ext.y / g.y);
+        if (std::abs(P.area[p] - cellArea) < 1e-12 * cellArea && P.split[p] == 1 &&
+            in.size() == size_t(sp) * sp) {
+          for (PatchId q : in) EXPECT_NEAR(R.area[q], cellArea / (sp * sp), 1e-12 * cellArea);
+        }
+      }
+  }
+}
+
+TEST(Patches, SplitCellsAverageTheTextureOverEachOfTheirPatches) {
+  // The first cell of the grid cut 2 x 2: each of its patches, a quarter of the cell's width
+  // along u, has the texture's mean over its own u range (the reconstruction integrated exactly
+  // by the midpoint rule on 10^4 steps), the cells not split theirs. Tolerance 2e-3 as above.
+  const auto [L, S] = texturedQuad();
+  PatchSettings ps;
+  ps.patchSize = 0.5;
+  ps.cellSplit = {{2, 1, 1, 1}};
+  const Patches P = buildPatches(L, S, ps);
+  ASSERT_EQ(P.size(), 7u);
+  for (size_t p = 0; p < P.size(); ++p) {
+    const double u = glm::dot(P.centroid[p], glm::dvec3(1, 0, 0));
+    const double v = glm::dot(P.centroid[p], glm::dvec3(0, 1, 0));
+    const double half = P.split[p] == 2 ? 0.125 : 0.25;
+    double mean = 0.0;
+    for (int k = 0; k < 10000; ++k) {
+      const double x = u - half + 2.0 * half * (k + 0.5) / 10000;
+      mean += std::clamp(2.0 * (x - 0.25), 0.0, 1.0) / 10000;
+    }
+    const double expected = 0.8 * mean;
+    EXPECT_NEAR(P.reflectance[p].r, expected, 2e-3) << "patch at u = " << u << ", v = " << v;
+    EXPECT_NEAR(P.area[p], P.split[p] == 2 ? 1.0 / 16 : 0.25, 1e-15);
   }
 }

@@ -577,35 +577,51 @@ TEST(Solvers, FurnaceBakedWithProgressiveRefinementIsExact) {
 // penumbra): within 0.5% of what was emitted, measured 0.080% in every channel. The progressive
 // tolerance is a share of that emitted flux (the sum of channels), so the bake stops where it is
 // asked to: its final unshot fraction is at most the tolerance (measured 1.0e-4 at 1e-4).
+//
+// The same with error-driven refinement (patch/refine.h), which solves again on patches split
+// where the indirect light jumps: the lamp is counted once and nothing is lost either.
 TEST(Solvers, BakedClosedRoomCountsTheLampsEmissionAndLosesNone) {
   const std::string path = tempDir() + "/litroom.gltf";
   litRoom(true).write(path);
-  BakeSettings b;
-  b.level = path;
-  b.patch.patchSize = 0.1;
-  b.lightmaps = false;
-  const BakeResult r = runBakePipeline(b, RunContext{});
-  const Patches& P = r.scene.patches;
-  glm::dvec3 lamp(0.0);
-  for (PatchId p = 0; p < P.size(); ++p) lamp += P.area[p] * P.emission[p];
-  ASSERT_GT(lamp.x, 0.0);
-  ASSERT_FALSE(r.plan.split.texelEmitter.empty());
-  const Energy& e = r.solution.energy;
-  for (int c = 0; c < 3; ++c) {
-    EXPECT_NEAR(e.emitted[c], lamp[c], 1e-12 * lamp[c]);
-    EXPECT_NEAR(e.absorbed[c] + e.unshot[c], e.emitted[c], 5e-3 * e.emitted[c]);
-    std::printf("channel %d: escaped %.4f%% of emitted, unshot %.2e\n", c,
-                100 * e.escaped[c] / e.emitted[c], e.unshot[c] / e.emitted[c]);
-  }
-  EXPECT_LE(r.solution.finalValue, b.solver.tolerance);
-  std::printf("final unshot fraction %.3g, %llu shots\n", r.solution.finalValue,
-              (unsigned long long)r.solution.iterations);
-  // The lamp's own B is its emission plus what it reflects of the room's light.
-  for (PatchId p = 0; p < P.size(); ++p) {
-    if (P.emission[p] == glm::dvec3(0.0)) continue;
-    for (int c = 0; c < 3; ++c)
-      EXPECT_NEAR(r.solution.B[p][c], P.emission[p][c] + P.reflectance[p][c] * r.solution.H[p][c],
-                  1e-12 * r.solution.B[p][c]);
+  for (const int passes : {0, 1}) {
+    BakeSettings b;
+    b.level = path;
+    b.patch.patchSize = 0.1;
+    b.lightmaps = false;
+    b.refinement.passes = passes;
+    b.refinement.threshold = 0.05;
+    const BakeResult r = runBakePipeline(b, RunContext{});
+    const RefinementPlan& rp = r.plan.refinement;
+    std::printf("refine %d: %llu -> %llu patches, %llu cells split\n", passes,
+                (unsigned long long)rp.firstPatches, (unsigned long long)rp.patches,
+                (unsigned long long)rp.cellsRefined);
+    if (passes > 0) {
+      ASSERT_GT(rp.cellsRefined, 0u);
+      EXPECT_GT(rp.patches, rp.firstPatches);
+    }
+    EXPECT_EQ(rp.patches, r.scene.patches.size());
+    const Patches& P = r.scene.patches;
+    glm::dvec3 lamp(0.0);
+    for (PatchId p = 0; p < P.size(); ++p) lamp += P.area[p] * P.emission[p];
+    ASSERT_GT(lamp.x, 0.0);
+    ASSERT_FALSE(r.plan.split.texelEmitter.empty());
+    const Energy& e = r.solution.energy;
+    for (int c = 0; c < 3; ++c) {
+      EXPECT_NEAR(e.emitted[c], lamp[c], 1e-12 * lamp[c]);
+      EXPECT_NEAR(e.absorbed[c] + e.unshot[c], e.emitted[c], 5e-3 * e.emitted[c]);
+      std::printf("channel %d: escaped %.4f%% of emitted, unshot %.2e\n", c,
+                  100 * e.escaped[c] / e.emitted[c], e.unshot[c] / e.emitted[c]);
+    }
+    EXPECT_LE(r.solution.finalValue, b.solver.tolerance);
+    std::printf("final unshot fraction %.3g, %llu shots\n", r.solution.finalValue,
+                (unsigned long long)r.solution.iterations);
+    // The lamp's own B is its emission plus what it reflects of the room's light.
+    for (PatchId p = 0; p < P.size(); ++p) {
+      if (P.emission[p] == glm::dvec3(0.0)) continue;
+      for (int c = 0; c < 3; ++c)
+        EXPECT_NEAR(r.solution.B[p][c], P.emission[p][c] + P.reflectance[p][c] * r.solution.H[p][c],
+                    1e-12 * r.solution.B[p][c]);
+    }
   }
 }
 

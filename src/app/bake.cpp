@@ -86,6 +86,8 @@ void printBakeSummary(const nlohmann::json& r, std::ostream& out) {
   if (total > shown)
     out << fmt::format("... and {} more nodes (all of them in report.json, or with --json)\n",
                        total - shown);
+  if (r["plan"].contains("refinement") && !r["plan"]["refinement"]["refined"].empty())
+    out << "refinement: " << r["plan"]["refinement"]["reason"].get<std::string>() << "\n";
   if (r.contains("lightmaps")) {
     const auto& l = r["lightmaps"];
     out << fmt::format(

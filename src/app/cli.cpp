@@ -9,6 +9,7 @@
 #include <cmath>
 #include <iostream>
 #include <set>
+#include <sstream>
 
 #include "app/bake.h"
 #include "app/info.h"
@@ -31,6 +32,7 @@ const FormFactorSettings kFormFactors;
 const SolverSettings kSolver;
 const LightmapSettings kLightmap;
 const OutputSettings kOutput;
+const RefinementSettings kRefinement;
 
 struct Options {
   std::string level;
@@ -51,6 +53,8 @@ struct Options {
   bool balanceRows = kSolver.balanceRows;
   double overshoot = kSolver.overshoot;
   double linkTolerance = kSolver.linkTolerance;
+  int refine = kRefinement.passes;
+  double refineThreshold = kRefinement.threshold;
   std::string shadows = toString(ShadowMethod::Auto);
   std::string saveBsp, loadBsp;
   std::vector<std::string> wads;
@@ -215,6 +219,17 @@ void addSolverOptions(CLI::App* cmd, Options& o, bool chooseSolver) {
                   "its receiver's own irradiance")
       ->check(CLI::Range(1e-9, 10.0))
       ->capture_default_str();
+  cmd->add_option("--refine", o.refine,
+                  "Error-driven refinement: after the solve, give finer patches to the surfaces "
+                  "whose indirect light jumps between neighbouring patches and solve again, up to "
+                  "this many times (0: off; the plan still says where it would refine)")
+      ->check(CLI::Range(0, 4))
+      ->capture_default_str();
+  cmd->add_option("--refine-threshold", o.refineThreshold,
+                  "Refine a surface whose indirect irradiance jumps between neighbouring patches "
+                  "by more than this share of its mean")
+      ->check(CLI::Range(1e-3, 100.0))
+      ->capture_default_str();
   cmd->add_option("--shadows", o.shadows,
                   "Shadow rays of texels and punctual lights: bsp, embree, or auto (none where "
                   "nothing can shadow, bsp if the level is closed, else embree)")
@@ -298,6 +313,8 @@ BakeSettings bakeSettings(const Options& o) {
   b.solver.balanceRows = o.balanceRows;
   b.solver.overshoot = o.overshoot;
   b.solver.linkTolerance = o.linkTolerance;
+  b.refinement.passes = o.refine;
+  b.refinement.threshold = o.refineThreshold;
   b.shadows = parseShadowMethod(o.shadows);
   b.saveBsp = o.saveBsp;
   b.simulateAll = o.simulateAll;
@@ -377,8 +394,9 @@ int runFormFactors(const Options& o, Terminal& term, std::ostream& out) {
   return 0;
 }
 
-// A report as JSON, or its summary and what was written.
-void printReport(const Options& o, const nlohmann::json& report, bool isBake, std::ostream& out) {
+// A report as JSON, or its summary (settings named by their flags) and what was written.
+void printReport(const Options& o, const nlohmann::json& report, bool isBake, std::ostream& out,
+                 const FlagNames& names) {
   if (o.json) {
     out << report.dump(2) << "\n";
     return;
@@ -389,7 +407,9 @@ void printReport(const Options& o, const nlohmann::json& report, bool isBake, st
       out << "wrote " << o.outDir << "/report.json and " << o.outDir << "/convergence.svg\n";
     return;
   }
-  printBakeSummary(report, out);
+  std::ostringstream summary;
+  printBakeSummary(report, summary);
+  out << names(summary.str());
   if (o.outDir.empty())
     out << "nothing written: give -o OUTDIR for the lightmaps, baked.glb, preview.png and "
            "report.json\n";
@@ -407,11 +427,14 @@ void printReport(const Options& o, const nlohmann::json& report, bool isBake, st
 }
 
 int runBakeCmd(const Options& o, Terminal& term, std::ostream& out, bool isBake) {
+  if (!isBake && o.refine > 0)
+    throw UsageError(
+        "--refine: compare solves one set of patches with every solver; refine with bake");
   const BakeSettings settings = bakeSettings(o);
   const RunContext ctx = term.context(o.threads);
   const nlohmann::json report = isBake ? runBake(settings, ctx) : runCompare(settings, ctx);
   term.bars.finish();
-  printReport(o, report, isBake, out);
+  printReport(o, report, isBake, out, term.names);
   return 0;
 }
 
@@ -438,6 +461,12 @@ const SweepField kSweepFields[] = {
     {"emitter-points",
      [](BakeSettings& t, const BakeSettings& f) {
        t.lightmap.emitterPoints = f.lightmap.emitterPoints;
+     }},
+    {"refine",
+     [](BakeSettings& t, const BakeSettings& f) { t.refinement.passes = f.refinement.passes; }},
+    {"refine-threshold",
+     [](BakeSettings& t, const BakeSettings& f) {
+       t.refinement.threshold = f.refinement.threshold;
      }},
 };
 
@@ -551,7 +580,7 @@ int runCli(int argc, char** argv, std::ostream& out, std::ostream& err) {
       ->add_option("--vary", o.vary,
                    "NAME=V1,V2,... with NAME one of hemicube-res, patch-size, tolerance, "
                    "texel-size, supersample, samples, "
-                   "emitter-points; several make a grid")
+                   "emitter-points, refine, refine-threshold; several make a grid")
       ->required();
   sweep
       ->add_option("--reference", o.sweepReference,

@@ -200,6 +200,17 @@ nlohmann::json planJson(const BakePlan& plan) {
     j["leak"] = {
         {"source", l.source}, {"from", vec3Json(l.from)}, {"to", vec3Json(l.to)}, {"path", path}};
   }
+  const RefinementPlan& rf = plan.refinement;
+  nlohmann::json refined = nlohmann::json::array();
+  for (const RefinementPlan::Refined& r : rf.refined)
+    refined.push_back(
+        {{"surface", r.surface}, {"node", r.node}, {"jump", r.jump}, {"cells", r.cells}});
+  j["refinement"] = {{"passes", rf.passes},        {"passes_run", rf.passesRun},
+                     {"threshold", rf.threshold},  {"first_patches", rf.firstPatches},
+                     {"patches", rf.patches},      {"cells_refined", rf.cellsRefined},
+                     {"refined", refined},         {"worst_jump", rf.worstJump},
+                     {"worst_node", rf.worstNode}, {"above_threshold", rf.aboveThreshold},
+                     {"reason", rf.reason}};
   // With or without texels: the same emitters give the patches their first bounce per point.
   j["lightmap_split"] = {{"name", "direct light"},
                          {"texel_emitter_surfaces", plan.split.texelEmitterSurfaces},
@@ -224,6 +235,8 @@ nlohmann::json settingsJson(const BakeSettings& s, const Scene& scene, unsigned 
           {"balance_rows", s.solver.balanceRows},
           {"overshoot", s.solver.overshoot},
           {"link_tolerance", s.solver.linkTolerance},
+          {"refine", s.refinement.passes},
+          {"refine_threshold", s.refinement.threshold},
           {"max_matrix_memory",
            s.solver.maxMatrixBytes > 0 ? s.solver.maxMatrixBytes : defaultMatrixMemoryLimit()},
           {"shadows", toString(s.shadows)},

@@ -24,9 +24,10 @@ struct AxisInfo {
   const char* name;
   bool finerIsLarger;
 };
-constexpr AxisInfo kAxes[] = {{"hemicube-res", true},  {"patch-size", false}, {"tolerance", false},
-                              {"texel-size", false},   {"supersample", true}, {"samples", true},
-                              {"emitter-points", true}};
+constexpr AxisInfo kAxes[] = {
+    {"hemicube-res", true},   {"patch-size", false}, {"tolerance", false},
+    {"texel-size", false},    {"supersample", true}, {"samples", true},
+    {"emitter-points", true}, {"refine", true},      {"refine-threshold", false}};
 
 constexpr double kNodeErrorFloor = eps::kErrorFloor;
 

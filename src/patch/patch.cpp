@@ -41,6 +41,7 @@ struct Cell {
   glm::dvec2 centroidSum{0.0};           // area-weighted
   glm::dvec3 rhoSum{0.0}, emitSum{0.0};  // area-weighted material averages
   int mergedInto = -1;
+  bool absorbed = false;  // took in a sliver: its pieces reach beyond its rectangle
 };
 
 // Average of a texture over a 2D piece of surface triangle `tri`, via barycentric coordinates
@@ -220,10 +221,32 @@ struct CellClipper {
   Poly2 bufA, bufB;
 
   void clip(const Surface& s, glm::ivec2 g, std::vector<Cell>* cells, Patches* out);
+  // The piece's area, centroid and material (textures averaged over it) into `cell`.
+  void add(const Surface& s, Piece piece, Cell* cell, Patches* out);
 };
 
-void CellClipper::clip(const Surface& s, glm::ivec2 g, std::vector<Cell>* cells, Patches* out) {
+void CellClipper::add(const Surface& s, Piece piece, Cell* cell, Patches* out) {
   const Material& mat = level.materials[s.material];
+  const double a = polygonArea(piece.poly);
+  glm::dvec3 rho = rhoOf[s.material], emit = mat.emission;
+  if (mat.reflectanceTexture.texture != kInvalidId)
+    rho *= textureAverage(level, surfaces, s, piece, mat.reflectanceTexture);
+  if (mat.emissionTexture.texture != kInvalidId)
+    emit *= textureAverage(level, surfaces, s, piece, mat.emissionTexture);
+  const glm::dvec3 clamped = glm::min(rho, glm::dvec3(settings.maxReflectance));
+  if (clamped != rho && !warnedTextureClamp && mat.reflectanceTexture.texture != kInvalidId) {
+    warnedTextureClamp = true;
+    out->warnings.push_back(fmt::format("material '{}': textured reflectance above {} is clamped",
+                                        mat.name, settings.maxReflectance));
+  }
+  cell->area += a;
+  cell->centroidSum += a * polygonCentroid(piece.poly, a);
+  cell->rhoSum += a * clamped;
+  cell->emitSum += a * emit;
+  cell->pieces.push_back(std::move(piece));
+}
+
+void CellClipper::clip(const Surface& s, glm::ivec2 g, std::vector<Cell>* cells, Patches* out) {
   const int nu = g.x, nv = g.y;
   const glm::dvec2 ext = s.boundsMax - s.boundsMin;
   const double cu = ext.x / nu, cv = ext.y / nv;
@@ -249,26 +272,7 @@ void CellClipper::clip(const Surface& s, glm::ivec2 g, std::vector<Cell>* cells,
         if (bufA.size() < 3) continue;
         const double a = polygonArea(bufA);
         if (!(a > eps::kClipAreaFloor * cellArea)) continue;
-        Cell& cell = (*cells)[size_t(j) * nu + i];
-        Piece piece{bufA, t};
-        glm::dvec3 rho = rhoOf[s.material], emit = mat.emission;
-        if (mat.reflectanceTexture.texture != kInvalidId)
-          rho *= textureAverage(level, surfaces, s, piece, mat.reflectanceTexture);
-        if (mat.emissionTexture.texture != kInvalidId)
-          emit *= textureAverage(level, surfaces, s, piece, mat.emissionTexture);
-        const glm::dvec3 clamped = glm::min(rho, glm::dvec3(settings.maxReflectance));
-        if (clamped != rho && !warnedTextureClamp && mat.reflectanceTexture.texture != kInvalidId) {
-          warnedTextureClamp = true;
-          out->warnings.push_back(
-              fmt::format("material '{}': textured reflectance above {} is "
-                          "clamped",
-                          mat.name, settings.maxReflectance));
-        }
-        cell.area += a;
-        cell.centroidSum += a * polygonCentroid(bufA, a);
-        cell.rhoSum += a * clamped;
-        cell.emitSum += a * emit;
-        cell.pieces.push_back(std::move(piece));
+        add(s, Piece{bufA, t}, &(*cells)[size_t(j) * nu + i], out);
       }
   }
 }
@@ -295,6 +299,7 @@ void mergeSlivers(glm::ivec2 g, double cellArea, std::vector<Cell>* cells, Patch
       }
       if (best < 0) continue;  // an isolated sliver: it is the whole local surface
       Cell& target = (*cells)[best];
+      target.absorbed = true;
       target.area += c.area;
       target.centroidSum += c.centroidSum;
       target.rhoSum += c.rhoSum;
@@ -307,65 +312,137 @@ void mergeSlivers(glm::ivec2 g, double cellArea, std::vector<Cell>* cells, Patch
     }
 }
 
-// One patch per non-empty cell of surface sid, then the cell -> patch map of its grid.
+// One patch from a cell of surface sid whose rectangle is [lo, hi] (`cellArea` its area). A cell
+// the surface covers completely is drawn as its rectangle: one polygon instead of two or more
+// pieces, with corners computed from the grid alone, so neighbouring cells share bit-identical
+// corners. "Completely": pieces adding up to the cell's area within 1e-9 (they cannot overlap: a
+// surface's triangles tile it; a cell that took in a sliver has more area than a cell and fails
+// the test).
+PatchId emitPatch(SurfaceId sid, const Surface& s, const Cell& c, glm::dvec2 lo, glm::dvec2 hi,
+                  double cellArea, uint8_t split, Patches* outp) {
+  Patches& out = *outp;
+  const PatchId id = PatchId(out.area.size());
+  const bool full = c.mergedInto < 0 && !c.absorbed &&
+                    std::abs(c.area - cellArea) <= eps::kFullCellRelative * cellArea &&
+                    c.pieces.size() > 1;
+  out.surface.push_back(sid);
+  out.node.push_back(s.node);
+  out.area.push_back(c.area);
+  out.centroid.push_back(s.fromPlane(c.centroidSum / c.area));
+  out.normal.push_back(s.normal);
+  out.reflectance.push_back(c.rhoSum / c.area);
+  out.emission.push_back(c.emitSum / c.area);
+  out.split.push_back(split);
+  if (full) {
+    for (glm::dvec2 q : {lo, glm::dvec2(hi.x, lo.y), hi, glm::dvec2(lo.x, hi.y)})
+      out.vertices.push_back(s.fromPlane(q));
+    out.vertexOffsets.push_back(uint32_t(out.vertices.size()));
+  } else {
+    std::vector<Poly2> polys;
+    for (const Piece& p : c.pieces) polys.push_back(p.poly);
+    mergeConvexPieces(polys, eps::kFullCellRelative * std::max(hi.x - lo.x, hi.y - lo.y));
+    out.mergedPieces += c.pieces.size() - polys.size();
+    for (const Poly2& poly : polys) {
+      for (const glm::dvec2& q : poly) out.vertices.push_back(s.fromPlane(q));
+      out.vertexOffsets.push_back(uint32_t(out.vertices.size()));
+    }
+  }
+  out.pieceOffsets.push_back(uint32_t(out.vertexOffsets.size() - 1));
+  return id;
+}
+
+// The patch of each cell after sliver merging (a merged cell points at the patch it went into;
+// a target may itself have been merged on later, so the chain is followed; it ends because
+// each link gains area).
+std::vector<PatchId> followMerges(const std::vector<Cell>& cells, const std::vector<PatchId>& own) {
+  std::vector<PatchId> id(cells.size());
+  for (size_t ci = 0; ci < cells.size(); ++ci) {
+    size_t t = ci;
+    while (cells[t].mergedInto >= 0) t = size_t(cells[t].mergedInto);
+    id[ci] = own[t];
+  }
+  return id;
+}
+
+// A cell split `sp` x `sp` (error-driven refinement): its pieces clipped to the sub-rectangles
+// (the outer sides open, as the pieces already lie in the cell), material averaged per
+// sub-piece, slivers merged within the cell; the sub-cells' patches, row-major.
+std::vector<PatchId> emitSplitCell(SurfaceId sid, const Surface& s, const Cell& c, glm::dvec2 lo,
+                                   glm::dvec2 hi, int sp, CellClipper& clipper, Patches* out) {
+  const glm::dvec2 sub = (hi - lo) / double(sp);
+  const double subArea = sub.x * sub.y;
+  std::vector<Cell> cells(size_t(sp) * sp);
+  Poly2 poly, scratch;
+  for (const Piece& piece : c.pieces)
+    for (int b = 0; b < sp; ++b)
+      for (int a = 0; a < sp; ++a) {
+        const glm::dvec2 l(a == 0 ? -INFINITY : lo.x + a * sub.x,
+                           b == 0 ? -INFINITY : lo.y + b * sub.y);
+        const glm::dvec2 h(a == sp - 1 ? INFINITY : lo.x + (a + 1) * sub.x,
+                           b == sp - 1 ? INFINITY : lo.y + (b + 1) * sub.y);
+        poly = piece.poly;
+        clipToRect(poly, l, h, scratch);
+        if (poly.size() < 3 || !(polygonArea(poly) > eps::kClipAreaFloor * subArea)) continue;
+        clipper.add(s, Piece{poly, piece.tri}, &cells[size_t(b) * sp + a], out);
+      }
+  mergeSlivers({sp, sp}, subArea, &cells, out);
+  std::vector<PatchId> own(cells.size(), kInvalidPatch);
+  for (int b = 0; b < sp; ++b)
+    for (int a = 0; a < sp; ++a) {
+      const Cell& sc = cells[size_t(b) * sp + a];
+      if (sc.area <= 0.0) continue;
+      const glm::dvec2 l(lo.x + a * sub.x, lo.y + b * sub.y);
+      const glm::dvec2 h(a == sp - 1 ? hi.x : lo.x + (a + 1) * sub.x,
+                         b == sp - 1 ? hi.y : lo.y + (b + 1) * sub.y);
+      own[size_t(b) * sp + a] = emitPatch(sid, s, sc, l, h, subArea, uint8_t(sp), out);
+    }
+  return followMerges(cells, own);
+}
+
+// One patch per non-empty cell of surface sid (or sp x sp where `split` asks), then the cell ->
+// patch map of its grid: with splits the grid is K times finer, K the largest split, and an
+// unsplit cell's patch covers its K x K grid cells.
 void appendPatches(SurfaceId sid, const Surface& s, glm::ivec2 g, const std::vector<Cell>& cells,
-                   Patches* outp) {
+                   const std::vector<uint8_t>* split, CellClipper& clipper, Patches* outp) {
   Patches& out = *outp;
   const int nu = g.x, nv = g.y;
   const glm::dvec2 ext = s.boundsMax - s.boundsMin;
   const double cu = ext.x / nu, cv = ext.y / nv;
   const double cellArea = cu * cv;
-  const size_t cellBase = out.cellPatch.size();
-  out.cellPatch.resize(cellBase + cells.size(), kInvalidPatch);
+  int K = 1;
+  if (split)
+    for (uint8_t k : *split) K = std::max(K, int(k));
+  std::vector<PatchId> own(cells.size(), kInvalidPatch);
+  std::vector<std::vector<PatchId>> subPatches(cells.size());
   for (size_t ci = 0; ci < cells.size(); ++ci) {
     const Cell& c = cells[ci];
     if (c.area <= 0.0) continue;
-    out.cellPatch[cellBase + ci] = PatchId(out.area.size());
-    // A cell the surface covers completely is drawn as its rectangle: one polygon instead of two
-    // or more pieces, with corners computed from the grid alone, so neighbouring cells share
-    // bit-identical corners. "Completely": pieces adding up to the cell's area within 1e-9 (they
-    // cannot overlap: a surface's triangles tile it; a cell that took in a sliver has more area
-    // than a cell and fails the test).
-    const int ci_i = int(ci % size_t(nu)), ci_j = int(ci / size_t(nu));
-    const bool full = c.mergedInto < 0 &&
-                      std::abs(c.area - cellArea) <= eps::kFullCellRelative * cellArea &&
-                      c.pieces.size() > 1;
-    out.surface.push_back(sid);
-    out.node.push_back(s.node);
-    out.area.push_back(c.area);
-    out.centroid.push_back(s.fromPlane(c.centroidSum / c.area));
-    out.normal.push_back(s.normal);
-    out.reflectance.push_back(c.rhoSum / c.area);
-    out.emission.push_back(c.emitSum / c.area);
-    if (full) {
-      const double x0 = s.boundsMin.x + ci_i * cu,
-                   x1 = ci_i == nu - 1 ? s.boundsMax.x : s.boundsMin.x + (ci_i + 1) * cu;
-      const double y0 = s.boundsMin.y + ci_j * cv,
-                   y1 = ci_j == nv - 1 ? s.boundsMax.y : s.boundsMin.y + (ci_j + 1) * cv;
-      for (glm::dvec2 q :
-           {glm::dvec2(x0, y0), glm::dvec2(x1, y0), glm::dvec2(x1, y1), glm::dvec2(x0, y1)})
-        out.vertices.push_back(s.fromPlane(q));
-      out.vertexOffsets.push_back(uint32_t(out.vertices.size()));
-    } else {
-      std::vector<Poly2> polys;
-      for (const Piece& p : c.pieces) polys.push_back(p.poly);
-      mergeConvexPieces(polys, eps::kFullCellRelative * std::max(cu, cv));
-      out.mergedPieces += c.pieces.size() - polys.size();
-      for (const Poly2& poly : polys) {
-        for (const glm::dvec2& q : poly) out.vertices.push_back(s.fromPlane(q));
-        out.vertexOffsets.push_back(uint32_t(out.vertices.size()));
+    const int i = int(ci % size_t(nu)), j = int(ci / size_t(nu));
+    const glm::dvec2 lo(s.boundsMin.x + i * cu, s.boundsMin.y + j * cv);
+    const glm::dvec2 hi(i == nu - 1 ? s.boundsMax.x : s.boundsMin.x + (i + 1) * cu,
+                        j == nv - 1 ? s.boundsMax.y : s.boundsMin.y + (j + 1) * cv);
+    // A cell that took in a sliver keeps its one patch: the sliver lies outside its rectangle.
+    const int sp = split && !c.absorbed ? int((*split)[ci]) : 1;
+    if (sp > 1)
+      subPatches[ci] = emitSplitCell(sid, s, c, lo, hi, sp, clipper, &out);
+    else
+      own[ci] = emitPatch(sid, s, c, lo, hi, cellArea, 1, &out);
+  }
+  const std::vector<PatchId> coarse = followMerges(cells, own);
+  const size_t base = out.cellPatch.size();
+  out.cellPatch.resize(base + size_t(nu) * K * nv * K, kInvalidPatch);
+  for (int fj = 0; fj < nv * K; ++fj)
+    for (int fi = 0; fi < nu * K; ++fi) {
+      const size_t ci = size_t(fj / K) * nu + fi / K;
+      PatchId p = coarse[ci];
+      if (!subPatches[ci].empty()) {
+        const int sp = int(std::lround(std::sqrt(double(subPatches[ci].size()))));
+        p = subPatches[ci][size_t((fj % K) * sp / K) * sp + (fi % K) * sp / K];
       }
+      out.cellPatch[base + size_t(fj) * nu * K + fi] = p;
     }
-    out.pieceOffsets.push_back(uint32_t(out.vertexOffsets.size() - 1));
-  }
-  // Sliver cells point at the patch they were merged into (a target may itself have been merged
-  // on later, so the chain is followed; it ends because each link gains area).
-  for (size_t ci = 0; ci < cells.size(); ++ci) {
-    size_t t = ci;
-    while (cells[t].mergedInto >= 0) t = size_t(cells[t].mergedInto);
-    out.cellPatch[cellBase + ci] = out.cellPatch[cellBase + t];
-  }
-  out.gridSize.push_back(g);
+  out.gridSize.push_back({nu * K, nv * K});
+  out.gridFactor.push_back(uint8_t(K));
   out.cellOffsets.push_back(out.cellPatch.size());
   out.surfacePatchOffsets.push_back(uint32_t(out.area.size()));
 }
@@ -388,7 +465,14 @@ Patches buildPatches(const Level& level, const Surfaces& surfaces, const PatchSe
     std::vector<Cell> cells(size_t(g.x) * g.y);
     clipper.clip(s, g, &cells, &out);
     mergeSlivers(g, (ext.x / g.x) * (ext.y / g.y), &cells, &out);
-    appendPatches(sid, s, g, cells, &out);
+    const std::vector<uint8_t>* split =
+        sid < settings.cellSplit.size() && !settings.cellSplit[sid].empty()
+            ? &settings.cellSplit[sid]
+            : nullptr;
+    if (split && split->size() != cells.size())
+      throw InvariantError(fmt::format("surface {}: {} cell splits for a grid of {} cells", sid,
+                                       split->size(), cells.size()));
+    appendPatches(sid, s, g, cells, split, clipper, &out);
   }
   out.sky.reserve(out.size());
   for (PatchId p = 0; p < out.size(); ++p)
@@ -414,6 +498,7 @@ Patches subsetPatches(const Patches& from, const std::vector<uint8_t>& keep,
     to.reflectance.push_back(from.reflectance[p]);
     to.emission.push_back(from.emission[p]);
     to.sky.push_back(from.sky[p]);
+    to.split.push_back(from.split[p]);
     for (uint32_t q = from.pieceOffsets[p]; q < from.pieceOffsets[p + 1]; ++q) {
       to.vertices.insert(to.vertices.end(), from.vertices.begin() + from.vertexOffsets[q],
                          from.vertices.begin() + from.vertexOffsets[q + 1]);
@@ -430,6 +515,7 @@ Patches subsetPatches(const Patches& from, const std::vector<uint8_t>& keep,
     to.surfacePatchOffsets.push_back(end);
   }
   to.gridSize = from.gridSize;
+  to.gridFactor = from.gridFactor;
   to.cellOffsets = from.cellOffsets;
   to.cellPatch.reserve(from.cellPatch.size());
   for (PatchId c : from.cellPatch)

@@ -21,6 +21,9 @@ struct PatchSettings {
   double patchSize = 0.0;         // largest cell edge, level units; 0 = defaultPatchSize()
   double patchesPerLevel = 1000;  // the default's target: patchSize = sqrt(area / this)
   double maxReflectance = 0.99;   // SPEC.md: reflectance above this is clamped, with a warning
+  // Error-driven refinement (refine.h): per surface, per cell of its grid (row-major, v outer),
+  // 1, 2 or 4: the cell is cut into that many patches along each side. Empty: every cell 1.
+  std::vector<std::vector<uint8_t>> cellSplit;
 };
 
 struct Patches {
@@ -31,6 +34,7 @@ struct Patches {
   std::vector<glm::dvec3> centroid, normal;
   std::vector<glm::dvec3> reflectance, emission;  // rho (clamped), E
   std::vector<uint8_t> sky;                       // 1: a Quake sky face (Material::sky)
+  std::vector<uint8_t> split;  // the split of the grid cell it came from (1: the cell's one patch)
 
   // Geometry in CSR form: patch p owns pieces [pieceOffsets[p], pieceOffsets[p+1]); piece q
   // owns vertices [vertexOffsets[q], vertexOffsets[q+1]) of `vertices` (world space, convex,
@@ -45,7 +49,10 @@ struct Patches {
   // and the patch of each cell (row-major, v outer) at [cellOffsets[s], cellOffsets[s+1]) of
   // cellPatch: kInvalidPatch where the surface does not reach, the merged-into patch for a
   // sliver cell. Lightmaps interpolate patch values over this grid.
+  // A surface with split cells (PatchSettings::cellSplit) has a grid gridFactor[s] times finer
+  // than the patch size's, so that every patch covers whole cells of it.
   std::vector<glm::ivec2> gridSize;
+  std::vector<uint8_t> gridFactor;
   std::vector<uint64_t> cellOffsets{0};
   std::vector<PatchId> cellPatch;
 

@@ -139,10 +139,11 @@ void restoreEmitters(const Prepared& p, Radiosity* r) {
   r->energy.escaped = r->energy.emitted - r->energy.absorbed - r->energy.unshot;
 }
 
-Prepared prepare(const BakeSettings& s, const RunContext& ctx, const PlanOptions& options,
-                 bool bake) {
-  Prepared p{prepareScene(s.level, s.patch, s.wads), {}, nullptr, {}, {}, {}, {}, 0.0};
-  for (const std::string& w : p.scene.warnings) ctx.warning(w);
+// Everything after the patches: plan, shadow structure, direct light of punctual sources, contact
+// eyes.
+Prepared prepareFrom(Scene scene, const BakeSettings& s, const RunContext& ctx,
+                     const PlanOptions& options, bool bake) {
+  Prepared p{std::move(scene), {}, nullptr, {}, {}, {}, {}, 0.0};
   p.plan = makePlan(p.scene, options);
   // Also without shadow rays: a bake with --no-lightmaps once skipped the contact eyes and
   // solved another answer (Cornell's short block 0.9% darker than with lightmaps).
@@ -163,6 +164,13 @@ Prepared prepare(const BakeSettings& s, const RunContext& ctx, const PlanOptions
   }
   if (bake) noteDirectLight(&p.plan, p.scene, p.directH, options);
   return p;
+}
+
+Prepared prepare(const BakeSettings& s, const RunContext& ctx, const PlanOptions& options,
+                 bool bake) {
+  Scene scene = prepareScene(s.level, s.patch, s.wads);
+  for (const std::string& w : scene.warnings) ctx.warning(w);
+  return prepareFrom(std::move(scene), s, ctx, options, bake);
 }
 
 // Visibility for the hierarchical solver's links: the plan's occluder where it says nothing can
@@ -293,6 +301,105 @@ Radiosity solveReachable(const BakeSettings& s, const RunContext& ctx, Prepared&
   return r;
 }
 
+// What the final solve's jumps say, as the plan reports it (refine.h).
+void noteRefinement(const Prepared& prep, const Refinement& last, const RefinementSettings& rs,
+                    RefinementPlan* out) {
+  const Scene& scene = prep.scene;
+  out->patches = scene.patches.size();
+  out->aboveThreshold = last.cellsAbove;
+  for (size_t k = 0; k < last.jump.size(); ++k)
+    if (last.jump[k] > out->worstJump) {
+      out->worstJump = last.jump[k];
+      out->worstNode = scene.level.nodes[scene.surfaces.surfaces[k].node].name;
+    }
+  const std::string worst =
+      out->worstJump > 0.0
+          ? fmt::format("up to {:.0f}% on '{}'", 100.0 * out->worstJump, out->worstNode)
+          : "none";
+  if (!out->refined.empty()) {
+    out->reason = fmt::format(
+        "{} grid cell(s) on {} surface(s) split in {} pass(es), {} -> {} patches: the indirect "
+        "light jumped there between neighbouring patches by more than {:g} of its surface's "
+        "mean; jumps now {}",
+        out->cellsRefined, out->refined.size(), out->passesRun, out->firstPatches, out->patches,
+        rs.threshold, worst);
+  } else if (out->aboveThreshold == 0) {
+    out->reason = fmt::format(
+        "no surface's indirect light jumps between neighbouring patches by more than {:g} of its "
+        "mean ({})",
+        rs.threshold, worst);
+  } else if (rs.passes == 0) {
+    out->reason = fmt::format(
+        "off ({} 0): in {} grid cell(s) the indirect light jumps between neighbouring patches "
+        "by more than {:g} of its surface's mean ({}), so texels near contact and corners there "
+        "are coarse; {} 1 splits them and solves again",
+        settingName("refine"), out->aboveThreshold, rs.threshold, worst, settingName("refine"));
+  } else {
+    out->reason = fmt::format(
+        "{} grid cell(s) above {:g} ({}) were not split: they are at 4 x 4 already, or more "
+        "would pass {:g} times the first solve's {} patches",
+        out->aboveThreshold, rs.threshold, worst, rs.maxGrowth, out->firstPatches);
+  }
+}
+
+// Error-driven refinement (patch/refine.h): after a solve, the grid cells where the indirect
+// light jumps between neighbouring patches are split and the level is solved again, up to
+// `passes` times. The level, its surfaces and the seal stay; the patches and all after them are
+// made anew (the plan's split and regions, the shadow structure's patches, the contact eyes).
+void refineAndSolve(const BakeSettings& s, const RunContext& ctx, const PlanOptions& options,
+                    Prepared* prep, Radiosity* solution) {
+  const RefinementSettings& rs = s.refinement;
+  RefinementPlan record;
+  record.passes = rs.passes;
+  record.threshold = rs.threshold;
+  record.firstPatches = prep->scene.patches.size();
+  std::vector<std::vector<uint8_t>> split;
+  Refinement last;
+  for (int pass = 0;; ++pass) {
+    last = chooseRefinement(prep->scene.patches, solution->H, solution->Hdirect, prep->eyes.share,
+                            split, record.firstPatches, rs);
+    if (pass >= rs.passes || last.cellsRefined == 0) break;
+    for (SurfaceId k = 0; k < last.surfaceCells.size(); ++k) {
+      if (last.surfaceCells[k] == 0) continue;
+      auto at = std::find_if(record.refined.begin(), record.refined.end(),
+                             [&](const RefinementPlan::Refined& r) { return r.surface == k; });
+      if (at == record.refined.end())
+        record.refined.push_back(
+            {k, prep->scene.level.nodes[prep->scene.surfaces.surfaces[k].node].name, last.jump[k],
+             last.surfaceCells[k]});
+      else
+        at->cells += last.surfaceCells[k];
+    }
+    record.cellsRefined += last.cellsRefined;
+    ++record.passesRun;
+    split = last.cellSplit;
+    BakeSettings next = s;
+    next.patch.cellSplit = split;
+    Scene scene;
+    scene.level = std::move(prep->scene.level);
+    scene.surfaces = std::move(prep->scene.surfaces);
+    scene.timings = std::move(prep->scene.timings);
+    scene.warnings = std::move(prep->scene.warnings);
+    const auto t0 = Clock::now();
+    scene.patches = buildPatches(scene.level, scene.surfaces, next.patch);
+    scene.timings.add("patches", since(t0));
+    for (const std::string& w : scene.patches.warnings)
+      if (std::find(scene.warnings.begin(), scene.warnings.end(), w) == scene.warnings.end()) {
+        ctx.warning(w);
+        scene.warnings.push_back(w);
+      }
+    *prep = prepareFrom(std::move(scene), next, ctx, options, true);
+    *solution = solveReachable(next, ctx, *prep, options);
+  }
+  noteRefinement(*prep, last, rs, &record);
+  if (!record.refined.empty())
+    prep->plan.effects.push_back("refinement (" + std::to_string(record.cellsRefined) +
+                                 " grid cells split)");
+  else if (record.aboveThreshold > 0)
+    prep->plan.skipped.push_back({"refinement", record.reason});
+  prep->plan.refinement = std::move(record);
+}
+
 Lightmaps bakeTexels(const BakeSettings& s, const RunContext& ctx, Prepared& prep,
                      const Radiosity& r) {
   Scene& scene = prep.scene;
@@ -361,6 +468,7 @@ BakeResult runBakePipeline(const BakeSettings& s, const RunContext& ctx) {
   if (prep.plan.seal.result.leak && !s.output.outDir.empty())
     result.leakFiles = writeLeakFiles(*prep.plan.seal.result.leak, s.output.outDir);
   result.solution = solveReachable(s, ctx, prep, options);
+  refineAndSolve(s, ctx, options, &prep, &result.solution);
   noteSolution(&prep.plan, result.solution, options);
   if (s.lightmaps) result.maps = bakeTexels(s, ctx, prep, result.solution);
   if (s.lightmaps && !s.output.outDir.empty()) {

@@ -12,6 +12,7 @@
 #include "hemicube/hemicube.h"
 #include "lightmap/lightmap.h"
 #include "patch/patch.h"
+#include "patch/refine.h"
 #include "plan/plan.h"
 #include "solver/solver.h"
 
@@ -21,6 +22,7 @@ struct BakeSettings {
   std::string level;
   std::vector<std::string> wads;  // Quake .map: texture WADs instead of the map's "wad" key
   PatchSettings patch;
+  RefinementSettings refinement;  // error-driven: solve, refine surfaces, solve again
   FormFactorSettings formFactors;
   SolverSettings solver;
   ShadowMethod shadows = ShadowMethod::Auto;  // bsp | embree | auto (bsp when the level is closed)

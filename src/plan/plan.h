@@ -89,6 +89,27 @@ struct ReachabilityPlan {
   Reachability result;
 };
 
+// Error-driven refinement of the patches (patch/refine.h) as the bake ran it.
+struct RefinementPlan {
+  struct Refined {
+    SurfaceId surface = 0;
+    std::string node;
+    double jump = 0.0;   // its largest jump when first refined
+    uint64_t cells = 0;  // grid cells split, summed over the passes
+  };
+  int passes = 0;     // asked for
+  int passesRun = 0;  // solves after the first
+  double threshold = 0.0;
+  uint64_t firstPatches = 0, patches = 0;
+  uint64_t cellsRefined = 0;     // summed over the passes
+  std::vector<Refined> refined;  // per surface refined
+  // On the final solve: the largest jump, where, and how many surfaces are above the threshold.
+  double worstJump = 0.0;
+  std::string worstNode;
+  uint64_t aboveThreshold = 0;  // cells
+  std::string reason;
+};
+
 struct BakePlan {
   std::vector<std::string> effects;
   std::vector<Skip> skipped;
@@ -102,6 +123,7 @@ struct BakePlan {
   std::string lightmapsSkipped;  // why not, when they are not baked ("" for compare: by design)
   DirectSplit split;             // with or without lightmaps (the patches' first bounce)
   SourceRegions regions;         // from the reachability check, where it decided
+  RefinementPlan refinement;     // set after the solves (bake only)
   // The patches solved (reachability.result.reachable where it left some out).
   bool cutsPatches() const {
     return reachability.result.decided && reachability.result.unreachablePatches > 0;
