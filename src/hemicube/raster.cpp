@@ -193,10 +193,13 @@ class SoftwareHemicube final : public FormFactorEngine {
     const int res = settings_.resolution, H = f == 0 ? res : res / 2;
     const double half = 0.5 * res;
     const double vOffset = f == 0 ? 1.0 : 0.0;
-    const int x0 = std::max(0, int(std::floor((ulo + 1.0) * half - 0.5)) - 1);
-    const int x1 = std::min(res - 1, int(std::floor((uhi + 1.0) * half - 0.5)) + 1);
-    const int y0 = std::max(0, int(std::floor((vlo + vOffset) * half - 0.5)) - 1);
-    const int y1 = std::min(H - 1, int(std::floor((vhi + vOffset) * half - 0.5)) + 1);
+    // A sphere reaching almost to the near plane projects to ratios far beyond the face: clamped
+    // before they become ints (UBSan found int(floor) at -2^31 in a refined closed room).
+    auto pixel = [res](double v) { return int(std::clamp(std::floor(v), -2.0, res + 2.0)); };
+    const int x0 = std::max(0, pixel((ulo + 1.0) * half - 0.5) - 1);
+    const int x1 = std::min(res - 1, pixel((uhi + 1.0) * half - 0.5) + 1);
+    const int y0 = std::max(0, pixel((vlo + vOffset) * half - 0.5) - 1);
+    const int y1 = std::min(H - 1, pixel((vhi + vOffset) * half - 0.5) + 1);
     if (x0 > x1 || y0 > y1) return true;  // no pixel centre of this face is inside it
     // Nothing drawn is replaced unless its 1/w is below the sphere's nearest, 1 / wmin.
     return rectHidden(f, x0, x1, y0, y1, 1.0 / wmin, w);
