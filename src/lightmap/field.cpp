@@ -12,130 +12,33 @@
 namespace baker {
 namespace {
 
-// Indirect part per patch: never negative (rounding, or a direct estimate above the total), and
-// carried by the patch's exposed part only. A patch half under a block received its flux on the
-// visible half alone (the hemicube never saw the other), but its H spreads that flux over its
-// whole area: half the light the visible texels should get. So H is divided by the share of the
-// patch that is not enclosed in a solid (exposedEyes' share: Occluder::enclosed at a 4 x 4 grid
-// of sub-points, shares in steps of about 1/16; empty: every patch wholly exposed). A patch with
-// no exposed point keeps no indirect light and is left out of the interpolation, like a patch
-// nothing reached.
-void exposedIndirect(const Patches& P, const Radiosity& r, const std::vector<double>& share,
-                     std::vector<glm::dvec3>* indirect) {
-  indirect->assign(P.size(), glm::dvec3(0.0));
-  for (PatchId p = 0; p < P.size(); ++p) {
-    const double exposed = share.empty() ? 1.0 : share[p];
-    const glm::dvec3 h = glm::max(r.H[p] - r.Hdirect[p], glm::dvec3(0.0));
-    (*indirect)[p] = exposed > 0.0 ? h / std::min(1.0, exposed) : glm::dvec3(0.0);
-  }
-}
-
-// The value of every cell of one surface's grid (ok: some patch there carries light).
-struct CellValues {
-  glm::ivec2 g{0};
-  std::vector<glm::dvec3> value;
-  std::vector<uint8_t> ok;
-  bool at(int a, int b, glm::dvec3* v) const {
-    if (a < 0 || b < 0 || a >= g.x || b >= g.y) return false;
-    const size_t k = size_t(b) * g.x + a;
-    if (!ok[k]) return false;
-    *v = value[k];
-    return true;
-  }
-};
-
 // At the surface's edge the mean of the cells around a vertex is their centre value, not the
 // vertex's: a falloff towards the edge (a room's corner) would be flattened by half a cell.
 // Instead a plane is fitted by least squares to the cells within two cells of the vertex and
 // evaluated there (linear extrapolation), kept within [0, 2 x the largest of those cells] so a
 // noisy fit cannot invent light. Returns false (keep the mean) when the fit is ill-posed.
-bool edgePlaneFit(const CellValues& cells, int a, int b, glm::dvec3* value) {
+bool edgePlaneFit(const PatchId* cellPatch, glm::ivec2 g, int a, int b,
+                  const std::vector<glm::dvec3>& indirect, const std::vector<uint8_t>& usable,
+                  glm::dvec3* value) {
   glm::dmat3 M(0.0);
   glm::dmat3 rhs(0.0);  // columns: channel; rows: (1, x, y) moments
   glm::dvec3 hi(0.0);
   int fitted = 0;
   for (int cb = b - 2; cb <= b + 1; ++cb)
     for (int ca = a - 2; ca <= a + 1; ++ca) {
-      glm::dvec3 v;
-      if (!cells.at(ca, cb, &v)) continue;
+      if (ca < 0 || cb < 0 || ca >= g.x || cb >= g.y) continue;
+      const PatchId p = cellPatch[size_t(cb) * g.x + ca];
+      if (p == kInvalidPatch || !usable[p]) continue;
       const glm::dvec3 basis(1.0, ca + 0.5 - a, cb + 0.5 - b);
       M += glm::outerProduct(basis, basis);
-      for (int ch = 0; ch < 3; ++ch) rhs[ch] += v[ch] * basis;
-      hi = glm::max(hi, v);
+      for (int ch = 0; ch < 3; ++ch) rhs[ch] += indirect[p][ch] * basis;
+      hi = glm::max(hi, indirect[p]);
       ++fitted;
     }
   if (fitted < 3 || !(std::abs(glm::determinant(M)) > eps::kPlaneFitDeterminant)) return false;
   const glm::dmat3 inv = glm::inverse(M);
   for (int ch = 0; ch < 3; ++ch) (*value)[ch] = std::clamp((inv * rhs[ch]).x, 0.0, 2.0 * hi[ch]);
   return true;
-}
-
-// Vertex values of a grid from its cells (Cohen & Wallace sec. 9.2): the mean of the adjacent
-// cells, the plane fit where fewer than four have light. vtx, valid: (g.x + 1) x (g.y + 1).
-void vertexValues(const CellValues& cells, glm::dvec3* vtx, uint8_t* valid) {
-  const glm::ivec2 g = cells.g;
-  for (int b = 0; b <= g.y; ++b)
-    for (int a = 0; a <= g.x; ++a) {
-      glm::dvec3 sum(0.0), v;
-      int n = 0;
-      for (int cb = b - 1; cb <= b; ++cb)
-        for (int ca = a - 1; ca <= a; ++ca)
-          if (cells.at(ca, cb, &v)) {
-            sum += v;
-            ++n;
-          }
-      if (!n) continue;
-      glm::dvec3 value = sum / double(n);
-      if (n < 4) edgePlaneFit(cells, a, b, &value);
-      vtx[size_t(b) * (g.x + 1) + a] = value;
-      valid[size_t(b) * (g.x + 1) + a] = 1;
-    }
-}
-
-// Bilinear interpolation of a grid's vertex values at (gx, gy) in cell units, over the valid
-// vertices of the cell there; false when none is.
-bool bilinear(const glm::dvec3* vtx, const uint8_t* valid, glm::ivec2 g, double gx, double gy,
-              glm::dvec3* out) {
-  gx = std::clamp(gx, 0.0, double(g.x));
-  gy = std::clamp(gy, 0.0, double(g.y));
-  const int a = std::min(int(gx), g.x - 1), b = std::min(int(gy), g.y - 1);
-  const double tx = gx - a, ty = gy - b;
-  glm::dvec3 sum(0.0);
-  double w = 0.0;
-  const double wts[4] = {(1 - tx) * (1 - ty), tx * (1 - ty), (1 - tx) * ty, tx * ty};
-  const size_t ids[4] = {size_t(b) * (g.x + 1) + a, size_t(b) * (g.x + 1) + a + 1,
-                         size_t(b + 1) * (g.x + 1) + a, size_t(b + 1) * (g.x + 1) + a + 1};
-  for (int k = 0; k < 4; ++k)
-    if (valid[ids[k]]) {
-      sum += wts[k] * vtx[ids[k]];
-      w += wts[k];
-    }
-  if (!(w > 0.0)) return false;
-  *out = sum / w;
-  return true;
-}
-
-// The cells of surface sid's grid, each its patch's value. Where refinement split some cells
-// (gridFactor K > 1) the grid is K times finer and an unsplit patch covers K x K of its cells;
-// its value then holds over its middle, bilinear only towards its neighbours. Tried and not
-// kept: the patch-size grid's own bilinear field for those cells, so that a smooth region reads
-// as it would unrefined (Cornell, --refine 1: texel p95 4.6% against 3.6%, worst 42% against
-// 14%: beside a split cell it brought back the coarse field the split was made to correct).
-CellValues surfaceCells(const Patches& P, SurfaceId sid, const std::vector<glm::dvec3>& indirect,
-                        const std::vector<uint8_t>& usable) {
-  CellValues c;
-  c.g = P.gridSize[sid];
-  const PatchId* cellPatch = &P.cellPatch[P.cellOffsets[sid]];
-  const size_t n = size_t(c.g.x) * c.g.y;
-  c.value.assign(n, glm::dvec3(0.0));
-  c.ok.assign(n, 0);
-  for (size_t k = 0; k < n; ++k) {
-    const PatchId p = cellPatch[k];
-    if (p == kInvalidPatch || !usable[p]) continue;
-    c.value[k] = indirect[p];
-    c.ok[k] = 1;
-  }
-  return c;
 }
 
 }  // namespace
@@ -155,7 +58,9 @@ PatchField::PatchField(const Surfaces& surfaces, const Patches& P, const Radiosi
       edgeOfSurface_[fill[edges_[i].b]++] = i;
     }
   }
-  exposedIndirect(P, r, share_, &indirect_);
+  // A patch with no exposed point keeps no indirect light (exposedIndirect) and is left out of
+  // the interpolation below, like a patch nothing reached.
+  indirect_ = exposedIndirect(P, r.H, r.Hdirect, share_);
   const size_t count = surfaces.surfaces.size();
   for (SurfaceId s = 0; s < count; ++s)
     vertexOffsets_.push_back(vertexOffsets_.back() +
@@ -174,9 +79,33 @@ PatchField::PatchField(const Surfaces& surfaces, const Patches& P, const Radiosi
     for (PatchId p = P.surfacePatchOffsets[sid]; p < P.surfacePatchOffsets[sid + 1]; ++p)
       usable[p] = exposedShare(p) > 0.0 && (!surfaceLit || r.H[p] != glm::dvec3(0.0));
   });
+  // On a surface refinement split (Patches::gridFactor K > 1) the grid is K times finer and an
+  // unsplit patch covers K x K of its cells: its value holds over its middle, bilinear towards
+  // its neighbours (the patch-size grid's own field there was tried and was worse: docs,
+  // "Error-driven refinement").
   parallelFor(count, threads, [&](size_t sid, unsigned) {
-    vertexValues(surfaceCells(P, SurfaceId(sid), indirect_, usable), &vertex_[vertexOffsets_[sid]],
-                 &vertexValid_[vertexOffsets_[sid]]);
+    const glm::ivec2 g = P.gridSize[sid];
+    glm::dvec3* vtx = &vertex_[vertexOffsets_[sid]];
+    uint8_t* valid = &vertexValid_[vertexOffsets_[sid]];
+    const PatchId* cellPatch = &P.cellPatch[P.cellOffsets[sid]];
+    for (int b = 0; b <= g.y; ++b)
+      for (int a = 0; a <= g.x; ++a) {
+        glm::dvec3 sum(0.0);
+        int n = 0;
+        for (int cb = b - 1; cb <= b; ++cb)
+          for (int ca = a - 1; ca <= a; ++ca) {
+            if (ca < 0 || cb < 0 || ca >= g.x || cb >= g.y) continue;
+            const PatchId p = cellPatch[size_t(cb) * g.x + ca];
+            if (p == kInvalidPatch || !usable[p]) continue;
+            sum += indirect_[p];
+            ++n;
+          }
+        if (!n) continue;
+        glm::dvec3 value = sum / double(n);
+        if (n < 4) edgePlaneFit(cellPatch, g, a, b, indirect_, usable, &value);
+        vtx[size_t(b) * (g.x + 1) + a] = value;
+        valid[size_t(b) * (g.x + 1) + a] = 1;
+      }
   });
 }
 
@@ -233,13 +162,24 @@ glm::dvec3 PatchField::ownAt(SurfaceId sid, glm::dvec2 q) const {
   const glm::ivec2 g = P_.gridSize[sid];
   const glm::dvec2 ext = s.boundsMax - s.boundsMin;
   const glm::dvec2 cell(ext.x / g.x, ext.y / g.y);
+  const glm::dvec3* vtx = &vertex_[vertexOffsets_[sid]];
+  const uint8_t* valid = &vertexValid_[vertexOffsets_[sid]];
   const double gx = std::clamp((q.x - s.boundsMin.x) / cell.x, 0.0, double(g.x));
   const double gy = std::clamp((q.y - s.boundsMin.y) / cell.y, 0.0, double(g.y));
-  glm::dvec3 v;
-  if (bilinear(&vertex_[vertexOffsets_[sid]], &vertexValid_[vertexOffsets_[sid]], g, gx, gy, &v))
-    return v;
-  // No vertex of this cell touches a patch (a texel outside every cell's reach): its own cell.
   const int a = std::min(int(gx), g.x - 1), b = std::min(int(gy), g.y - 1);
+  const double tx = gx - a, ty = gy - b;
+  glm::dvec3 sum(0.0);
+  double w = 0.0;
+  const double wts[4] = {(1 - tx) * (1 - ty), tx * (1 - ty), (1 - tx) * ty, tx * ty};
+  const size_t ids[4] = {size_t(b) * (g.x + 1) + a, size_t(b) * (g.x + 1) + a + 1,
+                         size_t(b + 1) * (g.x + 1) + a, size_t(b + 1) * (g.x + 1) + a + 1};
+  for (int k = 0; k < 4; ++k)
+    if (valid[ids[k]]) {
+      sum += wts[k] * vtx[ids[k]];
+      w += wts[k];
+    }
+  if (w > 0.0) return sum / w;
+  // No vertex of this cell touches a patch (a texel outside every cell's reach): its own cell.
   const PatchId p = P_.cellPatch[P_.cellOffsets[sid] + size_t(b) * g.x + a];
   return p == kInvalidPatch ? glm::dvec3(0.0) : indirect_[p];
 }

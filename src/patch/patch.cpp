@@ -528,4 +528,16 @@ Patches subsetPatches(const Patches& from, const std::vector<uint8_t>& keep,
   return to;
 }
 
+std::vector<glm::dvec3> exposedIndirect(const Patches& P, const std::vector<glm::dvec3>& H,
+                                        const std::vector<glm::dvec3>& Hdirect,
+                                        const std::vector<double>& share) {
+  std::vector<glm::dvec3> indirect(P.size(), glm::dvec3(0.0));
+  for (PatchId p = 0; p < P.size(); ++p) {
+    const double exposed = share.empty() ? 1.0 : share[p];
+    const glm::dvec3 h = glm::max(H[p] - Hdirect[p], glm::dvec3(0.0));
+    indirect[p] = exposed > 0.0 ? h / std::min(1.0, exposed) : glm::dvec3(0.0);
+  }
+  return indirect;
+}
+
 }  // namespace baker

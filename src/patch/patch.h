@@ -79,6 +79,17 @@ Patches buildPatches(const Level& level, const Surfaces& surfaces, const PatchSe
 Patches subsetPatches(const Patches& from, const std::vector<uint8_t>& keep,
                       std::vector<PatchId>* oldOf);
 
+// The indirect irradiance per patch as its exposed part carries it: H - Hdirect, never negative
+// (rounding, or a direct estimate above the total), divided by the share of the patch not
+// enclosed in a solid (`share`: exposedEyes', Occluder::enclosed at a 4 x 4 grid of sub-points,
+// in steps of about 1/16; empty: every patch wholly exposed). A patch half under a block received
+// its flux on the visible half alone (the hemicube never saw the other), but its H spreads that
+// flux over its whole area: half the light the visible part gets. A patch with no exposed point
+// gets 0. The lightmap field interpolates these; refinement compares them (refine.h).
+std::vector<glm::dvec3> exposedIndirect(const Patches& patches, const std::vector<glm::dvec3>& H,
+                                        const std::vector<glm::dvec3>& Hdirect,
+                                        const std::vector<double>& share);
+
 // Sub-patch sample points: the patch cut by a k x k grid aligned with its longest edge, each
 // non-empty sub-cell giving its centroid and its share of the patch's area (a midpoint rule
 // with area weights, second order in the sub-cell size). k = 1 gives the centroid alone.

@@ -11,20 +11,6 @@ namespace {
 
 constexpr int kMaxSplit = 4;  // 16 patches per cell of the patch size's grid at most
 
-// Indirect H per patch as the lightmap field reads it: H - Hdirect on the exposed part (-1 for a
-// patch wholly inside a solid, which nothing sees).
-std::vector<double> exposedIndirect(const Patches& P, const std::vector<glm::dvec3>& H,
-                                    const std::vector<glm::dvec3>& Hdirect,
-                                    const std::vector<double>& share) {
-  std::vector<double> out(P.size(), 0.0);
-  for (PatchId p = 0; p < P.size(); ++p) {
-    const double exposed = share.empty() ? 1.0 : share[p];
-    const double h = std::max(0.0, sum3(H[p] - Hdirect[p]));
-    out[p] = exposed > 0.0 ? h / std::min(1.0, exposed) : -1.0;
-  }
-  return out;
-}
-
 }  // namespace
 
 Refinement chooseRefinement(const Patches& P, const std::vector<glm::dvec3>& H,
@@ -37,7 +23,13 @@ Refinement chooseRefinement(const Patches& P, const std::vector<glm::dvec3>& H,
   out.jump.assign(surfaces, 0.0);
   out.surfaceCells.assign(surfaces, 0);
   out.cellSplit.resize(surfaces);
-  const std::vector<double> indirect = exposedIndirect(P, H, Hdirect, share);
+  // Channel sums of the exposed indirect H; -1 for a patch wholly inside a solid (nothing sees it).
+  std::vector<double> indirect(P.size());
+  {
+    const std::vector<glm::dvec3> exposed = exposedIndirect(P, H, Hdirect, share);
+    for (PatchId p = 0; p < P.size(); ++p)
+      indirect[p] = !share.empty() && !(share[p] > 0.0) ? -1.0 : sum3(exposed[p]);
+  }
   double levelSum = 0.0, levelArea = 0.0;
   for (PatchId p = 0; p < P.size(); ++p) {
     levelSum += P.area[p] * std::max(0.0, indirect[p]);
