@@ -5,7 +5,8 @@
 // themselves) is only as fine as the patches; where it rises or falls across a patch (a
 // block's faces over the floor, the floor in a block's shadow, a wall's foot), texels there
 // were off by 10-40% (docs/measurements.md, issue 12). Cells whose light is smooth keep their
-// one patch: only the scene's hard places pay.
+// one patch. Measured: on the Cornell box ahead of uniform patches per patch, about even per
+// second (the first solve is paid again); off by default.
 //
 // Needs: Patches (their grids), a solution's H and Hdirect per patch. Gives: the cell splits
 // for PatchSettings::cellSplit, and the jumps that chose them.
