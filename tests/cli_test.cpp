@@ -98,7 +98,7 @@ TEST(Cli, ExitCodesAndErrorFormat) {
   EXPECT_EQ(samples.code, 2);
   EXPECT_EQ(samples.err.rfind("baker: error: --samples 3 must be a square", 0), 0u) << samples.err;
 
-  EXPECT_EQ(run({"bake", cornell(), "--refine", "5", "--quiet"}).code, 2);
+  EXPECT_EQ(run({"bake", cornell(), "--refine", "3", "--quiet"}).code, 2);
   EXPECT_EQ(run({"bake", cornell(), "--refine-threshold", "0", "--quiet"}).code, 2);
   CliRun compareRefine = run({"compare", cornell(), "--refine", "1", "--quiet"});
   EXPECT_EQ(compareRefine.code, 2);

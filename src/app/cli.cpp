@@ -220,14 +220,15 @@ void addSolverOptions(CLI::App* cmd, Options& o, bool chooseSolver) {
       ->check(CLI::Range(1e-9, 10.0))
       ->capture_default_str();
   cmd->add_option("--refine", o.refine,
-                  "Error-driven refinement: after the solve, give finer patches to the surfaces "
-                  "whose indirect light jumps between neighbouring patches and solve again, up to "
-                  "this many times (0: off; the plan still says where it would refine)")
-      ->check(CLI::Range(0, 4))
+                  "Error-driven refinement: after the solve, cut into 2 x 2 patches the grid "
+                  "cells where the indirect light jumps between neighbouring patches and solve "
+                  "again; 2: once more, to 4 x 4 (0: off; the plan still says where it would "
+                  "split)")
+      ->check(CLI::Range(0, 2))
       ->capture_default_str();
   cmd->add_option("--refine-threshold", o.refineThreshold,
-                  "Refine a surface whose indirect irradiance jumps between neighbouring patches "
-                  "by more than this share of its mean")
+                  "Split a grid cell where its surface's indirect irradiance jumps between "
+                  "neighbouring patches by more than this share of the surface's mean")
       ->check(CLI::Range(1e-3, 100.0))
       ->capture_default_str();
   cmd->add_option("--shadows", o.shadows,
