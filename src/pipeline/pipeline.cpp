@@ -346,8 +346,21 @@ void noteRefinement(const Prepared& prep, const Refinement& last, const Refineme
 // light jumps between neighbouring patches are split and the level is solved again, up to
 // `passes` times. The level, its surfaces and the seal stay; the patches and all after them are
 // made anew (the plan's split and regions, the shadow structure's patches, the contact eyes).
+// A solve that only says where to refine (every one before the last of a refined bake): its
+// jumps need the indirect light to a few percent, not the answer to 1e-4, so hemicubes of at
+// most 64 pixels and a tolerance of at most 1e-3. Cornell, --refine 1: 1.51 s against 1.70 s with
+// the full first solve, texel p95 3.60% against 3.64% (docs, "Error-driven refinement"). A bake
+// where nothing needs splitting then solves once more at the full settings.
+BakeSettings indicatorSettings(const BakeSettings& s) {
+  BakeSettings c = s;
+  c.formFactors.resolution = std::min(c.formFactors.resolution, 64);
+  c.solver.tolerance = std::max(c.solver.tolerance, 1e-3);
+  return c;
+}
+
 void refineAndSolve(const BakeSettings& s, const RunContext& ctx, const PlanOptions& options,
                     Prepared* prep, Radiosity* solution) {
+  bool cheap = s.refinement.passes > 0;
   const RefinementSettings& rs = s.refinement;
   RefinementPlan record;
   record.passes = rs.passes;
@@ -358,7 +371,10 @@ void refineAndSolve(const BakeSettings& s, const RunContext& ctx, const PlanOpti
   for (int pass = 0;; ++pass) {
     last = chooseRefinement(prep->scene.patches, solution->H, solution->Hdirect, prep->eyes.share,
                             split, record.firstPatches, rs);
-    if (pass >= rs.passes || last.cellsRefined == 0) break;
+    if (pass >= rs.passes || last.cellsRefined == 0) {
+      if (cheap) *solution = solveReachable(s, ctx, *prep, options);
+      break;
+    }
     for (SurfaceId k = 0; k < last.surfaceCells.size(); ++k) {
       if (last.surfaceCells[k] == 0) continue;
       auto at = std::find_if(record.refined.begin(), record.refined.end(),
@@ -389,7 +405,8 @@ void refineAndSolve(const BakeSettings& s, const RunContext& ctx, const PlanOpti
         scene.warnings.push_back(w);
       }
     *prep = prepareFrom(std::move(scene), next, ctx, options, true);
-    *solution = solveReachable(next, ctx, *prep, options);
+    cheap = pass + 1 < rs.passes;
+    *solution = solveReachable(cheap ? indicatorSettings(next) : next, ctx, *prep, options);
   }
   noteRefinement(*prep, last, rs, &record);
   if (!record.refined.empty())
@@ -467,7 +484,8 @@ BakeResult runBakePipeline(const BakeSettings& s, const RunContext& ctx) {
   // Before the long part: where light gets out is what a user fixes first.
   if (prep.plan.seal.result.leak && !s.output.outDir.empty())
     result.leakFiles = writeLeakFiles(*prep.plan.seal.result.leak, s.output.outDir);
-  result.solution = solveReachable(s, ctx, prep, options);
+  result.solution =
+      solveReachable(s.refinement.passes > 0 ? indicatorSettings(s) : s, ctx, prep, options);
   refineAndSolve(s, ctx, options, &prep, &result.solution);
   noteSolution(&prep.plan, result.solution, options);
   if (s.lightmaps) result.maps = bakeTexels(s, ctx, prep, result.solution);
