@@ -94,7 +94,6 @@ Refinement chooseRefinement(const Patches& P, const std::vector<glm::dvec3>& H,
     ++out.cellsRefined;
     ++out.surfaceCells[c.surface];
   }
-  out.predictedPatches = patches;
   return out;
 }
 

@@ -29,8 +29,7 @@ struct Refinement {
   std::vector<std::vector<uint8_t>> cellSplit;  // for the next solve (PatchSettings::cellSplit)
   uint64_t cellsRefined = 0;                    // cells whose split grows
   std::vector<uint64_t> surfaceCells;           // per surface: of them, on that surface
-  uint64_t cellsAbove = 0;        // cells with a jump above the threshold (refined or not)
-  double predictedPatches = 0.0;  // about, for the next solve
+  uint64_t cellsAbove = 0;  // cells with a jump above the threshold (refined or not)
 };
 
 // Per surface, the relative jump of indirect irradiance (H - Hdirect, channel sums, on the
