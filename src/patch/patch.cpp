@@ -221,6 +221,10 @@ struct CellClipper {
   Poly2 bufA, bufB;
 
   void clip(const Surface& s, glm::ivec2 g, std::vector<Cell>* cells, Patches* out);
+  // A polygon of surface triangle `tri` clipped into the cells of a g grid from `origin`, each
+  // `cell` in size, the outer cells open (a surface's grid, or a split cell's sub-grid).
+  void clipInto(const Surface& s, const Poly2& poly, uint32_t tri, glm::dvec2 origin,
+                glm::dvec2 cell, glm::ivec2 g, std::vector<Cell>* cells, Patches* out);
   // The piece's area, centroid and material (textures averaged over it) into `cell`.
   void add(const Surface& s, Piece piece, Cell* cell, Patches* out);
 };
@@ -246,34 +250,42 @@ void CellClipper::add(const Surface& s, Piece piece, Cell* cell, Patches* out) {
   cell->pieces.push_back(std::move(piece));
 }
 
-void CellClipper::clip(const Surface& s, glm::ivec2 g, std::vector<Cell>* cells, Patches* out) {
+void CellClipper::clipInto(const Surface& s, const Poly2& poly, uint32_t tri, glm::dvec2 origin,
+                           glm::dvec2 cell, glm::ivec2 g, std::vector<Cell>* cells, Patches* out) {
   const int nu = g.x, nv = g.y;
+  const double cellArea = cell.x * cell.y;
+  glm::dvec2 lo = poly[0], hi = poly[0];
+  for (const glm::dvec2& v : poly) {
+    lo = glm::min(lo, v);
+    hi = glm::max(hi, v);
+  }
+  const int i0 = std::clamp(int(std::floor((lo.x - origin.x) / cell.x)), 0, nu - 1);
+  const int i1 = std::clamp(int(std::floor((hi.x - origin.x) / cell.x)), 0, nu - 1);
+  const int j0 = std::clamp(int(std::floor((lo.y - origin.y) / cell.y)), 0, nv - 1);
+  const int j1 = std::clamp(int(std::floor((hi.y - origin.y) / cell.y)), 0, nv - 1);
+  for (int j = j0; j <= j1; ++j)
+    for (int i = i0; i <= i1; ++i) {
+      // Outer cells extend to infinity so nothing is lost to rounding at the bounds.
+      const double x0 = i == 0 ? -INFINITY : origin.x + i * cell.x;
+      const double x1 = i == nu - 1 ? INFINITY : origin.x + (i + 1) * cell.x;
+      const double y0 = j == 0 ? -INFINITY : origin.y + j * cell.y;
+      const double y1 = j == nv - 1 ? INFINITY : origin.y + (j + 1) * cell.y;
+      bufA = poly;
+      clipToRect(bufA, {x0, y0}, {x1, y1}, bufB);
+      if (bufA.size() < 3) continue;
+      const double a = polygonArea(bufA);
+      if (!(a > eps::kClipAreaFloor * cellArea)) continue;
+      add(s, Piece{bufA, tri}, &(*cells)[size_t(j) * nu + i], out);
+    }
+}
+
+void CellClipper::clip(const Surface& s, glm::ivec2 g, std::vector<Cell>* cells, Patches* out) {
   const glm::dvec2 ext = s.boundsMax - s.boundsMin;
-  const double cu = ext.x / nu, cv = ext.y / nv;
-  const double cellArea = cu * cv;
+  const glm::dvec2 cell(ext.x / g.x, ext.y / g.y);
+  Poly2 tri(3);
   for (uint32_t t = s.firstTriangle; t < s.firstTriangle + s.triangleCount; ++t) {
-    Poly2 tri(3);
     for (int k = 0; k < 3; ++k) tri[k] = s.toPlane(surfaces.corner(level, t, k));
-    glm::dvec2 lo = glm::min(tri[0], glm::min(tri[1], tri[2]));
-    glm::dvec2 hi = glm::max(tri[0], glm::max(tri[1], tri[2]));
-    const int i0 = std::clamp(int(std::floor((lo.x - s.boundsMin.x) / cu)), 0, nu - 1);
-    const int i1 = std::clamp(int(std::floor((hi.x - s.boundsMin.x) / cu)), 0, nu - 1);
-    const int j0 = std::clamp(int(std::floor((lo.y - s.boundsMin.y) / cv)), 0, nv - 1);
-    const int j1 = std::clamp(int(std::floor((hi.y - s.boundsMin.y) / cv)), 0, nv - 1);
-    for (int j = j0; j <= j1; ++j)
-      for (int i = i0; i <= i1; ++i) {
-        // Outer cells extend to infinity so nothing is lost to rounding at the bounds.
-        const double x0 = i == 0 ? -INFINITY : s.boundsMin.x + i * cu;
-        const double x1 = i == nu - 1 ? INFINITY : s.boundsMin.x + (i + 1) * cu;
-        const double y0 = j == 0 ? -INFINITY : s.boundsMin.y + j * cv;
-        const double y1 = j == nv - 1 ? INFINITY : s.boundsMin.y + (j + 1) * cv;
-        bufA = tri;
-        clipToRect(bufA, {x0, y0}, {x1, y1}, bufB);
-        if (bufA.size() < 3) continue;
-        const double a = polygonArea(bufA);
-        if (!(a > eps::kClipAreaFloor * cellArea)) continue;
-        add(s, Piece{bufA, t}, &(*cells)[size_t(j) * nu + i], out);
-      }
+    clipInto(s, tri, t, s.boundsMin, cell, g, cells, out);
   }
 }
 
@@ -316,8 +328,7 @@ void mergeSlivers(glm::ivec2 g, double cellArea, std::vector<Cell>* cells, Patch
 // the surface covers completely is drawn as its rectangle: one polygon instead of two or more
 // pieces, with corners computed from the grid alone, so neighbouring cells share bit-identical
 // corners. "Completely": pieces adding up to the cell's area within 1e-9 (they cannot overlap: a
-// surface's triangles tile it; a cell that took in a sliver has more area than a cell and fails
-// the test).
+// surface's triangles tile it), and no sliver taken in (its pieces lie outside the rectangle).
 PatchId emitPatch(SurfaceId sid, const Surface& s, const Cell& c, glm::dvec2 lo, glm::dvec2 hi,
                   double cellArea, uint8_t split, Patches* outp) {
   Patches& out = *outp;
@@ -372,19 +383,8 @@ std::vector<PatchId> emitSplitCell(SurfaceId sid, const Surface& s, const Cell& 
   const glm::dvec2 sub = (hi - lo) / double(sp);
   const double subArea = sub.x * sub.y;
   std::vector<Cell> cells(size_t(sp) * sp);
-  Poly2 poly, scratch;
   for (const Piece& piece : c.pieces)
-    for (int b = 0; b < sp; ++b)
-      for (int a = 0; a < sp; ++a) {
-        const glm::dvec2 l(a == 0 ? -INFINITY : lo.x + a * sub.x,
-                           b == 0 ? -INFINITY : lo.y + b * sub.y);
-        const glm::dvec2 h(a == sp - 1 ? INFINITY : lo.x + (a + 1) * sub.x,
-                           b == sp - 1 ? INFINITY : lo.y + (b + 1) * sub.y);
-        poly = piece.poly;
-        clipToRect(poly, l, h, scratch);
-        if (poly.size() < 3 || !(polygonArea(poly) > eps::kClipAreaFloor * subArea)) continue;
-        clipper.add(s, Piece{poly, piece.tri}, &cells[size_t(b) * sp + a], out);
-      }
+    clipper.clipInto(s, piece.poly, piece.tri, lo, sub, {sp, sp}, &cells, out);
   mergeSlivers({sp, sp}, subArea, &cells, out);
   std::vector<PatchId> own(cells.size(), kInvalidPatch);
   for (int b = 0; b < sp; ++b)

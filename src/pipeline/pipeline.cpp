@@ -342,10 +342,6 @@ void noteRefinement(const Prepared& prep, const Refinement& last, const Refineme
   }
 }
 
-// Error-driven refinement (patch/refine.h): after a solve, the grid cells where the indirect
-// light jumps between neighbouring patches are split and the level is solved again, up to
-// `passes` times. The level, its surfaces and the seal stay; the patches and all after them are
-// made anew (the plan's split and regions, the shadow structure's patches, the contact eyes).
 // A solve that only says where to refine (every one before the last of a refined bake): its
 // jumps need the indirect light to a few percent, not the answer to 1e-4, so hemicubes of at
 // most 64 pixels and a tolerance of at most 1e-3. Cornell, --refine 1: 1.51 s against 1.70 s with
@@ -358,10 +354,16 @@ BakeSettings indicatorSettings(const BakeSettings& s) {
   return c;
 }
 
-void refineAndSolve(const BakeSettings& s, const RunContext& ctx, const PlanOptions& options,
-                    Prepared* prep, Radiosity* solution) {
-  bool cheap = s.refinement.passes > 0;
+// The solve, with error-driven refinement (patch/refine.h) when asked: after a solve, the grid
+// cells where the indirect light jumps between neighbouring patches are split and the level is
+// solved again, up to `passes` times. The level, its surfaces and the seal stay; the patches and
+// all after them are made anew (the plan's split and regions, the shadow structure's patches, the
+// contact eyes).
+Radiosity solveRefined(const BakeSettings& s, const RunContext& ctx, const PlanOptions& options,
+                       Prepared* prep) {
   const RefinementSettings& rs = s.refinement;
+  bool cheap = rs.passes > 0;
+  Radiosity solution = solveReachable(cheap ? indicatorSettings(s) : s, ctx, *prep, options);
   RefinementPlan record;
   record.passes = rs.passes;
   record.threshold = rs.threshold;
@@ -369,10 +371,10 @@ void refineAndSolve(const BakeSettings& s, const RunContext& ctx, const PlanOpti
   std::vector<std::vector<uint8_t>> split;
   Refinement last;
   for (int pass = 0;; ++pass) {
-    last = chooseRefinement(prep->scene.patches, solution->H, solution->Hdirect, prep->eyes.share,
+    last = chooseRefinement(prep->scene.patches, solution.H, solution.Hdirect, prep->eyes.share,
                             split, record.firstPatches, rs);
     if (pass >= rs.passes || last.cellsRefined == 0) {
-      if (cheap) *solution = solveReachable(s, ctx, *prep, options);
+      if (cheap) solution = solveReachable(s, ctx, *prep, options);
       break;
     }
     for (SurfaceId k = 0; k < last.surfaceCells.size(); ++k) {
@@ -406,7 +408,7 @@ void refineAndSolve(const BakeSettings& s, const RunContext& ctx, const PlanOpti
       }
     *prep = prepareFrom(std::move(scene), next, ctx, options, true);
     cheap = pass + 1 < rs.passes;
-    *solution = solveReachable(cheap ? indicatorSettings(next) : next, ctx, *prep, options);
+    solution = solveReachable(cheap ? indicatorSettings(next) : next, ctx, *prep, options);
   }
   noteRefinement(*prep, last, rs, &record);
   if (!record.refined.empty())
@@ -415,6 +417,7 @@ void refineAndSolve(const BakeSettings& s, const RunContext& ctx, const PlanOpti
   else if (record.aboveThreshold > 0)
     prep->plan.skipped.push_back({"refinement", record.reason});
   prep->plan.refinement = std::move(record);
+  return solution;
 }
 
 Lightmaps bakeTexels(const BakeSettings& s, const RunContext& ctx, Prepared& prep,
@@ -484,9 +487,7 @@ BakeResult runBakePipeline(const BakeSettings& s, const RunContext& ctx) {
   // Before the long part: where light gets out is what a user fixes first.
   if (prep.plan.seal.result.leak && !s.output.outDir.empty())
     result.leakFiles = writeLeakFiles(*prep.plan.seal.result.leak, s.output.outDir);
-  result.solution =
-      solveReachable(s.refinement.passes > 0 ? indicatorSettings(s) : s, ctx, prep, options);
-  refineAndSolve(s, ctx, options, &prep, &result.solution);
+  result.solution = solveRefined(s, ctx, options, &prep);
   noteSolution(&prep.plan, result.solution, options);
   if (s.lightmaps) result.maps = bakeTexels(s, ctx, prep, result.solution);
   if (s.lightmaps && !s.output.outDir.empty()) {
