@@ -321,20 +321,26 @@ class SoftwareHemicube final : public FormFactorEngine {
           f, glm::dvec3(glm::dot(normal, fr.t), glm::dot(normal, fr.b), glm::dot(normal, fr.n)));
       for (size_t piece = 0; piece + 1 < w.pieceStart.size(); ++piece) {
         w.poly.clear();
-        bool allInside = true;
+        // Bit per clip plane (kSides in order, the side faces' base, the near plane) that some
+        // vertex is outside of. Only those planes are clipped against: clipping a convex polygon
+        // by a plane all its vertices are inside leaves it as it is, and the vertices clipping
+        // adds lie between the original ones. No bit is the common case, and leaves the
+        // polygon's edges exactly as its neighbours see them.
+        unsigned outside = 0;
         for (uint32_t v = w.pieceStart[piece]; v < w.pieceStart[piece + 1]; ++v) {
           const glm::dvec3 p = toFace(f, w.local[v]);
           w.poly.push_back(p);
-          // Inside every plane: no clipping needed (the common case, and it leaves the
-          // polygon's edges exactly as its neighbours see them).
-          allInside = allInside && p.z >= near_ && p.z - p.x >= 0 && p.z + p.x >= 0 &&
-                      p.z - p.y >= 0 && (f == 0 ? p.z + p.y >= 0 : p.y >= base_);
+          outside |= (p.z - p.x < 0 ? 1u : 0u) | (p.z + p.x < 0 ? 2u : 0u) |
+                     (p.z - p.y < 0 ? 4u : 0u) | (p.z + p.y < 0 ? 8u : 0u) |
+                     (p.y < base_ ? 16u : 0u) | (p.z < near_ ? 32u : 0u);
         }
-        if (!allInside) {
-          for (int pl = 0; pl < (f == 0 ? 4 : 3) && w.poly.size() >= 3; ++pl)
-            clip(kSides[pl], w.poly, w.tmp);
-          if (w.poly.size() >= 3 && f != 0) clip(sideBase, w.poly, w.tmp);
-          if (w.poly.size() >= 3) clip(nearPlane, w.poly, w.tmp);
+        // The top face has no base plane; the sides stop at it instead of at v >= -w.
+        outside &= f == 0 ? ~16u : ~8u;
+        if (outside != 0) {
+          for (int pl = 0; pl < 4 && w.poly.size() >= 3; ++pl)
+            if (outside & (1u << pl)) clip(kSides[pl], w.poly, w.tmp);
+          if (w.poly.size() >= 3 && (outside & 16u)) clip(sideBase, w.poly, w.tmp);
+          if (w.poly.size() >= 3 && (outside & 32u)) clip(nearPlane, w.poly, w.tmp);
           if (w.poly.size() < 3) continue;
         }
         rasterise(f, res, nf, id, w);
