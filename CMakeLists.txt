@@ -68,6 +68,7 @@ add_library(baker_core STATIC
   src/hemicube/patch_bvh.cpp
   src/hemicube/osmesa.cpp
   src/hemicube/raycast.cpp
+  src/hemicube/rayshot.cpp
   src/solver/solver.cpp
   src/solver/hierarchical.cpp
   src/light/punctual.cpp
@@ -81,6 +82,7 @@ add_library(baker_core STATIC
   src/app/report.cpp
   src/bspray/occluder.cpp
   src/bspray/embree_occluder.cpp
+  src/bspray/embree_patch_scene.cpp
   src/bspray/bsp.cpp
   src/bspray/portals.cpp
   src/bspray/cells.cpp

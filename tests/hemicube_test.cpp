@@ -82,6 +82,26 @@ std::vector<std::vector<std::vector<double>>> expectClosedForm(const TestScene& 
   return out;
 }
 
+// A closed room with a table standing on its floor: an outward-facing box (the room's winding
+// reversed) without its bottom face (the first quad), which would lie on the floor facing into
+// it and see nothing. The floor patches under it see only its inside.
+GltfBuilder roomWithTable() {
+  GltfBuilder b;
+  b.addMesh(roomBox("room", {0, 0, 0}, {2, 1.5f, 1}, -1));
+  MeshSpec box = roomBox("table", {0.6f, 0.4f, 0}, {1.3f, 0.9f, 0.4f}, -1);
+  for (size_t k = 0; k < box.indices.size(); k += 3)
+    std::swap(box.indices[k + 1], box.indices[k + 2]);
+  box.indices.erase(box.indices.begin(), box.indices.begin() + 6);
+  box.name = "table";
+  b.addMesh(box);
+  return b;
+}
+// A floor patch of roomWithTable() under the table.
+bool underTable(const TestScene& s, PatchId i) {
+  const glm::dvec3 c = s.patches.centroid[i];
+  return s.patches.node[i] == 0 && c.z == 0 && c.x > 0.6 && c.x < 1.3 && c.y > 0.4 && c.y < 0.9;
+}
+
 // A 1 mm patch under a 1 x 0.7 rectangle at height 1, placed so no edge is on a pixel line, and
 // its form factor by superposition of four Howell B-3 corner rectangles.
 TestScene elementUnderRectangle() {
@@ -196,17 +216,7 @@ TEST(Hemicube, CoaxialDisksMatchClosedForm) {
 TEST(Hemicube, ClosedRoomRowsSumToOne) {
   // A furnished closed room: every hemicube pixel sees some front face, so each row sums to 1
   // up to the rounding of the normalised table (1e-9 leaves room for 1e6 additions).
-  GltfBuilder b;
-  b.addMesh(roomBox("room", {0, 0, 0}, {2, 1.5f, 1}, -1));
-  MeshSpec box = roomBox("table", {0.6f, 0.4f, 0}, {1.3f, 0.9f, 0.4f}, -1);
-  // An outward-facing box standing on the floor: reverse the room's winding, and drop its
-  // bottom face (the first quad), which would lie on the floor facing into it and see nothing.
-  for (size_t k = 0; k < box.indices.size(); k += 3)
-    std::swap(box.indices[k + 1], box.indices[k + 2]);
-  box.indices.erase(box.indices.begin(), box.indices.begin() + 6);
-  box.name = "table";
-  b.addMesh(box);
-  TestScene s = makeScene(b, 0.15);
+  TestScene s = makeScene(roomWithTable(), 0.15);
   for (FormFactorMethod m : {FormFactorMethod::Hemicube, FormFactorMethod::OSMesa}) {
     SCOPED_TRACE(toString(m));
     auto engine = makeFormFactorEngine(s.patches, hemicube(64, m), s.level.size());
@@ -221,10 +231,7 @@ TEST(Hemicube, ClosedRoomRowsSumToOne) {
       // A pixel that finds no patch is a crack between polygons (or a missing wall).
       worst = std::max(worst, std::abs(sum + back - 1.0));
       // Floor patches under the table see only its inside (back faces); all others see none.
-      const glm::dvec3 c = s.patches.centroid[i];
-      const bool under =
-          s.patches.node[i] == 0 && c.z == 0 && c.x > 0.6 && c.x < 1.3 && c.y > 0.4 && c.y < 0.9;
-      if (under) {
+      if (underTable(s, i)) {
         ++covered;
         EXPECT_NEAR(back, 1.0, 1e-9) << "patch " << i;
       } else {
@@ -377,4 +384,119 @@ TEST(Hemicube, OcclusionCullingChangesNoPixel) {
     EXPECT_EQ(culled->lastBackfaceFraction(0), plain->lastBackfaceFraction(0));
   }
   EXPECT_GT(culls, 10 * s.patches.size()) << "the cull hardly ever fired";
+}
+
+namespace {
+
+// Rows sampled by rays (FormFactorSettings::sampledRowShare): every row asked for at share
+// 0.999 of a threshold of 1, so it gets `rays` rays (m x m strata, one eye per patch).
+FormFactorSettings sampledRows(uint32_t rays) {
+  FormFactorSettings fs = hemicube(64);
+  fs.sampledRowShare = 1.0;
+  fs.sampledRowRays = rays;
+  return fs;
+}
+
+}  // namespace
+
+TEST(SampledRows, ParallelSquaresMatchTheMidpointValueWithinTheirStandardError) {
+  // Each row estimates F(centroid -> top square) by the share of 128^2 cosine-distributed rays
+  // that hit it. A hit is a Bernoulli trial with p = F, so one row's standard error is at most
+  // sqrt(F (1 - F) / N) (stratification only lowers it) and the node value's, an area-weighted
+  // mean of 64 independent rows, that over 8. Asserted within 4 of those (a fixed seed: the
+  // test is deterministic; 4 sigma leaves it room under any seed but one in 16,000). The
+  // midpoint value is exact (Lambert's integral at the same centroids); against Howell's
+  // closed form the midpoint rule's own error is added.
+  for (float d : {0.5f, 1.0f, 2.0f}) {
+    SCOPED_TRACE(d);
+    const TestScene s = makeScene(parallelSquares(d), 0.125);
+    const uint32_t rays = 128 * 128;
+    auto engine = makeFormFactorEngine(s.patches, sampledRows(rays), s.level.size(), 1);
+    const double mid = midpointNodeFF(s, 0, 1);
+    FormFactorRow row;
+    double num = 0.0, den = 0.0, worstRow = 0.0;
+    int rows = 0;
+    for (PatchId i = 0; i < s.patches.size(); ++i) {
+      if (s.patches.node[i] != 0) continue;
+      EXPECT_EQ(engine->rowForShare(i, 0, 0.999, &row), rays);
+      double f = 0.0;
+      for (const auto& [j, fij] : row) f += s.patches.node[j] == 1 ? fij : 0.0;
+      // Per row against its own exact value at its centroid.
+      double exactRow = 0.0;
+      for (PatchId j = 0; j < s.patches.size(); ++j)
+        if (s.patches.node[j] == 1)
+          for (uint32_t q = s.patches.pieceOffsets[j]; q < s.patches.pieceOffsets[j + 1]; ++q)
+            exactRow += pointToPolygonFormFactor(
+                s.patches.centroid[i], s.patches.normal[i],
+                &s.patches.vertices[s.patches.vertexOffsets[q]],
+                s.patches.vertexOffsets[q + 1] - s.patches.vertexOffsets[q]);
+      const double se = std::sqrt(exactRow * (1.0 - exactRow) / rays);
+      worstRow = std::max(worstRow, std::abs(f - exactRow) / se);
+      num += s.patches.area[i] * f;
+      den += s.patches.area[i];
+      ++rows;
+    }
+    ASSERT_EQ(rows, 64);
+    EXPECT_LT(worstRow, 4.0);
+    const double seNode = std::sqrt(mid * (1.0 - mid) / rays) / std::sqrt(double(rows));
+    EXPECT_NEAR(num / den, mid, 4.0 * seNode);
+    const double exact = ffParallelRectangles(1, 1, d);
+    EXPECT_NEAR(num / den, exact, std::abs(mid - exact) + 4.0 * seNode);
+  }
+}
+
+TEST(SampledRows, ClosedRoomRowsSumToOneAndSeeBackFacesAsTheHemicubeDoes) {
+  // The furnished closed room of ClosedRoomRowsSumToOne: every ray meets some face, so a row and
+  // its back share sum to 1 to rounding (1e-12: 4096 additions of ~2e-4). Floor patches under
+  // the table see only its inside (back faces: back share 1); every other patch sees no back
+  // face at all (single-sided walls seen from inside), which also checks that a doubleSided-free
+  // room never loses a ray to the back-face tie rule.
+  TestScene s = makeScene(roomWithTable(), 0.15);
+  auto engine = makeFormFactorEngine(s.patches, sampledRows(4096), s.level.size(), 1);
+  FormFactorRow row;
+  double worst = 0;
+  int covered = 0;
+  for (PatchId i = 0; i < s.patches.size(); ++i) {
+    EXPECT_GT(engine->rowForShare(i, 0, 0.5, &row), 0u);
+    double sum = 0;
+    for (auto& [j, f] : row) {
+      EXPECT_NE(s.patches.surface[j], s.patches.surface[i]) << "a row saw its own plane";
+      sum += f;
+    }
+    const double back = engine->lastBackfaceFraction(0);
+    worst = std::max(worst, std::abs(sum + back - 1.0));
+    if (underTable(s, i)) {
+      ++covered;
+      EXPECT_NEAR(back, 1.0, 1e-12) << "patch " << i;
+    } else {
+      EXPECT_EQ(back, 0.0) << "patch " << i;
+    }
+  }
+  EXPECT_GT(covered, 0);
+  EXPECT_LT(worst, 1e-12);
+}
+
+TEST(SampledRows, DoubleSidedPanelsShowTheFaceTowardTheRay) {
+  // A doubleSided panel is two coincident triangles facing opposite ways; a ray must take the one
+  // facing it (never the reversed copy's back), as the hemicube's depth bias does. A floor under
+  // a doubleSided panel in an open scene: no ray may end on a back face, and the panel's
+  // downward-facing patches get the rows' share, matching the hemicube to 4 standard errors.
+  GltfBuilder b;
+  const int two = b.addMaterial({"two", {0.5, 0.5, 0.5}, {0, 0, 0}, 0.0, true});
+  b.addMesh(quadXY("floor", {0, 0}, {1, 1}, 0, false, -1));
+  b.addMesh(quadXY("panel", {0, 0}, {1, 1}, 1, true, two));
+  TestScene s = makeScene(b, 0.25);
+  auto rays = makeFormFactorEngine(s.patches, sampledRows(16384), s.level.size(), 1);
+  auto cube = makeFormFactorEngine(s.patches, hemicube(256), s.level.size(), 1);
+  FormFactorRow a, c;
+  for (PatchId i = 0; i < s.patches.size(); ++i) {
+    if (s.patches.node[i] != 0) continue;
+    rays->rowForShare(i, 0, 0.999, &a);
+    EXPECT_EQ(rays->lastBackfaceFraction(0), 0.0) << "patch " << i;
+    cube->row(i, 0, &c);
+    double fa = 0, fc = 0;
+    for (auto& [j, f] : a) fa += f;
+    for (auto& [j, f] : c) fc += f;
+    EXPECT_NEAR(fa, fc, 4.0 * std::sqrt(fc * (1 - fc) / 16384) + kPixelTol) << "patch " << i;
+  }
 }

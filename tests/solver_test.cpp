@@ -725,3 +725,32 @@ TEST(Hierarchical, AgreesWithGaussSeidelOnAShadowedRoom) {
     for (int c = 0; c < 3; ++c) EXPECT_NEAR(h[c], g[c], 0.02 * g[c]) << "node " << n;
   }
 }
+
+TEST(Solvers, SampledRowsConserveEnergyAndDoNotDependOnThreads) {
+  // Progressive refinement with every row but the lamp's first sampled by rays (threshold share
+  // 1): a sampled row sums to the share of its rays that hit a front, so each shot still moves
+  // exactly its flux: emitted = absorbed to 1e-6 in the closed lit room, as with hemicube rows
+  // (EnergyIsConservedInAClosedRoom), and nothing escapes. Each row's rays come from a
+  // counter-based stream keyed by its patch, so one thread and two give the same bits.
+  TestScene s = makeScene(litRoom(), 0.1);
+  FormFactorSettings fs;
+  fs.resolution = 64;
+  fs.sampledRowShare = 1.0;
+  fs.sampledRowRays = 1024;
+  std::vector<Radiosity> sols;
+  for (unsigned threads : {1u, 2u}) {
+    auto engine = makeFormFactorEngine(s.patches, fs, s.level.size(), threads);
+    sols.push_back(
+        solveProgressive(s.patches, *engine, {}, tight(SolverMethod::Progressive, 1e-9)));
+  }
+  const Radiosity& r = sols[0];
+  EXPECT_TRUE(r.converged);
+  EXPECT_GT(r.sampledRows, s.patches.size() / 2);
+  for (int c = 0; c < 3; ++c) {
+    EXPECT_GT(r.energy.absorbedBackFaces[c], 0.0);
+    EXPECT_NEAR(r.energy.absorbed[c], r.energy.emitted[c], 1e-6 * r.energy.emitted[c]);
+    EXPECT_NEAR(r.energy.escaped[c], 0.0, 1e-6 * r.energy.emitted[c]);
+  }
+  EXPECT_EQ(sols[0].B, sols[1].B);
+  EXPECT_EQ(sols[0].sampledRowRays, sols[1].sampledRowRays);
+}

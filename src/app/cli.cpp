@@ -44,6 +44,8 @@ struct Options {
   int hemicubeRes = kFormFactors.resolution;
   int samples = 0;  // 0: the method's default (1 hemicube; 4 = 2 x 2 points for raycast)
   bool noRotate = !kFormFactors.rotate;
+  double sampledRows = kFormFactors.sampledRowShare;
+  uint32_t sampledRowRays = kFormFactors.sampledRowRays;
   uint64_t seed = kFormFactors.seed;
   unsigned threads = 0;
   std::string solver = toString(kSolver.method);
@@ -186,6 +188,8 @@ FormFactorSettings formFactorSettings(const Options& o) {
   fs.samples = o.samples > 0 ? o.samples : (fs.method == FormFactorMethod::Raycast ? 4 : 1);
   subSampleGrid(fs.samples);
   fs.rotate = !o.noRotate;
+  fs.sampledRowShare = o.sampledRows;
+  fs.sampledRowRays = o.sampledRowRays;
   fs.seed = o.seed;
   return fs;
 }
@@ -213,6 +217,17 @@ void addSolverOptions(CLI::App* cmd, Options& o, bool chooseSolver) {
   cmd->add_option("--overshoot", o.overshoot,
                   "Progressive: shoot this times the unshot light (over-relaxation)")
       ->check(CLI::Range(1.0, 1.9))
+      ->capture_default_str();
+  cmd->add_option("--sampled-rows", o.sampledRows,
+                  "Progressive, software hemicube: a shooter with less than this share of the "
+                  "emitted flux gets its row from rays (as many as its light calls for) instead "
+                  "of a hemicube (0: every row from a hemicube)")
+      ->check(CLI::Range(0.0, 1.0))
+      ->capture_default_str();
+  cmd->add_option("--sampled-row-rays", o.sampledRowRays,
+                  "Rays of a sampled row at that share (fewer in proportion below it): more rays, "
+                  "less noise")
+      ->check(CLI::Range(1u, 1u << 24))
       ->capture_default_str();
   cmd->add_option("--link-tolerance", o.linkTolerance,
                   "Hierarchical: refine a link while its irradiance error may exceed this times "
@@ -469,6 +484,14 @@ const SweepField kSweepFields[] = {
      [](BakeSettings& t, const BakeSettings& f) {
        t.refinement.threshold = f.refinement.threshold;
      }},
+    {"sampled-rows",
+     [](BakeSettings& t, const BakeSettings& f) {
+       t.formFactors.sampledRowShare = f.formFactors.sampledRowShare;
+     }},
+    {"sampled-row-rays",
+     [](BakeSettings& t, const BakeSettings& f) {
+       t.formFactors.sampledRowRays = f.formFactors.sampledRowRays;
+     }},
 };
 
 // One sweep value, checked exactly as the same option on the command line: parsed by the bake
@@ -581,7 +604,8 @@ int runCli(int argc, char** argv, std::ostream& out, std::ostream& err) {
       ->add_option("--vary", o.vary,
                    "NAME=V1,V2,... with NAME one of hemicube-res, patch-size, tolerance, "
                    "texel-size, supersample, samples, "
-                   "emitter-points, refine, refine-threshold; several make a grid")
+                   "emitter-points, refine, refine-threshold, sampled-rows, sampled-row-rays; "
+                   "several make a grid")
       ->required();
   sweep
       ->add_option("--reference", o.sweepReference,

@@ -226,6 +226,8 @@ nlohmann::json settingsJson(const BakeSettings& s, const Scene& scene, unsigned 
           {"hemicube_res", s.formFactors.resolution},
           {"samples", s.formFactors.samples},
           {"rotate", s.formFactors.rotate},
+          {"sampled_rows", s.formFactors.sampledRowShare},
+          {"sampled_row_rays", s.formFactors.sampledRowRays},
           {"seed", s.formFactors.seed},
           {"threads", resolveThreads(threads)},
           {"solver", toString(s.solver.method)},
@@ -264,6 +266,8 @@ nlohmann::json solverJson(const Radiosity& r) {
   if (r.method == SolverMethod::Progressive) {
     j["ambient"] = vec3Json(r.ambient);
     j["absorbable_unshot_fraction"] = r.absorbableUnshot;
+    j["rows_sampled"] = r.sampledRows;
+    j["sampled_row_rays"] = r.sampledRowRays;
     const RowBalance& b = r.balance;
     if (b.balanced)
       j["reciprocity"] = {{"balanced", true},          {"rows_shot", b.rowsShot},

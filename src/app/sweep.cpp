@@ -25,9 +25,10 @@ struct AxisInfo {
   bool finerIsLarger;
 };
 constexpr AxisInfo kAxes[] = {
-    {"hemicube-res", true},   {"patch-size", false}, {"tolerance", false},
-    {"texel-size", false},    {"supersample", true}, {"samples", true},
-    {"emitter-points", true}, {"refine", true},      {"refine-threshold", false}};
+    {"hemicube-res", true},   {"patch-size", false},     {"tolerance", false},
+    {"texel-size", false},    {"supersample", true},     {"samples", true},
+    {"emitter-points", true}, {"refine", true},          {"refine-threshold", false},
+    {"sampled-rows", false},  {"sampled-row-rays", true}};
 
 constexpr double kNodeErrorFloor = eps::kErrorFloor;
 

@@ -1,13 +1,12 @@
-// Embree 3 occlusion (rtcOccluded1) over the patches' pieces, fanned into triangles. Embree
-// works in float, so vertices are stored relative to the level's centre: coordinates are then
-// at most about L and keep float precision for levels far from the origin (numeric.h
-// kRayOffsetRelative explains the offset).
+// Embree 3 occlusion (rtcOccluded1) over the patches' pieces (bspray/embree_patch_scene.h);
+// numeric.h kRayOffsetRelative explains the offset.
 #include <embree3/rtcore.h>
 
 #include <algorithm>
 #include <limits>
 #include <vector>
 
+#include "bspray/embree_patch_scene.h"
 #include "bspray/embree_rays.h"
 #include "bspray/occluder.h"
 #include "common/error.h"
@@ -15,72 +14,18 @@
 
 namespace baker {
 
-struct EmbreeOccluder::Impl {
-  RTCDevice device = nullptr;
-  RTCScene scene = nullptr;
-  glm::dvec3 centre{0.0};
-  std::vector<glm::dvec3> triangleNormal;  // per Embree primitive: its patch's front normal
-  std::vector<PatchId> trianglePatch;      // per Embree primitive: its patch
+struct EmbreeOccluder::Impl : EmbreePatchScene {
+  using EmbreePatchScene::EmbreePatchScene;
   // The closest surface along the ray from a (moved on by the offset) in unit direction d:
   // its Embree primitive, or RTC_INVALID_GEOMETRY_ID when the ray leaves the level.
   unsigned closest(const glm::dvec3& a, const glm::dvec3& d, float tnear) const {
     const RTCRayHit rh = embreeClosest(scene, a, centre, d, tnear);
     return rh.hit.geomID == RTC_INVALID_GEOMETRY_ID ? RTC_INVALID_GEOMETRY_ID : rh.hit.primID;
   }
-  ~Impl() {
-    if (scene) rtcReleaseScene(scene);
-    if (device) rtcReleaseDevice(device);
-  }
 };
 
 EmbreeOccluder::EmbreeOccluder(const Patches& patches, double L)
-    : impl_(std::make_unique<Impl>()), offset_(eps::kRayOffsetRelative * L) {
-  impl_->device = rtcNewDevice("verbose=0");
-  if (!impl_->device) throw ComputeError("", "Embree could not create a device");
-  impl_->scene = rtcNewScene(impl_->device);
-  glm::dvec3 lo(1e300), hi(-1e300);
-  for (const glm::dvec3& v : patches.vertices) {
-    lo = glm::min(lo, v);
-    hi = glm::max(hi, v);
-  }
-  impl_->centre = patches.vertices.empty() ? glm::dvec3(0.0) : 0.5 * (lo + hi);
-  size_t triangles = 0;
-  for (uint32_t q = 0; q + 1 < patches.vertexOffsets.size(); ++q)
-    triangles += patches.vertexOffsets[q + 1] - patches.vertexOffsets[q] - 2;
-  RTCGeometry g = rtcNewGeometry(impl_->device, RTC_GEOMETRY_TYPE_TRIANGLE);
-  float* vb = static_cast<float*>(
-      rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3, 3 * sizeof(float),
-                              std::max<size_t>(1, patches.vertices.size())));
-  for (size_t v = 0; v < patches.vertices.size(); ++v) {
-    const glm::dvec3 r = patches.vertices[v] - impl_->centre;
-    vb[3 * v] = float(r.x);
-    vb[3 * v + 1] = float(r.y);
-    vb[3 * v + 2] = float(r.z);
-  }
-  uint32_t* ib = static_cast<uint32_t*>(
-      rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3, 3 * sizeof(uint32_t),
-                              std::max<size_t>(1, triangles)));
-  size_t t = 0;
-  impl_->triangleNormal.reserve(triangles);
-  std::vector<PatchId> pieceOwner(patches.vertexOffsets.size() - 1);
-  for (PatchId p = 0; p < patches.size(); ++p)
-    for (uint32_t q = patches.pieceOffsets[p]; q < patches.pieceOffsets[p + 1]; ++q)
-      pieceOwner[q] = p;
-  for (uint32_t q = 0; q + 1 < patches.vertexOffsets.size(); ++q)
-    for (uint32_t v = patches.vertexOffsets[q] + 1; v + 1 < patches.vertexOffsets[q + 1];
-         ++v, ++t) {
-      impl_->triangleNormal.push_back(patches.normal[pieceOwner[q]]);
-      impl_->trianglePatch.push_back(pieceOwner[q]);
-      ib[3 * t] = patches.vertexOffsets[q];
-      ib[3 * t + 1] = v;
-      ib[3 * t + 2] = v + 1;
-    }
-  if (triangles == 0) std::fill(ib, ib + 3, 0u);
-  rtcCommitGeometry(g);
-  rtcAttachGeometry(impl_->scene, g);
-  rtcReleaseGeometry(g);
-  rtcCommitScene(impl_->scene);
-}
+    : impl_(std::make_unique<Impl>(patches)), offset_(eps::kRayOffsetRelative * L) {}
 
 EmbreeOccluder::~EmbreeOccluder() = default;
 

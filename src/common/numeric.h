@@ -73,6 +73,10 @@ inline constexpr double kEdgeDirection = 1e-9;
 // wins a pixel only when it is nearer by more than 1e-6 of the distance (a real view into an
 // open solid), never by the rounding of a shared silhouette edge.
 inline constexpr double kBackFaceDepthBias = 1e-6;
+// The same for rays (in float): a back face takes a ray only when nearer than the front face by
+// this share of its distance (a doubleSided triangle's reversed copy meets the ray at the same
+// distance to within a few float roundings, ~1e-7 each).
+inline constexpr double kRayBackFaceTie = 1e-5;
 
 // Ray origins and ends are moved off surfaces by this (times L) in the Embree methods. Embree
 // intersects in float (relative precision 6e-8 of the coordinates, which baker centres on the

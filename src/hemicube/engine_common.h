@@ -30,6 +30,40 @@ struct HemicubeFrame {
 HemicubeFrame hemicubeFrame(const Patches& patches, PatchId i, const FormFactorSettings& settings,
                             int sample);
 
+// The key of patch i's random streams: its centroid's bits, not its index (see hemicubeFrame).
+uint64_t patchStreamKey(const Patches& patches, PatchId i);
+
+// Rows of F from cosine-distributed rays (rayshot.cpp), for shooters whose light is small:
+// FormFactorSettings::sampledRowShare. Thread-safe across distinct workers.
+class RayShotRows {
+ public:
+  // The fewest rays a row gets (settings.sampledRowRays at the threshold share, fewer below it
+  // in proportion to the share).
+  static constexpr uint32_t kMinRays = 64;
+  static constexpr uint64_t kStreamSalt = 0x52415953484f5453ull;  // apart from the rotations'
+  RayShotRows(const Patches& patches, const FormFactorSettings& settings, double sceneSize,
+              unsigned workers);
+  ~RayShotRows();
+  // The rays for a shooter with `share` of the emitted flux.
+  uint32_t raysFor(double share) const;
+  // Row i from about `rays` rays (m^2 per eye, *cast in all); returns its share absorbed by
+  // back faces.
+  double row(PatchId i, unsigned worker, uint32_t rays, FormFactorRow* out, uint32_t* cast);
+
+ private:
+  struct Impl;
+  struct Scratch {
+    std::vector<double> acc;
+    std::vector<PatchId> touched;
+    std::vector<SubSample> samples;
+  };
+  const Patches& patches_;
+  FormFactorSettings settings_;
+  double offset_;
+  std::unique_ptr<Impl> impl_;
+  std::vector<Scratch> scratch_;
+};
+
 // A counter-based random number in [0, 1) from (seed, a, b): splitmix64 of the three, so the
 // value depends on the patch and pass, never on the thread that asks.
 double hashUniform(uint64_t seed, uint64_t a, uint64_t b);

@@ -50,6 +50,12 @@ double hashUniform(uint64_t seed, uint64_t a, uint64_t b) {
   return double(h >> 11) * (1.0 / 9007199254740992.0);
 }
 
+uint64_t patchStreamKey(const Patches& patches, PatchId i) {
+  const glm::dvec3& at = patches.centroid[i];
+  return mix(mix(std::bit_cast<uint64_t>(at.x)) ^ std::bit_cast<uint64_t>(at.y)) ^
+         std::bit_cast<uint64_t>(at.z);
+}
+
 HemicubeFrame hemicubeFrame(const Patches& patches, PatchId i, const FormFactorSettings& s,
                             int sample) {
   const glm::dvec3& n = patches.normal[i];
@@ -61,10 +67,8 @@ HemicubeFrame hemicubeFrame(const Patches& patches, PatchId i, const FormFactorS
   glm::dvec3 t(1.0 + sign * n.x * n.x * a, sign * bb, -sign * n.x);
   glm::dvec3 b(bb, sign + n.y * n.y * a, -n.y);
   if (s.rotate) {
-    const glm::dvec3& at = patches.centroid[i];
-    const uint64_t key = mix(mix(std::bit_cast<uint64_t>(at.x)) ^ std::bit_cast<uint64_t>(at.y)) ^
-                         std::bit_cast<uint64_t>(at.z);
-    const double angle = 2.0 * std::numbers::pi * hashUniform(s.seed, key, uint64_t(sample));
+    const double angle =
+        2.0 * std::numbers::pi * hashUniform(s.seed, patchStreamKey(patches, i), uint64_t(sample));
     const double c = std::cos(angle), sn = std::sin(angle);
     const glm::dvec3 t2 = c * t + sn * b;
     b = glm::cross(n, t2);

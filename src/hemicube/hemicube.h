@@ -54,6 +54,16 @@ struct FormFactorSettings {
   // Software hemicube: skip what is hidden behind what is already drawn (conservative: the same
   // pixels either way; off only to check exactly that, tests/hemicube_test.cpp).
   bool occlusionCull = true;
+  // Progressive refinement, software hemicube: a shooter whose unshot flux (when its row is
+  // first needed) is below this share of the emitted flux gets its row from rays instead
+  // (RayShotRows, in number proportional to its flux): a row's error moves only the light of
+  // its shot, and most shooters of a large level carry very little (pandora: 93% of the rows,
+  // 31% of the first shots' flux below 1e-4). 0: every row from a hemicube.
+  double sampledRowShare = 1e-4;
+  // The rays of a sampled row at that share; below it in proportion to the shooter's flux (at
+  // least RayShotRows::kMinRays), so each ray carries the same light: for a given number of
+  // rays the allocation of least variance.
+  uint32_t sampledRowRays = 4096;
 };
 
 // Per patch, the points (weights summing to 1) its hemicubes stand at, or an empty list for the
@@ -72,6 +82,14 @@ class FormFactorEngine {
  public:
   virtual ~FormFactorEngine() = default;
   virtual void row(PatchId i, unsigned worker, FormFactorRow* out) = 0;
+  // Row i for a shooter with `share` of the emitted flux: an engine may make it more cheaply
+  // when the share is small (FormFactorSettings::sampledRowShare). Returns the rays it cast
+  // instead of a hemicube, 0 when it computed the full row.
+  virtual uint32_t rowForShare(PatchId i, unsigned worker, double share, FormFactorRow* out) {
+    (void)share;
+    row(i, worker, out);
+    return 0;
+  }
   virtual unsigned workers() const = 0;
   // Fraction of row i's hemicube that saw the back of a single-sided surface (absorbed there).
   virtual double lastBackfaceFraction(unsigned worker) const {

@@ -24,6 +24,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <mutex>
 #include <numbers>
 
 #include "common/numeric.h"
@@ -116,6 +117,22 @@ class SoftwareHemicube final : public FormFactorEngine {
   unsigned workers() const override { return unsigned(scratch_.size()); }
   double lastBackfaceFraction(unsigned worker) const override { return scratch_[worker].back; }
   uint64_t lastOcclusionCulls(unsigned worker) const override { return scratch_[worker].culls; }
+
+  uint32_t rowForShare(PatchId i, unsigned worker, double share, FormFactorRow* out) override {
+    if (!(share < settings_.sampledRowShare)) {
+      row(i, worker, out);
+      return 0;
+    }
+    // Made on first use: a matrix of full rows (Gauss-Seidel) never needs it.
+    std::call_once(raysMade_, [&] {
+      rays_ = std::make_unique<RayShotRows>(geo_.patches, settings_, geo_.sceneSize, workers());
+    });
+    Scratch& w = scratch_[worker];
+    w.culls = 0;
+    uint32_t cast = 0;
+    w.back = rays_->row(i, worker, rays_->raysFor(share), out, &cast);
+    return cast;
+  }
 
   void row(PatchId i, unsigned worker, FormFactorRow* out) override {
     Scratch& w = scratch_[worker];
@@ -543,6 +560,8 @@ class SoftwareHemicube final : public FormFactorEngine {
   PatchSlots slots_;
   std::vector<Scratch> scratch_;
   double near_ = 0.0, base_ = 0.0;
+  std::once_flag raysMade_;
+  std::unique_ptr<RayShotRows> rays_;
 };
 
 }  // namespace

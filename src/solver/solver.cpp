@@ -146,6 +146,8 @@ class Shooter {
   uint64_t rowsComputed_ = 0;
   std::vector<std::pair<double, PatchId>> batch_;
   std::vector<PatchId> missing_;
+  std::vector<double> missingShare_;  // per missing row: its shooter's share of the flux
+  std::vector<uint32_t> batchRays_;   // per missing row: rays cast for it (0: a hemicube's)
   std::vector<FormFactorRow> batchRows_;
   std::vector<double> batchBack_;
 };
@@ -196,16 +198,26 @@ void Shooter::selectBatch() {
 
 void Shooter::computeMissingRows() {
   missing_.clear();
-  for (const auto& [f, i] : batch_)
-    if (!cached_[i]) missing_.push_back(i);
+  missingShare_.clear();
+  for (const auto& [f, i] : batch_) {
+    if (cached_[i]) continue;
+    missing_.push_back(i);
+    missingShare_.push_back(scale_ > 0.0 ? f / scale_ : 1.0);
+  }
   batchRows_.resize(missing_.size());
   batchBack_.resize(missing_.size());
+  batchRays_.resize(missing_.size());
   const auto tRows = std::chrono::steady_clock::now();
   parallelFor(missing_.size(), std::min<unsigned>(engine_.workers(), unsigned(missing_.size())),
               [&](size_t k, unsigned worker) {
-                engine_.row(missing_[k], worker, &batchRows_[k]);
+                batchRays_[k] =
+                    engine_.rowForShare(missing_[k], worker, missingShare_[k], &batchRows_[k]);
                 batchBack_[k] = engine_.lastBackfaceFraction(worker);
               });
+  for (const uint32_t rays : batchRays_) {
+    r_.sampledRows += rays > 0 ? 1 : 0;
+    r_.sampledRowRays += rays;
+  }
   r_.rowSeconds += seconds(tRows);
   rowsComputed_ += missing_.size();
   for (size_t k = 0; k < missing_.size(); ++k) {

@@ -103,7 +103,10 @@ struct Radiosity {
   double seconds = 0.0;
   double rowSeconds = 0.0;  // progressive: wall time spent computing form-factor rows;
                             // hierarchical: making and refining links
-  uint64_t links = 0;       // hierarchical: links at the end (exactLinks of them patch to patch)
+  // Progressive: rows sampled by rays instead of a hemicube (FormFactorSettings::
+  // sampledRowShare), and their rays.
+  uint64_t sampledRows = 0, sampledRowRays = 0;
+  uint64_t links = 0;  // hierarchical: links at the end (exactLinks of them patch to patch)
   uint64_t exactLinks = 0;
   int refinementRounds = 0;     // hierarchical: refine-and-solve rounds
   uint64_t unrefinedLinks = 0;  // hierarchical: links still over the link tolerance at the end
