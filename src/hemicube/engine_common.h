@@ -56,6 +56,7 @@ class RayShotRows {
     std::vector<double> acc;
     std::vector<PatchId> touched;
     std::vector<SubSample> samples;
+    std::vector<glm::dvec3> dirs;  // one eye's ray directions
   };
   const Patches& patches_;
   FormFactorSettings settings_;

@@ -19,7 +19,6 @@
 #include <numbers>
 
 #include "bspray/embree_patch_scene.h"
-#include "bspray/embree_rays.h"
 #include "common/error.h"
 #include "common/numeric.h"
 #include "common/random.h"
@@ -38,7 +37,7 @@ struct ShotContext {
   const std::vector<SurfaceId>* patchSurface;
   const std::vector<glm::dvec3>* triangleNormal;
   SurfaceId own;
-  float nearestBack;
+  float nearestBack[8];  // per ray of the packet, by its id
 };
 
 void shotFilter(const RTCFilterFunctionNArguments* args) {
@@ -57,8 +56,8 @@ void shotFilter(const RTCFilterFunctionNArguments* args) {
                        n.y * RTCRayN_dir_y(args->ray, args->N, k) +
                        n.z * RTCRayN_dir_z(args->ray, args->N, k);
     if (dot >= 0.0) {  // the ray meets this patch's back
-      mutableContext.nearestBack =
-          std::min(mutableContext.nearestBack, RTCRayN_tfar(args->ray, args->N, k));
+      float& nearest = mutableContext.nearestBack[RTCRayN_id(args->ray, args->N, k)];
+      nearest = std::min(nearest, RTCRayN_tfar(args->ray, args->N, k));
       args->valid[k] = 0;
     }
   }
@@ -110,6 +109,7 @@ double RayShotRows::row(PatchId i, unsigned worker, uint32_t rays, FormFactorRow
     *cast += uint32_t(m) * uint32_t(m);
     const HemicubeFrame fr = hemicubeFrame(patches_, i, settings_, int(e));
     Rng rng(settings_.seed ^ kStreamSalt, key, uint64_t(e));
+    w.dirs.clear();
     for (int a = 0; a < m; ++a)
       for (int b = 0; b < m; ++b) {
         // Concentric map of the jittered stratum (a, b) to the unit disc, then up to the
@@ -127,26 +127,50 @@ double RayShotRows::row(PatchId i, unsigned worker, uint32_t rays, FormFactorRow
         }
         const double x = r * std::cos(phi), y = r * std::sin(phi);
         const double z = std::sqrt(std::max(0.0, 1.0 - x * x - y * y));
-        const glm::dvec3 dir = x * fr.t + y * fr.b + z * fr.n;
-        c.nearestBack = std::numeric_limits<float>::infinity();
-        RTCRayHit rh{};
-        rh.ray = embreeRay(eye.point, impl_->centre, dir, float(offset_),
-                           std::numeric_limits<float>::infinity());
-        rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
-        rtcIntersect1(impl_->scene, &c.base, &rh);
-        const bool front = rh.hit.geomID != RTC_INVALID_GEOMETRY_ID;
+        w.dirs.push_back(x * fr.t + y * fr.b + z * fr.n);
+      }
+    // Packets of 8 from the one eye (coherent origins); results taken in ray order, so the
+    // sums do not depend on the packets.
+    const glm::dvec3 o = eye.point - impl_->centre;
+    for (size_t base = 0; base < w.dirs.size(); base += 8) {
+      alignas(32) int valid[8];
+      alignas(32) RTCRayHit8 rh;
+      for (int l = 0; l < 8; ++l) {
+        const size_t k = base + size_t(l);
+        const glm::dvec3 d = k < w.dirs.size() ? w.dirs[k] : glm::dvec3(0.0, 0.0, 1.0);
+        valid[l] = k < w.dirs.size() ? -1 : 0;
+        rh.ray.org_x[l] = float(o.x);
+        rh.ray.org_y[l] = float(o.y);
+        rh.ray.org_z[l] = float(o.z);
+        rh.ray.dir_x[l] = float(d.x);
+        rh.ray.dir_y[l] = float(d.y);
+        rh.ray.dir_z[l] = float(d.z);
+        rh.ray.tnear[l] = float(offset_);
+        rh.ray.tfar[l] = std::numeric_limits<float>::infinity();
+        rh.ray.time[l] = 0.0f;
+        rh.ray.mask[l] = ~0u;
+        rh.ray.id[l] = unsigned(l);
+        rh.ray.flags[l] = 0;
+        rh.hit.geomID[l] = RTC_INVALID_GEOMETRY_ID;
+        c.nearestBack[l] = std::numeric_limits<float>::infinity();
+      }
+      c.base.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
+      rtcIntersect8(valid, impl_->scene, &c.base, &rh);
+      for (int l = 0; l < 8 && base + size_t(l) < w.dirs.size(); ++l) {
+        const bool front = rh.hit.geomID[l] != RTC_INVALID_GEOMETRY_ID;
         // A back face no farther than the front one (less a tie margin: a doubleSided
         // triangle's reversed copy lies at the same distance) took the ray.
-        if (c.nearestBack < std::numeric_limits<float>::infinity() &&
-            (!front || c.nearestBack < rh.ray.tfar * float(1.0 - eps::kRayBackFaceTie))) {
+        if (c.nearestBack[l] < std::numeric_limits<float>::infinity() &&
+            (!front || c.nearestBack[l] < rh.ray.tfar[l] * float(1.0 - eps::kRayBackFaceTie))) {
           back += each;
           continue;
         }
         if (!front) continue;
-        const PatchId j = impl_->trianglePatch[rh.hit.primID];
+        const PatchId j = impl_->trianglePatch[rh.hit.primID[l]];
         if (w.acc[j] == 0.0) w.touched.push_back(j);
         w.acc[j] += each;
       }
+    }
   }
   out->clear();
   std::sort(w.touched.begin(), w.touched.end());
