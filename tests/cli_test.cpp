@@ -558,6 +558,18 @@ TEST(Cli, QualityPresetsSetDefaultsAndExplicitOptionsWin) {
   EXPECT_EQ(j["settings"]["hemicube_res"], 96);               // explicit wins
   EXPECT_EQ(j["settings"]["tolerance"].get<double>(), 1e-2);  // the preset's
   EXPECT_EQ(run({"bake", cornell(), "--quality", "best", "--quiet"}).code, 2);
+  // The checking preset takes every row from a hemicube (no Monte Carlo rows), unless told.
+  auto sampled = [&](std::vector<std::string> extra) {
+    std::vector<std::string> args = {"bake",           cornell(), "--quality",      "reference",
+                                     "--patch-size",   "0.1",     "--hemicube-res", "32",
+                                     "--no-lightmaps", "--json",  "--quiet"};
+    args.insert(args.end(), extra.begin(), extra.end());
+    CliRun r = run(args);
+    EXPECT_EQ(r.code, 0) << r.err;
+    return nlohmann::json::parse(r.out)["settings"]["sampled_rows"].get<double>();
+  };
+  EXPECT_EQ(sampled({}), 0.0);
+  EXPECT_EQ(sampled({"--sampled-rows", "0.001"}), 1e-3);
 }
 
 // `baker reference`: the SPEC's node keys with standard errors, reference.json written, the

@@ -89,12 +89,13 @@ struct Preset {
   int hemicubeRes;
   double tolerance, texelsPerLevel;
   int supersample, emitterPoints;
+  double sampledRows;  // reference: 0, every row a hemicube (a checking preset takes no noise)
 };
-const Preset kPresets[] = {
-    {"preview", 250, 64, 1e-2, 32768, 1, 4},
-    {"production", kPatch.patchesPerLevel, kFormFactors.resolution, kSolver.tolerance,
-     kLightmap.texelsPerLevel, kLightmap.supersample, kLightmap.emitterPoints},
-    {"reference", 8000, 256, 1e-5, 524288, 2, 16}};
+const Preset kPresets[] = {{"preview", 250, 64, 1e-2, 32768, 1, 4, kFormFactors.sampledRowShare},
+                           {"production", kPatch.patchesPerLevel, kFormFactors.resolution,
+                            kSolver.tolerance, kLightmap.texelsPerLevel, kLightmap.supersample,
+                            kLightmap.emitterPoints, kFormFactors.sampledRowShare},
+                           {"reference", 8000, 256, 1e-5, 524288, 2, 16, 0.0}};
 
 void applyQuality(Options& o, const CLI::App* cmd) {
   const Preset* p = nullptr;
@@ -116,6 +117,7 @@ void applyQuality(Options& o, const CLI::App* cmd) {
   if (unset("--tolerance")) o.tolerance = p->tolerance;
   if (unset("--supersample")) o.supersample = p->supersample;
   if (unset("--emitter-points")) o.emitterPoints = p->emitterPoints;
+  if (unset("--sampled-rows")) o.sampledRows = p->sampledRows;
 }
 
 // CLI11's PositiveNumber lets NaN through (every comparison with NaN is false).
