@@ -41,8 +41,7 @@ struct ShotContext {
 };
 
 void shotFilter(const RTCFilterFunctionNArguments* args) {
-  const ShotContext& c = *reinterpret_cast<const ShotContext*>(args->context);
-  ShotContext& mutableContext = *reinterpret_cast<ShotContext*>(args->context);
+  ShotContext& c = *reinterpret_cast<ShotContext*>(args->context);
   for (unsigned k = 0; k < args->N; ++k) {
     if (args->valid[k] != -1) continue;
     const unsigned prim = RTCHitN_primID(args->hit, args->N, k);
@@ -56,7 +55,7 @@ void shotFilter(const RTCFilterFunctionNArguments* args) {
                        n.y * RTCRayN_dir_y(args->ray, args->N, k) +
                        n.z * RTCRayN_dir_z(args->ray, args->N, k);
     if (dot >= 0.0) {  // the ray meets this patch's back
-      float& nearest = mutableContext.nearestBack[RTCRayN_id(args->ray, args->N, k)];
+      float& nearest = c.nearestBack[RTCRayN_id(args->ray, args->N, k)];
       nearest = std::min(nearest, RTCRayN_tfar(args->ray, args->N, k));
       args->valid[k] = 0;
     }
