@@ -155,6 +155,37 @@ TEST(ContourIntegral, MatchesTheCornerRectangleClosedForm) {
               pointToPolygonFormFactor({0, 0, 0}, {0, 0, 1}, upper, 4), 1e-14);
 }
 
+TEST(ContourIntegral, OutlineOfTrianglesMatchesTheCornerRectangleClosedForm) {
+  // A rectangle as four triangles of one winding, one edge split by a T-junction (the vertex
+  // (a/2, 0) is a corner of two triangles and lies on the third's edge): the inner edges cancel,
+  // the T-junction's three pieces stay (they do not pair up), and the outline's sum is Howell
+  // B-3 to rounding, as Lambert's formula is exact.
+  for (double a : {0.3, 1.0, 2.5})
+    for (double c : {0.2, 1.0, 3.0}) {
+      const double b = 1.7;
+      const glm::dvec3 p00{0, 0, c}, pm0{a / 2, 0, c}, pa0{a, 0, c}, pab{a, b, c}, p0b{0, b, c},
+          pmb{a / 2, b, c};
+      const std::vector<glm::dvec3> triangles = {p00, pm0, pmb, p00, pmb, p0b,
+                                                 pm0, pa0, pab, pm0, pab, pmb};
+      const std::vector<glm::dvec3> edges = outlineEdges(triangles);
+      EXPECT_EQ(edges.size(), 2u * 6u);  // the rectangle's 4 sides, two of them in two pieces
+      const double f =
+          std::abs(edgeFormFactorSum({0, 0, 0}, {0, 0, 1}, edges.data(), edges.size() / 2));
+      EXPECT_NEAR(f, ffPointToCornerRectangle(a, b, c), 1e-12 * f);
+    }
+  // A T-junction: the long edge stays whole on one side and in two pieces on the other, and
+  // the three do not cancel; the sum is still the two rectangles' total.
+  const double c = 0.8;
+  const std::vector<glm::dvec3> tee = {{0, 0, c}, {2, 0, c}, {2, 1, c}, {0, 0, c}, {2, 1, c},
+                                       {0, 1, c}, {0, 1, c}, {1, 1, c}, {1, 2, c}, {0, 1, c},
+                                       {1, 2, c}, {0, 2, c}, {1, 1, c}, {2, 1, c}, {2, 2, c},
+                                       {1, 1, c}, {2, 2, c}, {1, 2, c}};
+  const std::vector<glm::dvec3> edges = outlineEdges(tee);
+  const double f =
+      std::abs(edgeFormFactorSum({0, 0, 0}, {0, 0, 1}, edges.data(), edges.size() / 2));
+  EXPECT_NEAR(f, ffPointToCornerRectangle(2, 2, c), 1e-12 * f);
+}
+
 TEST(Hemicube, DifferentialElementToARectangle) {
   // A 1 mm patch under a 1 x 0.7 rectangle at height 1, offset so no edge is on a pixel line,
   // against the B-3 closed form by superposition. One hemicube: the per-hemicube pixel bound

@@ -94,6 +94,10 @@ class EmitterSurface final : public LightSource {
   // its patches (7 x 7 patches on a lamp: 2 integrals, not 49).
   bool uniform_ = false;
   std::vector<glm::dvec3> triangles_;
+  // Its outline as directed edges (outlineEdges) and its distinct corners: where every corner is
+  // in front of a point, the outline's contour integral is the triangles' sum (a quad's 4 edge
+  // terms instead of 6, a hexagon's 6 instead of 12).
+  std::vector<glm::dvec3> outlineEdges_, corners_;
 };
 
 EmitterSurface::EmitterSurface(const Level& level, const Surfaces& surfaces, const Patches& P,
@@ -128,6 +132,7 @@ EmitterSurface::EmitterSurface(const Level& level, const Surfaces& surfaces, con
     outline_.push_back(corners[c * stride] + eps::kOutlineInset * (f.origin - corners[c * stride]));
   for (const glm::dvec3& c : corners)
     outlineRadius_ = std::max(outlineRadius_, glm::length(c - f.origin));
+  corners_ = corners;
   bool uniform = level.materials[f.material].emissionTexture.texture == kInvalidId;
   const glm::dvec3 e0 = P.emission[P.surfacePatchOffsets[s]];
   for (PatchId p = P.surfacePatchOffsets[s]; p < P.surfacePatchOffsets[s + 1] && uniform; ++p)
@@ -136,9 +141,11 @@ EmitterSurface::EmitterSurface(const Level& level, const Surfaces& surfaces, con
                                           eps::kUniformEmission * glm::abs(e0))) &&
               split.texelEmitter[p];
   uniform_ = uniform;
-  if (uniform)
+  if (uniform) {
     for (uint32_t t = f.firstTriangle; t < f.firstTriangle + f.triangleCount; ++t)
       for (int c = 0; c < 3; ++c) triangles_.push_back(surfaces.corner(level, t, c));
+    outlineEdges_ = outlineEdges(triangles_);
+  }
 }
 
 void EmitterSurface::exactFormFactors(const glm::dvec3& x, const glm::dvec3& n,
@@ -204,8 +211,13 @@ void EmitterSurface::addIrradiance(const glm::dvec3& x, const glm::dvec3& n,
   bool uniform = uniform_ && parts.size() == all;
   double surfaceF = 0.0;
   if (uniform) {
-    for (size_t t = 0; t < triangles_.size(); t += 3)
-      surfaceF += pointToPolygonFormFactor(x, n, &triangles_[t], 3);
+    bool front = true;
+    for (const glm::dvec3& c : corners_) front = front && glm::dot(n, c - x) > 0.0;
+    if (front)
+      surfaceF = std::abs(edgeFormFactorSum(x, n, outlineEdges_.data(), outlineEdges_.size() / 2));
+    else
+      for (size_t t = 0; t < triangles_.size(); t += 3)
+        surfaceF += pointToPolygonFormFactor(x, n, &triangles_[t], 3);
     if (!(surfaceF > 0.0)) return;  // wholly behind this point's horizon
     // Coarse points of the patches whose centre is above the horizon (a patch cut by the
     // horizon contributes at grazing cosine only).
