@@ -616,7 +616,9 @@ TEST(Lightmaps, ConvexRoomNeedsNoShadowRaysAndGivesTheSameTexels) {
   // Nothing can be enclosed without an occluder: no shares (every patch wholly exposed).
   const Lightmaps clear = bakeLightmaps(r.scene.level, r.scene.surfaces, r.scene.patches,
                                         r.solution, NoOccluder(), {}, r.split, {}, ls);
-  EXPECT_GT(r.maps.shadowRays, 100000u);
+  // Traced: every sample point below the ceiling sees the bulb (one ray) and the ceiling's lamp
+  // (its outline and centre, five), so there are more rays than samples.
+  EXPECT_GT(r.maps.shadowRays, 2 * r.maps.samples);
   EXPECT_EQ(clear.shadowRays, 0u);
   ASSERT_EQ(clear.H.size(), r.maps.H.size());
   for (size_t t = 0; t < clear.H.size(); ++t) ASSERT_EQ(clear.H[t], r.maps.H[t]) << "texel " << t;

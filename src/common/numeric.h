@@ -108,9 +108,9 @@ static_assert(kFullyVisible > 1e3 * DBL_EPSILON, "weights summing to 1 round by 
 //   lie on the surface (a ray to an exact corner may graze the neighbouring wall) while staying
 //   within 1e-3 of the outline they stand for.
 inline constexpr double kOutlineInset = 1e-3;
-// - outline rays are traced only for emitters seen wider than this (radians): a smaller
-//   emitter's penumbra is narrower than 1/20 of the blocker's distance, and its coarse points
-//   already bracket it.
+// - for emitters seen wider than this (radians) the outline and the centre detect a penumbra;
+//   for smaller ones the coarse points do: a smaller emitter's penumbra is narrower than 1/20
+//   of the blocker's distance, and its coarse points already bracket it.
 inline constexpr double kOutlineAngle = 0.05;
 // - an emitting surface is uniform when every patch's emission equals the first's within this
 //   relative difference: patch emissions are area averages of one value (E a / a), equal up to

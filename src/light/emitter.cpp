@@ -5,8 +5,9 @@
 // Lambert's contour integral over j's pieces (Baum, Rushmeier & Winget 1989, eq. 2) and V the
 // share of visibility points on j that x sees: the same estimator as the ray-cast form factors,
 // so soft shadows come out of several points per emitter. Each patch has two sets of points: a
-// coarse k x k grid, and a fine 2k x 2k one used only where the coarse set is split (the
-// penumbra), so shadows get fine gradations for the price of the coarse set almost everywhere.
+// coarse k x k grid, and a fine 2k x 2k one used only where a few points first disagree (the
+// penumbra), so shadows get fine gradations for the price of those few almost everywhere. The
+// few: the coarse grid for an emitter seen small, its outline and centre for one seen wide.
 #include <fmt/format.h>
 
 #include <algorithm>
@@ -75,6 +76,9 @@ class EmitterSurface final : public LightSource {
   // some part is partly visible and shadowed when some part is partly hidden.
   void visibility(const glm::dvec3& x, const std::vector<uint32_t>& parts, bool fine,
                   ShadowRays& rays, LightScratch& scratch, bool* lit, bool* shadowed) const;
+  // The same question from the outline points and the centre only (addIrradiance says when).
+  void detectFromOutline(const glm::dvec3& x, const std::vector<uint32_t>& parts, ShadowRays& rays,
+                         LightScratch& scratch, bool* lit, bool* shadowed) const;
 
   const Level& level_;
   const Surfaces& surfaces_;
@@ -98,6 +102,7 @@ class EmitterSurface final : public LightSource {
   // in front of a point, the outline's contour integral is the triangles' sum (a quad's 4 edge
   // terms instead of 6, a hexagon's 6 instead of 12).
   std::vector<glm::dvec3> outlineEdges_, corners_;
+  glm::dvec3 centre_{0.0};  // the point detectFromOutline adds to the outline
 };
 
 EmitterSurface::EmitterSurface(const Level& level, const Surfaces& surfaces, const Patches& P,
@@ -133,6 +138,17 @@ EmitterSurface::EmitterSurface(const Level& level, const Surfaces& surfaces, con
   for (const glm::dvec3& c : corners)
     outlineRadius_ = std::max(outlineRadius_, glm::length(c - f.origin));
   corners_ = corners;
+  // The centre: the coarse point nearest the outline points' mean (a point of the emitter,
+  // also where the surface is not convex).
+  glm::dvec3 mean(0.0);
+  for (const glm::dvec3& c : outline_) mean += c / double(outline_.size());
+  double nearest = INFINITY;
+  for (const TexelEmitter& te : emitters_)
+    for (uint32_t pt = te.firstPoint; pt < te.firstPoint + te.pointCount; ++pt)
+      if (glm::length(points_[pt].point - mean) < nearest) {
+        nearest = glm::length(points_[pt].point - mean);
+        centre_ = points_[pt].point;
+      }
   bool uniform = level.materials[f.material].emissionTexture.texture == kInvalidId;
   const glm::dvec3 e0 = P.emission[P.surfacePatchOffsets[s]];
   for (PatchId p = P.surfacePatchOffsets[s]; p < P.surfacePatchOffsets[s + 1] && uniform; ++p)
@@ -193,6 +209,22 @@ void EmitterSurface::visibility(const glm::dvec3& x, const std::vector<uint32_t>
   }
 }
 
+void EmitterSurface::detectFromOutline(const glm::dvec3& x, const std::vector<uint32_t>& parts,
+                                       ShadowRays& rays, LightScratch& sc, bool* lit,
+                                       bool* shadowed) const {
+  sc.ends.assign(outline_.begin(), outline_.end());
+  sc.ends.push_back(centre_);
+  sc.blocked.resize(sc.ends.size());
+  rays.occluder.occludedMany(x, sc.ends.data(), sc.ends.size(), sc.blocked.data());
+  rays.traced += sc.ends.size();
+  for (size_t k = 0; k < sc.ends.size(); ++k) {
+    *lit = *lit || !sc.blocked[k];
+    *shadowed = *shadowed || sc.blocked[k];
+  }
+  // Where they agree, so does every part: wholly seen or wholly hidden.
+  for (size_t k = 0; k < parts.size(); ++k) sc.vis[k] = sc.ff[k] > 0.0 && *lit ? 1.0 : 0.0;
+}
+
 void EmitterSurface::addIrradiance(const glm::dvec3& x, const glm::dvec3& n,
                                    const std::vector<uint32_t>& parts, ShadowRays& rays,
                                    LightScratch& sc, glm::dvec3* h) const {
@@ -233,29 +265,30 @@ void EmitterSurface::addIrradiance(const glm::dvec3& x, const glm::dvec3& n,
   } else {
     exactFormFactors(x, n, parts, &sc.ff);
   }
+  // Is the emitter partly hidden (a penumbra: then its fine points measure how much) or, if
+  // not, seen at all? Outside a penumbra every point agrees, so the points that ask only need
+  // to find one: for an emitter seen wider than kOutlineAngle, its outline (where a blocker's
+  // shadow first reaches it, or where it first shows past one: patch centroids miss that by
+  // half a patch, leaving a jagged edge where the fine points came in too late) and its centre
+  // (a blocker across its middle). For a smaller one, its coarse points: its penumbra is
+  // narrower than 1/20 of the blocker's distance, and they bracket it.
   bool lit = false, shadowed = false;
-  visibility(x, parts, false, rays, sc, &lit, &shadowed);
-  // All coarse points agree: the outline may still show the start of a penumbra. Only for an
-  // emitter seen wider than kOutlineAngle: a smaller one's penumbra is narrower than 1/20 of
-  // the blocker's distance, and its coarse points already bracket it.
   const double seen =
       outlineRadius_ /
       std::max(glm::length(surfaces_.surfaces[surface_].origin - x), eps::kTinyPositive);
-  if (!clear && !(lit && shadowed) && !outline_.empty() && seen > eps::kOutlineAngle) {
-    sc.blocked.resize(outline_.size());
-    rays.occluder.occludedMany(x, outline_.data(), outline_.size(), sc.blocked.data());
-    rays.traced += outline_.size();
-    for (size_t k = 0; k < outline_.size(); ++k) {
-      lit = lit || !sc.blocked[k];
-      shadowed = shadowed || sc.blocked[k];
-    }
-  }
+  if (!clear && !outline_.empty() && seen > eps::kOutlineAngle)
+    detectFromOutline(x, parts, rays, sc, &lit, &shadowed);
+  else
+    visibility(x, parts, false, rays, sc, &lit, &shadowed);
   if (uniform && !(lit && shadowed)) {
     // Every point agrees: the whole emitter is visible (or none of it is).
     if (lit || clear) *h += P_.emission[emitters_[parts[0]].patch] * surfaceF;
     return;
   }
-  if (uniform) exactFormFactors(x, n, parts, &sc.ff);  // a penumbra: per patch, as below
+  if (uniform && parts.size() == 1)
+    sc.ff[0] = surfaceF;  // a penumbra on the surface's one patch: its form factor is the surface's
+  else if (uniform)
+    exactFormFactors(x, n, parts, &sc.ff);  // a penumbra: per patch, as below
   if (lit && shadowed) visibility(x, parts, true, rays, sc, &lit, &shadowed);
   for (size_t k = 0; k < parts.size(); ++k)
     if (sc.ff[k] > 0.0) *h += P_.emission[emitters_[parts[k]].patch] * (sc.ff[k] * sc.vis[k]);
