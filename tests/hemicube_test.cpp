@@ -156,10 +156,9 @@ TEST(ContourIntegral, MatchesTheCornerRectangleClosedForm) {
 }
 
 TEST(ContourIntegral, OutlineOfTrianglesMatchesTheCornerRectangleClosedForm) {
-  // A rectangle as four triangles of one winding, one edge split by a T-junction (the vertex
-  // (a/2, 0) is a corner of two triangles and lies on the third's edge): the inner edges cancel,
-  // the T-junction's three pieces stay (they do not pair up), and the outline's sum is Howell
-  // B-3 to rounding, as Lambert's formula is exact.
+  // A rectangle as two halves of two triangles each, one winding: the inner edges (the halves'
+  // shared side, each half's diagonal) cancel in pairs, the bottom and top sides stay in two
+  // pieces each, and the outline's sum is Howell B-3 to rounding, as Lambert's formula is exact.
   for (double a : {0.3, 1.0, 2.5})
     for (double c : {0.2, 1.0, 3.0}) {
       const double b = 1.7;
