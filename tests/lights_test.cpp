@@ -166,6 +166,69 @@ TEST(DirectSplit, HdirectIsExactlyTheFirstBounceOfTheTexelEmitters) {
 // (pandora's ceilings were lit by the backs of light fixtures, up to 100 times their direct
 // light). Truth in front: E times the form factor by brute-force quadrature of
 // cos cos / (pi r^2) over the panel on a 1000 x 1000 grid (relative error about 1e-6; bound 1e-4).
+TEST(EmitterLight, PenumbraOfAStraightEdgeFollowsTheVisibleRectanglesFormFactor) {
+  // A 0.5 x 0.5 lamp facing down at height 2, a black panel at height 1 covering x < 0, a floor.
+  // From floor point P the panel hides the lamp's points with x < -P.x (similar triangles: the
+  // segment to a lamp point crosses height 1 halfway), so the light at P is E times the form
+  // factor of the rectangle [max(-P.x, -0.25), 0.25] x [-0.25, 0.25] two above it: Howell B-3 by
+  // superposition, which knows nothing of the emitter's points. Fully lit and fully hidden the
+  // estimate is exact (the contour integral, every detection point agreeing); in the penumbra
+  // the visible share is counted on each of the lamp's 4 patches at its 2 x 2 fine points, so
+  // a shadow edge across a patch is off by at most half a column of them, with the cosine
+  // weighting across the patch: within 0.15 of the unshadowed light. A missed penumbra would be
+  // off by the whole visible or hidden part, up to 0.5 of it at the middle.
+  GltfBuilder b;
+  const int black = b.addMaterial({"black", glm::dvec3(0.0)});
+  const double E = 3.0;
+  const int glow = b.addMaterial({"glow", glm::dvec3(0.0), glm::dvec3(1.0), float(E)});
+  b.addMesh(quadXY("floor", {-3, -3}, {3, 3}, 0.0f, false, black));
+  b.addMesh(quadXY("panel", {-4, -4}, {0, 4}, 1.0f, true, black));
+  b.addMesh(quadXY("lamp", {-0.25f, -0.25f}, {0.25f, 0.25f}, 2.0f, true, glow));
+  const TestScene s = makeScene(b, 0.25);
+  const DirectSplit split = chooseDirectSplit(s.level, s.surfaces, s.patches, INFINITY, 4);
+  const LightSources lights = makeLightSources(s.level, s.surfaces, s.patches, split, {}, 4);
+  const EmbreeOccluder occ(s.patches, s.level.size());
+  SurfaceId floor = 0;
+  for (SurfaceId f = 0; f < s.surfaces.surfaces.size(); ++f)
+    if (s.surfaces.surfaces[f].normal.z > 0.9 && s.surfaces.surfaces[f].offset < 0.5) floor = f;
+  Receiver receiver;
+  selectForSurface(lights, floor, &receiver);
+  auto lightAt = [&](glm::dvec3 x) {
+    ShadowRays rays{occ, 20.0};
+    LightScratch scratch;
+    glm::dvec3 h(0.0);
+    addDirectIrradiance(lights, receiver, x, glm::dvec3(0, 0, 1), rays, scratch, &h);
+    return h.x;
+  };
+  // The form factor from P to [x0, x1] x [y0, y1] at height c above it (sides parallel).
+  auto rectangle = [](glm::dvec3 p, double x0, double x1, double y0, double y1, double c) {
+    auto corner = [&](double a, double b2) {
+      if (a == 0.0 || b2 == 0.0) return 0.0;
+      return (a > 0 ? 1.0 : -1.0) * (b2 > 0 ? 1.0 : -1.0) *
+             ffPointToCornerRectangle(std::abs(a), std::abs(b2), c);
+    };
+    return corner(x1 - p.x, y1 - p.y) - corner(x0 - p.x, y1 - p.y) - corner(x1 - p.x, y0 - p.y) +
+           corner(x0 - p.x, y0 - p.y);
+  };
+  int penumbra = 0;
+  for (int i = 0; i <= 40; ++i) {
+    const glm::dvec3 p(-0.6 + 1.2 * i / 40.0, 0.07, 0.0);
+    const double full = E * rectangle(p, -0.25, 0.25, -0.25, 0.25, 2.0);
+    const double x0 = std::max(-p.x, -0.25);
+    const double exact = x0 < 0.25 ? E * rectangle(p, x0, 0.25, -0.25, 0.25, 2.0) : 0.0;
+    const double h = lightAt(p);
+    if (p.x > 0.26) {
+      EXPECT_NEAR(h, full, 1e-9 * full) << "lit at x " << p.x;
+    } else if (p.x < -0.26) {
+      EXPECT_EQ(h, 0.0) << "hidden at x " << p.x;
+    } else {
+      ++penumbra;
+      EXPECT_NEAR(h, exact, 0.15 * full) << "penumbra at x " << p.x;
+    }
+  }
+  EXPECT_GE(penumbra, 15);
+}
+
 TEST(EmitterLight, NothingReachesPointsBehindAnEmitter) {
   GltfBuilder b;
   const int black = b.addMaterial({"black", glm::dvec3(0.0)});
