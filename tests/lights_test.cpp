@@ -166,6 +166,31 @@ TEST(DirectSplit, HdirectIsExactlyTheFirstBounceOfTheTexelEmitters) {
 // (pandora's ceilings were lit by the backs of light fixtures, up to 100 times their direct
 // light). Truth in front: E times the form factor by brute-force quadrature of
 // cos cos / (pi r^2) over the panel on a 1000 x 1000 grid (relative error about 1e-6; bound 1e-4).
+// Every emitting surface lit per point (an unlimited budget, 4 points each), Embree shadow
+// rays: the direct light at a point of one receiving surface, as texels take it.
+struct EmitterProbe {
+  EmitterProbe(const TestScene& s, SurfaceId receiving)
+      : lights(makeLightSources(s.level, s.surfaces, s.patches,
+                                chooseDirectSplit(s.level, s.surfaces, s.patches, INFINITY, 4), {},
+                                4)),
+        occ(s.patches, s.level.size()),
+        far(2.0 * s.level.size() + 1.0) {
+    selectForSurface(lights, receiving, &receiver);
+  }
+  // The red channel of the direct irradiance at x with unit normal n.
+  double at(const glm::dvec3& x, const glm::dvec3& n) const {
+    ShadowRays rays{occ, far};
+    LightScratch scratch;
+    glm::dvec3 h(0.0);
+    addDirectIrradiance(lights, receiver, x, n, rays, scratch, &h);
+    return h.x;
+  }
+  LightSources lights;
+  EmbreeOccluder occ;
+  double far;
+  Receiver receiver;
+};
+
 TEST(EmitterLight, PenumbraOfAStraightEdgeFollowsTheVisibleRectanglesFormFactor) {
   // A 0.5 x 0.5 lamp facing down at height 2, a black panel at height 1 covering x < 0, a floor.
   // From floor point P the panel hides the lamp's points with x < -P.x (similar triangles: the
@@ -185,21 +210,10 @@ TEST(EmitterLight, PenumbraOfAStraightEdgeFollowsTheVisibleRectanglesFormFactor)
   b.addMesh(quadXY("panel", {-4, -4}, {0, 4}, 1.0f, true, black));
   b.addMesh(quadXY("lamp", {-0.25f, -0.25f}, {0.25f, 0.25f}, 2.0f, true, glow));
   const TestScene s = makeScene(b, 0.25);
-  const DirectSplit split = chooseDirectSplit(s.level, s.surfaces, s.patches, INFINITY, 4);
-  const LightSources lights = makeLightSources(s.level, s.surfaces, s.patches, split, {}, 4);
-  const EmbreeOccluder occ(s.patches, s.level.size());
   SurfaceId floor = 0;
   for (SurfaceId f = 0; f < s.surfaces.surfaces.size(); ++f)
     if (s.surfaces.surfaces[f].normal.z > 0.9 && s.surfaces.surfaces[f].offset < 0.5) floor = f;
-  Receiver receiver;
-  selectForSurface(lights, floor, &receiver);
-  auto lightAt = [&](glm::dvec3 x) {
-    ShadowRays rays{occ, 20.0};
-    LightScratch scratch;
-    glm::dvec3 h(0.0);
-    addDirectIrradiance(lights, receiver, x, glm::dvec3(0, 0, 1), rays, scratch, &h);
-    return h.x;
-  };
+  const EmitterProbe probe(s, floor);
   // The form factor from P to [x0, x1] x [y0, y1] at height c above it (sides parallel).
   auto rectangle = [](glm::dvec3 p, double x0, double x1, double y0, double y1, double c) {
     auto corner = [&](double a, double b2) {
@@ -216,7 +230,7 @@ TEST(EmitterLight, PenumbraOfAStraightEdgeFollowsTheVisibleRectanglesFormFactor)
     const double full = E * rectangle(p, -0.25, 0.25, -0.25, 0.25, 2.0);
     const double x0 = std::max(-p.x, -0.25);
     const double exact = x0 < 0.25 ? E * rectangle(p, x0, 0.25, -0.25, 0.25, 2.0) : 0.0;
-    const double h = lightAt(p);
+    const double h = probe.at(p, glm::dvec3(0, 0, 1));
     if (p.x > 0.26) {
       EXPECT_NEAR(h, full, 1e-9 * full) << "lit at x " << p.x;
     } else if (p.x < -0.26) {
@@ -241,21 +255,11 @@ TEST(EmitterLight, NothingReachesPointsBehindAnEmitter) {
   panel.indices = {0, 1, 2, 0, 2, 3};
   b.addMesh(panel);
   const TestScene s = makeScene(b, 0.25);
-  const DirectSplit split = chooseDirectSplit(s.level, s.surfaces, s.patches, INFINITY, 4);
-  const LightSources lights = makeLightSources(s.level, s.surfaces, s.patches, split, {}, 4);
-  const EmbreeOccluder occ(s.patches, s.level.size());
   SurfaceId ceiling = 0;
   for (SurfaceId f = 0; f < s.surfaces.surfaces.size(); ++f)
     if (s.surfaces.surfaces[f].normal.z < -0.9) ceiling = f;
-  Receiver receiver;
-  selectForSurface(lights, ceiling, &receiver);
-  auto lightAt = [&](glm::dvec3 x) {
-    ShadowRays rays{occ, 10.0};
-    LightScratch scratch;
-    glm::dvec3 h(0.0);
-    addDirectIrradiance(lights, receiver, x, glm::dvec3(0, 0, -1), rays, scratch, &h);
-    return h.x;
-  };
+  const EmitterProbe probe(s, ceiling);
+  auto lightAt = [&](glm::dvec3 x) { return probe.at(x, glm::dvec3(0, 0, -1)); };
   const glm::dvec3 front(1.5, 0.4, 2.0), behind(0.5, 0.4, 2.0);
   double F = 0.0;
   const int n = 1000;
