@@ -77,8 +77,8 @@ class EmitterSurface final : public LightSource {
   void visibility(const glm::dvec3& x, const std::vector<uint32_t>& parts, bool fine,
                   ShadowRays& rays, LightScratch& scratch, bool* lit, bool* shadowed) const;
   // The same question from the outline points and the centre only (addIrradiance says when).
-  void detectFromOutline(const glm::dvec3& x, const std::vector<uint32_t>& parts, ShadowRays& rays,
-                         LightScratch& scratch, bool* lit, bool* shadowed) const;
+  void detectFromOutline(const glm::dvec3& x, ShadowRays& rays, LightScratch& scratch, bool* lit,
+                         bool* shadowed) const;
 
   const Level& level_;
   const Surfaces& surfaces_;
@@ -209,9 +209,8 @@ void EmitterSurface::visibility(const glm::dvec3& x, const std::vector<uint32_t>
   }
 }
 
-void EmitterSurface::detectFromOutline(const glm::dvec3& x, const std::vector<uint32_t>& parts,
-                                       ShadowRays& rays, LightScratch& sc, bool* lit,
-                                       bool* shadowed) const {
+void EmitterSurface::detectFromOutline(const glm::dvec3& x, ShadowRays& rays, LightScratch& sc,
+                                       bool* lit, bool* shadowed) const {
   sc.ends.assign(outline_.begin(), outline_.end());
   sc.ends.push_back(centre_);
   sc.blocked.resize(sc.ends.size());
@@ -221,8 +220,6 @@ void EmitterSurface::detectFromOutline(const glm::dvec3& x, const std::vector<ui
     *lit = *lit || !sc.blocked[k];
     *shadowed = *shadowed || sc.blocked[k];
   }
-  // Where they agree, so does every part: wholly seen or wholly hidden.
-  for (size_t k = 0; k < parts.size(); ++k) sc.vis[k] = sc.ff[k] > 0.0 && *lit ? 1.0 : 0.0;
 }
 
 void EmitterSurface::addIrradiance(const glm::dvec3& x, const glm::dvec3& n,
@@ -241,16 +238,28 @@ void EmitterSurface::addIrradiance(const glm::dvec3& x, const glm::dvec3& n,
   const bool clear = !rays.occluder.canBlock();
   const uint32_t all = P_.surfacePatchOffsets[surface_ + 1] - P_.surfacePatchOffsets[surface_];
   bool uniform = uniform_ && parts.size() == all;
-  double surfaceF = 0.0;
+  // Is the emitter partly hidden (a penumbra: then its fine points measure how much) or, if
+  // not, seen at all? Outside a penumbra every point agrees, so the points that ask only need
+  // to find one: for an emitter seen wider than kOutlineAngle, its outline (where a blocker's
+  // shadow first reaches it, or where it first shows past one: patch centroids miss that by
+  // half a patch, leaving a jagged edge where the fine points came in too late) and its centre
+  // (a blocker across its middle). For a smaller one, its coarse points: its penumbra is
+  // narrower than 1/20 of the blocker's distance, and they bracket it.
+  //
+  // The rays are asked before the contour integrals: most emitters a point could see are wholly
+  // hidden from it (88% of the evaluations on pandora), and their light is 0 whatever their form
+  // factor. So here only what the rays need: for a uniform emitter whether any corner is above
+  // the point's horizon (else its form factor is 0) and which patch centres are; for the coarse
+  // points of a non-uniform one, each patch's form factor (a patch below the horizon is not
+  // asked about).
+  const double seen =
+      outlineRadius_ /
+      std::max(glm::length(surfaces_.surfaces[surface_].origin - x), eps::kTinyPositive);
+  const bool fromOutline = !clear && !outline_.empty() && seen > eps::kOutlineAngle;
   if (uniform) {
-    bool front = true;
-    for (const glm::dvec3& c : corners_) front = front && glm::dot(n, c - x) > 0.0;
-    if (front)
-      surfaceF = std::abs(edgeFormFactorSum(x, n, outlineEdges_.data(), outlineEdges_.size() / 2));
-    else
-      for (size_t t = 0; t < triangles_.size(); t += 3)
-        surfaceF += pointToPolygonFormFactor(x, n, &triangles_[t], 3);
-    if (!(surfaceF > 0.0)) return;  // wholly behind this point's horizon
+    bool above = false;
+    for (const glm::dvec3& c : corners_) above = above || glm::dot(n, c - x) > 0.0;
+    if (!above) return;  // wholly on or behind this point's horizon: F = 0
     // Coarse points of the patches whose centre is above the horizon (a patch cut by the
     // horizon contributes at grazing cosine only).
     bool any = false;
@@ -262,27 +271,34 @@ void EmitterSurface::addIrradiance(const glm::dvec3& x, const glm::dvec3& n,
       uniform = false;
       exactFormFactors(x, n, parts, &sc.ff);
     }
-  } else {
+  } else if (!fromOutline) {
     exactFormFactors(x, n, parts, &sc.ff);
   }
-  // Is the emitter partly hidden (a penumbra: then its fine points measure how much) or, if
-  // not, seen at all? Outside a penumbra every point agrees, so the points that ask only need
-  // to find one: for an emitter seen wider than kOutlineAngle, its outline (where a blocker's
-  // shadow first reaches it, or where it first shows past one: patch centroids miss that by
-  // half a patch, leaving a jagged edge where the fine points came in too late) and its centre
-  // (a blocker across its middle). For a smaller one, its coarse points: its penumbra is
-  // narrower than 1/20 of the blocker's distance, and they bracket it.
   bool lit = false, shadowed = false;
-  const double seen =
-      outlineRadius_ /
-      std::max(glm::length(surfaces_.surfaces[surface_].origin - x), eps::kTinyPositive);
-  if (!clear && !outline_.empty() && seen > eps::kOutlineAngle)
-    detectFromOutline(x, parts, rays, sc, &lit, &shadowed);
+  if (fromOutline)
+    detectFromOutline(x, rays, sc, &lit, &shadowed);
   else
     visibility(x, parts, false, rays, sc, &lit, &shadowed);
-  if (uniform && !(lit && shadowed)) {
-    // Every point agrees: the whole emitter is visible (or none of it is).
-    if (lit || clear) *h += P_.emission[emitters_[parts[0]].patch] * surfaceF;
+  if (!clear && !lit) return;  // every ray blocked: wholly hidden
+  double surfaceF = 0.0;
+  if (uniform) {
+    bool front = true;
+    for (const glm::dvec3& c : corners_) front = front && glm::dot(n, c - x) > 0.0;
+    if (front)
+      surfaceF = std::abs(edgeFormFactorSum(x, n, outlineEdges_.data(), outlineEdges_.size() / 2));
+    else
+      for (size_t t = 0; t < triangles_.size(); t += 3)
+        surfaceF += pointToPolygonFormFactor(x, n, &triangles_[t], 3);
+    if (!(surfaceF > 0.0)) return;  // wholly behind this point's horizon
+  } else if (fromOutline) {
+    exactFormFactors(x, n, parts, &sc.ff);
+  }
+  // Where the outline and centre agree, so does every part: wholly seen.
+  if (fromOutline)
+    for (size_t k = 0; k < parts.size(); ++k) sc.vis[k] = sc.ff[k] > 0.0 ? 1.0 : 0.0;
+  if (uniform && !shadowed) {
+    // Every point agrees: the whole emitter is visible.
+    *h += P_.emission[emitters_[parts[0]].patch] * surfaceF;
     return;
   }
   if (uniform && parts.size() == 1)
