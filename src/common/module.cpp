@@ -2,6 +2,8 @@
 
 #include <dlfcn.h>
 
+#include <condition_variable>
+#include <deque>
 #include <filesystem>
 #include <mutex>
 #include <system_error>
@@ -15,9 +17,7 @@ namespace baker {
 struct RuntimeModule::State {
   std::string file;
   bool global = false;
-  std::mutex mutex;
-  std::thread loader;
-  bool started = false, joined = false;
+  bool started = false, done = false;  // under the loader's mutex
   void* handle = nullptr;
   std::string path, error;
 
@@ -48,31 +48,75 @@ struct RuntimeModule::State {
   }
 };
 
+namespace {
+
+// One thread loads every module, in the order they were asked for. Not one thread per module:
+// glibc holds its TLS lock for the whole of a dlopen(), and pthread_create() needs it, so a
+// second loader thread started while the first is inside dlopen() kept the bake's thread
+// waiting in pthread_create() for the whole image-module load (0.18 s of the Cornell box's
+// 0.8 s, in about half the runs: gdb showed the bake's thread there, in preloadGl()).
+class Loader {
+ public:
+  void enqueue(RuntimeModule::State* s) {
+    std::lock_guard lock(mutex_);
+    if (s->started) return;
+    s->started = true;
+    queue_.push_back(s);
+    if (!thread_.joinable()) thread_ = std::thread([this] { run(); });
+    wake_.notify_all();
+  }
+  // Until s is loaded; at once when it was never asked for.
+  void wait(RuntimeModule::State* s) {
+    std::unique_lock lock(mutex_);
+    wake_.wait(lock, [&] { return !s->started || s->done; });
+  }
+
+ private:
+  void run() {
+    for (;;) {
+      RuntimeModule::State* s = nullptr;
+      {
+        std::unique_lock lock(mutex_);
+        wake_.wait(lock, [&] { return !queue_.empty(); });
+        s = queue_.front();
+        queue_.pop_front();
+      }
+      s->load();
+      {
+        std::lock_guard lock(mutex_);
+        s->done = true;
+      }
+      wake_.notify_all();
+    }
+  }
+
+  std::mutex mutex_;
+  std::condition_variable wake_;
+  std::deque<RuntimeModule::State*> queue_;
+  std::thread thread_;
+};
+
+// Never destroyed: the modules are statics whose destructors wait for their loads at exit, after
+// any static Loader would have gone.
+Loader& loader() {
+  static Loader* l = new Loader;
+  return *l;
+}
+
+}  // namespace
+
 RuntimeModule::RuntimeModule(std::string file, bool global) : state_(std::make_unique<State>()) {
   state_->file = std::move(file);
   state_->global = global;
 }
 
-RuntimeModule::~RuntimeModule() {
-  if (state_->loader.joinable()) state_->loader.join();
-}
+RuntimeModule::~RuntimeModule() { loader().wait(state_.get()); }
 
-void RuntimeModule::preload() {
-  std::lock_guard lock(state_->mutex);
-  if (state_->started) return;
-  state_->started = true;
-  state_->loader = std::thread([s = state_.get()] { s->load(); });
-}
+void RuntimeModule::preload() { loader().enqueue(state_.get()); }
 
 void* RuntimeModule::symbol(const char* name) {
   preload();
-  {
-    std::lock_guard lock(state_->mutex);
-    if (!state_->joined) {
-      state_->loader.join();
-      state_->joined = true;
-    }
-  }
+  loader().wait(state_.get());
   if (!state_->handle) throw ComputeError(state_->path, "could not be loaded: " + state_->error);
   void* f = dlsym(state_->handle, name);
   if (!f) throw ComputeError(state_->path, std::string("has no symbol ") + name);

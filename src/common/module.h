@@ -17,18 +17,20 @@ class RuntimeModule {
   // directory the project was compiled in (where the tests find it). An absolute path is used
   // as it is (a system library). `global`: RTLD_GLOBAL, its symbols visible to later loads.
   explicit RuntimeModule(std::string file, bool global = false);
-  ~RuntimeModule();  // waits for a load still running (exiting mid-dlopen is undefined)
+  ~RuntimeModule();  // waits for its load if asked for (exiting mid-dlopen is undefined)
   RuntimeModule(const RuntimeModule&) = delete;
   RuntimeModule& operator=(const RuntimeModule&) = delete;
 
-  // Starts loading on a background thread; later calls do nothing.
+  // Starts loading on the background thread all modules share, after the modules asked for
+  // before it; later calls do nothing.
   void preload();
   // The named symbol; waits for the load (starting it if needed). Throws ComputeError naming
   // the module's path and the loader's message when the module or the symbol is missing.
   void* symbol(const char* name);
 
+  struct State;  // module.cpp's (its one loader thread works on it)
+
  private:
-  struct State;
   std::unique_ptr<State> state_;
 };
 
