@@ -51,13 +51,27 @@ std::vector<glm::dvec3> patchIrradiance(const LightSources& sources, const Patch
   std::vector<glm::dvec3> H(P.size(), glm::dvec3(0.0));
   if (sources.sources.empty()) return H;
   const int k = subSampleGrid(samples), kFine = subSampleGrid(std::max(refine, samples));
-  parallelFor(P.size(), threads, [&](size_t i, unsigned) {
+  // Per worker: the sources selected for the surface of the patch it lit last (patches come in
+  // surface order, and selection only depends on the surface: once per patch it was 1% of
+  // pandora's bake), and buffers.
+  struct Worker {
+    SurfaceId surface = kInvalidId;
     Receiver receiver;
-    selectForSurface(sources, P.surface[i], &receiver);
     std::vector<SubSample> pts;
+    LightScratch scratch;
+  };
+  std::vector<Worker> workers(resolveThreads(threads));
+  parallelFor(P.size(), threads, [&](size_t i, unsigned worker) {
+    Worker& w = workers[worker];
+    if (w.surface != P.surface[i]) {
+      selectForSurface(sources, P.surface[i], &w.receiver);
+      w.surface = P.surface[i];
+    }
+    const Receiver& receiver = w.receiver;
+    std::vector<SubSample>& pts = w.pts;
+    LightScratch& scratch = w.scratch;
     patchSubSamples(P, PatchId(i), k, &pts);
     ShadowRays rays{occ, far};
-    LightScratch scratch;
     glm::dvec3 sum(0.0);
     double lo = INFINITY, hi = 0.0;
     for (const SubSample& s : pts) {
