@@ -36,6 +36,19 @@ namespace {
 
 constexpr PatchId kBackFace = kInvalidPatch - 1;
 
+// floor(v) and ceil(v) as ints, exactly, for v in int's range (where int(std::floor(v)) is
+// defined): truncation, corrected by one where it went the wrong way. The x86-64 baseline has no
+// rounding instruction (SSE4.1's roundsd), and GCC's inline std::floor takes more steps: the
+// Cornell box's bake without lightmaps used 4% less CPU (perf stat task-clock, 8 interleaved runs).
+inline int floorToInt(double v) {
+  const int i = int(v);
+  return i - (double(i) > v ? 1 : 0);
+}
+inline int ceilToInt(double v) {
+  const int i = int(v);
+  return i + (double(i) < v ? 1 : 0);
+}
+
 struct Plane {  // a u + b v + c w + d >= 0
   double a, b, c, d;
 };
@@ -212,7 +225,7 @@ class SoftwareHemicube final : public FormFactorEngine {
     const double vOffset = f == 0 ? 1.0 : 0.0;
     // A sphere reaching almost to the near plane projects to ratios far beyond the face: clamped
     // before they become ints (UBSan found int(floor) at -2^31 in a refined closed room).
-    auto pixel = [res](double v) { return int(std::clamp(std::floor(v), -2.0, res + 2.0)); };
+    auto pixel = [res](double v) { return floorToInt(std::clamp(v, -2.0, res + 2.0)); };
     const int x0 = std::max(0, pixel((ulo + 1.0) * half - 0.5) - 1);
     const int x1 = std::min(res - 1, pixel((uhi + 1.0) * half - 0.5) + 1);
     const int y0 = std::max(0, pixel((vlo + vOffset) * half - 0.5) - 1);
@@ -429,10 +442,8 @@ class SoftwareHemicube final : public FormFactorEngine {
       lo = glm::min(lo, s);
       hi = glm::max(hi, s);
     }
-    const int x0 = std::max(0, int(std::ceil(lo.x - 0.5))),
-              x1 = std::min(W - 1, int(std::floor(hi.x - 0.5)));
-    const int y0 = std::max(0, int(std::ceil(lo.y - 0.5))),
-              y1 = std::min(H - 1, int(std::floor(hi.y - 0.5)));
+    const int x0 = std::max(0, ceilToInt(lo.x - 0.5)), x1 = std::min(W - 1, floorToInt(hi.x - 0.5));
+    const int y0 = std::max(0, ceilToInt(lo.y - 0.5)), y1 = std::min(H - 1, floorToInt(hi.y - 0.5));
     if (x0 > x1 || y0 > y1) return;
     // Hidden behind what is drawn (the polygon's nearest 1/w is at a vertex: w is affine on it)?
     double nearest = 0.0;
@@ -485,7 +496,7 @@ class SoftwareHemicube final : public FormFactorEngine {
         else
           xr = std::min(xr, xc);
       }
-      int left = int(std::ceil(xl - 0.5)), right = int(std::floor(xr - 0.5));
+      int left = ceilToInt(xl - 0.5), right = floorToInt(xr - 0.5);
       // The crossings are exact to ~1e-12 px; the exact test (with its tie rule) is needed only
       // for a centre within kSafe of a run end, or on a row within kSafe of a vertex.
       bool exact = false;
