@@ -112,5 +112,23 @@ TEST(RuntimeModule, ImageModuleLoadsInBackgroundAndNamesMissingSymbols) {
   }
 }
 
+// Modules share one loader thread (module.cpp says why): asked for together they load in turn,
+// each answers for itself, and one dropped before anyone asked it for a symbol waits for its own
+// load in its destructor (without that, the loader would write into freed memory: ASan's run of
+// this test catches it).
+TEST(RuntimeModule, ModulesAskedForTogetherLoadInTurn) {
+  {
+    RuntimeModule dropped(kBakerImageIoModule);
+    dropped.preload();
+  }
+  RuntimeModule missing("libbaker_no_such_module.so");
+  RuntimeModule image(kBakerImageIoModule);
+  missing.preload();
+  image.preload();
+  EXPECT_NE(image.symbol(kBakerWriteImageSymbol), nullptr);
+  EXPECT_THROW(missing.symbol("anything"), ComputeError);
+  EXPECT_NE(image.symbol(kBakerWriteImageSymbol), nullptr);  // loaded once, asked again
+}
+
 }  // namespace
 }  // namespace baker
