@@ -51,9 +51,9 @@ std::vector<glm::dvec3> patchIrradiance(const LightSources& sources, const Patch
   std::vector<glm::dvec3> H(P.size(), glm::dvec3(0.0));
   if (sources.sources.empty()) return H;
   const int k = subSampleGrid(samples), kFine = subSampleGrid(std::max(refine, samples));
-  // Per worker: the sources selected for the surface of the patch it lit last (patches come in
-  // surface order, and selection only depends on the surface: once per patch it was 1% of
-  // pandora's bake), and buffers.
+  // Per worker: the sources selected for the surface of the patch it lit last, and buffers.
+  // Selection depends only on the surface, and patches come in surface order; it used to be
+  // redone, into new vectors, for every patch.
   struct Worker {
     SurfaceId surface = kInvalidId;
     Receiver receiver;
