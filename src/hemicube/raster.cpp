@@ -167,7 +167,13 @@ class SoftwareHemicube final : public FormFactorEngine {
     double dxdy;      // d.x / d.y (0 for a horizontal edge): x moves this much per row
     bool includeTies;
   };
+  struct Crossing {  // an edge's start and its x per row, for a run's end
+    glm::dvec2 a;
+    double dxdy;
+  };
   struct Scratch {
+    std::vector<Crossing> leftEdges, rightEdges;  // the polygon being rasterised
+    std::vector<int> exactRows;
     std::vector<glm::dvec3> local;     // the patch being drawn, hemicube coordinates
     std::vector<uint32_t> pieceStart;  // its pieces in `local`
     std::vector<glm::dvec2> screen;
@@ -446,8 +452,10 @@ class SoftwareHemicube final : public FormFactorEngine {
     const int y0 = std::max(0, ceilToInt(lo.y - 0.5)), y1 = std::min(H - 1, floorToInt(hi.y - 0.5));
     if (x0 > x1 || y0 > y1) return;
     // Hidden behind what is drawn (the polygon's nearest 1/w is at a vertex: w is affine on it)?
-    double nearest = 0.0;
-    for (const glm::dvec3& p : w.poly) nearest = std::max(nearest, 1.0 / p.z);
+    // (1/z falls as z grows, and division rounds monotonically: the largest 1/z is 1/(least z).)
+    double zMin = w.poly[0].z;
+    for (const glm::dvec3& p : w.poly) zMin = std::min(zMin, p.z);
+    const double nearest = std::max(0.0, 1.0 / zMin);
     if (rectHidden(f, x0, x1, y0, y1, nearest, w)) return;
 
     // Edges as signed distances: dist(p) = ((b - a) x (p - a)) / |b - a|, positive inside. A
@@ -471,6 +479,18 @@ class SoftwareHemicube final : public FormFactorEngine {
       w.edges.push_back({a, u, u.y == 0.0 ? 0.0 : u.x / u.y, includeTies});
     }
     if (w.edges.size() < 3) return;
+    // What each row needs, once per polygon: the edges that bound its run on the left (running
+    // down) and on the right (up), horizontal ones bounding neither, and the rows whose centre
+    // lies within kSafe of a vertex (at most one row per vertex: the one through floor(y)).
+    w.leftEdges.clear();
+    w.rightEdges.clear();
+    for (const Edge& e : w.edges)
+      if (e.d.y != 0.0) (e.d.y < 0.0 ? w.leftEdges : w.rightEdges).push_back({e.a, e.dxdy});
+    w.exactRows.clear();
+    for (const glm::dvec2& v : w.screen) {
+      const int y = floorToInt(v.y);
+      if (std::abs(v.y - (y + 0.5)) < kSafe) w.exactRows.push_back(y);
+    }
     std::vector<PatchId>& ids = w.ids[f];
     std::vector<float>& depth = w.depth[f];
     const double du = 2.0 / res;
@@ -488,19 +508,12 @@ class SoftwareHemicube final : public FormFactorEngine {
       // The polygon is convex, so its pixels in a row are one run. Its approximate ends come from
       // the edges' crossings of the row; only the pixels at the two ends are tested exactly.
       double xl = lo.x, xr = hi.x;
-      for (const Edge& e : w.edges) {
-        if (e.d.y == 0.0) continue;
-        const double xc = e.a.x + (py - e.a.y) * e.dxdy;
-        if (e.d.y < 0.0)
-          xl = std::max(xl, xc);  // a downward edge bounds the run on the left
-        else
-          xr = std::min(xr, xc);
-      }
+      for (const Crossing& e : w.leftEdges) xl = std::max(xl, e.a.x + (py - e.a.y) * e.dxdy);
+      for (const Crossing& e : w.rightEdges) xr = std::min(xr, e.a.x + (py - e.a.y) * e.dxdy);
       int left = ceilToInt(xl - 0.5), right = floorToInt(xr - 0.5);
       // The crossings are exact to ~1e-12 px; the exact test (with its tie rule) is needed only
       // for a centre within kSafe of a run end, or on a row within kSafe of a vertex.
-      bool exact = false;
-      for (const glm::dvec2& v : w.screen) exact = exact || std::abs(v.y - py) < kSafe;
+      const bool exact = std::find(w.exactRows.begin(), w.exactRows.end(), y) != w.exactRows.end();
       if (exact || left + 0.5 - xl < kSafe || xl - (left - 0.5) < kSafe ||
           xr - (right + 0.5) < kSafe || (right + 1.5) - xr < kSafe) {
         left = std::max(x0, left - 1);
