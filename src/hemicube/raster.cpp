@@ -550,8 +550,11 @@ class SoftwareHemicube final : public FormFactorEngine {
       const std::vector<PatchId>& ids = w.ids[f];
       const size_t count = f == 0 ? size_t(res) * res : size_t(res) * res / 2;
       // A patch covers runs of pixels: whether it is new to this row of form factors is asked
-      // once per run (acc is above 0 after its first pixel, each delta form factor being so).
+      // once per run (acc is above 0 after its first pixel, each delta form factor being so),
+      // and a run's sum is kept in a register, stored when the run ends: the same additions in
+      // the same order, without each pixel waiting for the last one's store.
       PatchId last = kInvalidPatch;
+      double run = 0.0;  // acc[last], up to date
       for (size_t k = 0; k < count; ++k) {
         const PatchId id = ids[k];
         if (id == kInvalidPatch) continue;
@@ -560,11 +563,14 @@ class SoftwareHemicube final : public FormFactorEngine {
           continue;
         }
         if (id != last) {
+          if (last != kInvalidPatch) w.acc[last] = run;
           if (w.acc[id] == 0.0) w.touched.push_back(id);
           last = id;
+          run = w.acc[id];
         }
-        w.acc[id] += weight * table[k];
+        run += weight * table[k];
       }
+      if (last != kInvalidPatch) w.acc[last] = run;
     }
   }
 
