@@ -481,7 +481,8 @@ class SoftwareHemicube final : public FormFactorEngine {
     if (w.edges.size() < 3) return;
     // What each row needs, once per polygon: the edges that bound its run on the left (running
     // down) and on the right (up), horizontal ones bounding neither, and the rows whose centre
-    // lies within kSafe of a vertex (at most one row per vertex: the one through floor(y)).
+    // lies within kSafe of a vertex (a vertex at height y can be that close only to the centre
+    // of row floor(y), at floor(y) + 0.5).
     w.leftEdges.clear();
     w.rightEdges.clear();
     for (const Edge& e : w.edges)
