@@ -158,14 +158,6 @@ TEST(DirectSplit, HdirectIsExactlyTheFirstBounceOfTheTexelEmitters) {
   EXPECT_TRUE(DirectSplit{}.direct(0));
 }
 
-// Emission leaves an emitter's front only (SPEC.md). A vertical emitting panel (x = 1, facing
-// +x, E = 3) under a ceiling (z = 2, facing down) that spans both sides of it: ceiling points at
-// x > 1 see the panel's front, those at x < 1 its back. The point evaluation takes the contour
-// integral's |F|, blind to the side, and the per-surface preselection passes the ceiling (part
-// of it is in front), so points behind got the same light as their mirror images in front
-// (pandora's ceilings were lit by the backs of light fixtures, up to 100 times their direct
-// light). Truth in front: E times the form factor by brute-force quadrature of
-// cos cos / (pi r^2) over the panel on a 1000 x 1000 grid (relative error about 1e-6; bound 1e-4).
 // Every emitting surface lit per point (an unlimited budget, 4 points each), Embree shadow
 // rays: the direct light at a point of one receiving surface, as texels take it.
 struct EmitterProbe {
@@ -243,6 +235,14 @@ TEST(EmitterLight, PenumbraOfAStraightEdgeFollowsTheVisibleRectanglesFormFactor)
   EXPECT_GE(penumbra, 15);
 }
 
+// Emission leaves an emitter's front only (SPEC.md). A vertical emitting panel (x = 1, facing
+// +x, E = 3) under a ceiling (z = 2, facing down) that spans both sides of it: ceiling points at
+// x > 1 see the panel's front, those at x < 1 its back. The point evaluation takes the contour
+// integral's |F|, blind to the side, and the per-surface preselection passes the ceiling (part
+// of it is in front), so points behind got the same light as their mirror images in front
+// (pandora's ceilings were lit by the backs of light fixtures, up to 100 times their direct
+// light). Truth in front: E times the form factor by brute-force quadrature of
+// cos cos / (pi r^2) over the panel on a 1000 x 1000 grid (relative error about 1e-6; bound 1e-4).
 TEST(EmitterLight, NothingReachesPointsBehindAnEmitter) {
   GltfBuilder b;
   const int black = b.addMaterial({"black", glm::dvec3(0.0)});

@@ -256,10 +256,17 @@ void EmitterSurface::addIrradiance(const glm::dvec3& x, const glm::dvec3& n,
       outlineRadius_ /
       std::max(glm::length(surfaces_.surfaces[surface_].origin - x), eps::kTinyPositive);
   const bool fromOutline = !clear && !outline_.empty() && seen > eps::kOutlineAngle;
+  // For a uniform emitter: whether every corner is above the point's horizon (then its outline's
+  // contour integral needs no clipping) and whether any is (else F = 0).
+  bool allAbove = true;
   if (uniform) {
-    bool above = false;
-    for (const glm::dvec3& c : corners_) above = above || glm::dot(n, c - x) > 0.0;
-    if (!above) return;  // wholly on or behind this point's horizon: F = 0
+    bool anyAbove = false;
+    for (const glm::dvec3& c : corners_) {
+      const bool above = glm::dot(n, c - x) > 0.0;
+      anyAbove = anyAbove || above;
+      allAbove = allAbove && above;
+    }
+    if (!anyAbove) return;  // wholly on or behind this point's horizon: F = 0
     // Coarse points of the patches whose centre is above the horizon (a patch cut by the
     // horizon contributes at grazing cosine only).
     bool any = false;
@@ -282,9 +289,7 @@ void EmitterSurface::addIrradiance(const glm::dvec3& x, const glm::dvec3& n,
   if (!clear && !lit) return;  // every ray blocked: wholly hidden
   double surfaceF = 0.0;
   if (uniform) {
-    bool front = true;
-    for (const glm::dvec3& c : corners_) front = front && glm::dot(n, c - x) > 0.0;
-    if (front)
+    if (allAbove)
       surfaceF = std::abs(edgeFormFactorSum(x, n, outlineEdges_.data(), outlineEdges_.size() / 2));
     else
       for (size_t t = 0; t < triangles_.size(); t += 3)
