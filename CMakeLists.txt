@@ -59,6 +59,7 @@ add_library(baker_core STATIC
   src/level/quake_map.cpp
   src/level/wad.cpp
   src/level/texture.cpp
+  src/level/solid_index.cpp
   src/surface/surface.cpp
   src/patch/patch.cpp
   src/patch/refine.cpp

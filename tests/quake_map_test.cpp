@@ -11,10 +11,12 @@
 #include <fstream>
 #include <random>
 
+#include "bspray/bsp.h"
 #include "bspray/occluder.h"
 #include "bspray/seal.h"
 #include "common/error.h"
 #include "ff_util.h"
+#include "level/solid_index.h"
 #include "level/wad.h"
 #include "light/light.h"
 #include "pipeline/pipeline.h"
@@ -570,4 +572,79 @@ TEST(QuakeSun, IdMapUnderADomeStaysSealed) {
   const BakePlan plan = makePlan(s, PlanOptions{});
   EXPECT_TRUE(plan.seal.sealed()) << plan.seal.reason;
   EXPECT_EQ(plan.shadows.method, ShadowMethod::Bsp);
+}
+
+// The solids' grid index answers as the plain loop over every brush does (ConvexVolume::contains,
+// the definition): on e1m1's 1,257 brushes, at points uniform in their bounds and at points just
+// either side of random brush faces (where the answer turns), equal at every one.
+TEST(QuakeMap, SolidIndexAnswersAsEveryBrushDoes) {
+  const std::string path = std::string(std::getenv("BAKER_SHARED_DIR")) + "/data/quake-id/e1m1.map";
+  const Level level = loadQuakeMap(path);
+  ASSERT_GT(level.solids.size(), 1000u);
+  const SolidIndex index(level.solids);
+  glm::dvec3 lo(1e300), hi(-1e300);
+  for (const ConvexVolume& v : level.solids) lo = glm::min(lo, v.lo), hi = glm::max(hi, v.hi);
+  std::mt19937_64 rng(5);
+  std::uniform_real_distribution<double> u01(0.0, 1.0);
+  int inside = 0, tested = 0;
+  for (int k = 0; k < 40000; ++k) {
+    glm::dvec3 p;
+    if (k % 2 == 0) {  // anywhere in (and a little beyond) the bounds
+      const glm::dvec3 t(u01(rng), u01(rng), u01(rng));
+      p = lo - 8.0 + t * (hi - lo + 16.0);
+    } else {  // on a face's plane of a random brush, inside its bounds, moved off by +-0.01
+      const ConvexVolume& v = level.solids[rng() % level.solids.size()];
+      const glm::dvec4& q = v.planes[rng() % v.planes.size()];
+      const glm::dvec3 n(q);
+      const glm::dvec3 x = v.lo + glm::dvec3(u01(rng), u01(rng), u01(rng)) * (v.hi - v.lo);
+      p = x + (q.w - glm::dot(n, x) + (u01(rng) < 0.5 ? -0.01 : 0.01)) * n;
+    }
+    bool any = false;
+    for (const ConvexVolume& v : level.solids) any = any || v.contains(p);
+    inside += any;
+    ++tested;
+    ASSERT_EQ(index.contains(p), any) << p.x << " " << p.y << " " << p.z;
+  }
+  // Both answers occur often enough for the equality to mean something.
+  EXPECT_GT(inside, tested / 10);
+  EXPECT_LT(inside, tested - tested / 10);
+  EXPECT_FALSE(index.contains(glm::dvec3(NAN)));
+}
+
+// A door in its frame: a func_door brush sunk into the floor and the wall (a brush entity does
+// not cut world faces, as in qbsp), so the world faces under it are buried inside the door.
+// Embree's enclosed test and the sealed tree's must both say so, also at floor points whose rays
+// toward the wall meet the wall's front face inside the door (five rays alone called those open:
+// e1m1's doors), and both must say open where the floor is seen. Truth: the door's box.
+TEST(QuakeMap, FacesBuriedInADoorAreEnclosedForEmbreeAsForTheBsp) {
+  const std::string dir = tempDir();
+  const std::string path = dir + "/door.map";
+  // Quake coordinates; the room's floor is z = 0, the wall y = 0 (hollowRoom). The door spans
+  // x 96..160, y -8..24, z -8..64: it covers the floor for y 0..24 and the wall for z 0..64.
+  const std::string door =
+      "{\n\"classname\" \"func_door\"\n" + box({96, -8, -8}, {160, 24, 64}, "door") + "}\n";
+  std::ofstream(path) << hollowRoom() + door;
+  const Scene s = prepareScene(path, PatchSettings{});
+  const BakePlan plan = makePlan(s, PlanOptions{});
+  ASSERT_TRUE(plan.seal.bspExact()) << plan.seal.reason;
+  const BspOccluder bsp(plan.bsp);
+  const EmbreeOccluder embree(s.patches, s.level.size(), s.level.solids);
+  const auto at = [](double x, double y, double z) { return glm::dvec3(x, z, -y); };  // toLevel
+  const glm::dvec3 up = at(0, 0, 1), intoRoom = at(0, 1, 0);
+  for (double x : {100.0, 128.0, 156.0}) {
+    // Floor under the door, nearest the wall first (its 60-degree rays meet the buried wall).
+    for (double y : {2.0, 12.0, 22.0}) {
+      EXPECT_TRUE(embree.enclosed(at(x, y, 0), up)) << x << " " << y;
+      EXPECT_TRUE(bsp.enclosed(at(x, y, 0), up)) << x << " " << y;
+    }
+    for (double z : {2.0, 32.0, 62.0}) {  // the wall behind the door
+      EXPECT_TRUE(embree.enclosed(at(x, 0, z), intoRoom)) << x << " " << z;
+      EXPECT_TRUE(bsp.enclosed(at(x, 0, z), intoRoom)) << x << " " << z;
+    }
+    // Floor in front of the door and wall above it: seen.
+    EXPECT_FALSE(embree.enclosed(at(x, 40, 0), up));
+    EXPECT_FALSE(bsp.enclosed(at(x, 40, 0), up));
+    EXPECT_FALSE(embree.enclosed(at(x, 0, 96), intoRoom));
+    EXPECT_FALSE(bsp.enclosed(at(x, 0, 96), intoRoom));
+  }
 }

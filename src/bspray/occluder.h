@@ -86,7 +86,10 @@ void startEmbreeRuntime();
 class EmbreeOccluder final : public Occluder {
  public:
   // `sceneSize` is the level's L: ray ends are pulled in by eps::kRayOffsetRelative * L.
-  EmbreeOccluder(const Patches& patches, double sceneSize);
+  // `solids`: the level's own solids where it states them (a map's brushes; Level::solids),
+  // which then answer enclosed().
+  EmbreeOccluder(const Patches& patches, double sceneSize,
+                 const std::vector<ConvexVolume>& solids = {});
   ~EmbreeOccluder();
   EmbreeOccluder(const EmbreeOccluder&) = delete;
   EmbreeOccluder& operator=(const EmbreeOccluder&) = delete;
@@ -96,10 +99,14 @@ class EmbreeOccluder final : public Occluder {
   // rtcOccluded8 packets of the segments (1.7x the single-ray rate in bench/bsp_bench).
   void occludedMany(const glm::dvec3& a, const glm::dvec3* ends, size_t n,
                     uint8_t* blocked) const override;
-  // Five rays over the hemisphere (the normal and four at 60 degrees from it): enclosed when
-  // every one first hits the back of a surface, as from inside a closed solid. One ray that
-  // escapes or meets a front face means open space (a crack in an open level cannot make a
-  // visible point look enclosed unless all five go through cracks).
+  // Where the level states its solids: the point 2 offsets in front of the surface lies in one
+  // (as the BSP's test, whose cells a map's brushes label). Otherwise five rays over the
+  // hemisphere (the normal and four at 60 degrees from it): enclosed when every one first hits
+  // the back of a surface, as from inside a closed solid. One ray that escapes or meets a front
+  // face means open space (a crack in an open level cannot make a visible point look enclosed
+  // unless all five go through cracks). The rays alone miss a map's faces buried in a brush
+  // entity (a door in its frame: world faces are not cut by it, as in qbsp), whose front faces
+  // they meet inside the door: on e1m1 they found 221 of the BSP's 1,584 buried points in 100k.
   bool enclosed(const glm::dvec3& p, const glm::dvec3& n) const override;
   const char* name() const override { return "embree"; }
   double offset() const { return offset_; }

@@ -22,6 +22,7 @@
 
 #include "bspray/cells.h"
 #include "common/numeric.h"
+#include "level/solid_index.h"
 
 namespace baker {
 namespace {
@@ -294,15 +295,14 @@ Seal sealSolidBsp(SolidBsp* tree, const NodeFaces& onPlane, const Level& level,
   // Where the level knows its solids (a map's brushes), a region is solid when points just
   // inside its leaves' portals lie in a brush, by count; the faces' votes only otherwise.
   if (!level.solids.empty()) {
+    const SolidIndex solids(level.solids);
     std::fill(inVote.begin(), inVote.end(), 0.0);
     std::fill(awayVote.begin(), awayVote.end(), 0.0);
     const double step = 4.0 * t.epsilon;
     for (const Portal& p : f.portals)
       for (const auto& [leaf, side] : {std::pair{p.a, 1.0}, std::pair{p.b, -1.0}}) {
         const glm::dvec3 x = p.centre + side * step * glm::dvec3(t.plane[p.node]);
-        bool inSolid = false;
-        for (const ConvexVolume& v : level.solids) inSolid = inSolid || v.contains(x);
-        (inSolid ? awayVote : inVote)[regions.find(leaf)] += 1.0;
+        (solids.contains(x) ? awayVote : inVote)[regions.find(leaf)] += 1.0;
       }
   }
   std::vector<uint8_t> empty(ids, 0);  // per leaf, from its region

@@ -287,7 +287,8 @@ std::unique_ptr<Occluder> makeOccluder(BakePlan* plan, Scene* scene, const PlanO
       break;
     }
     default:
-      occ = std::make_unique<EmbreeOccluder>(scene->patches, scene->level.size());
+      occ = std::make_unique<EmbreeOccluder>(scene->patches, scene->level.size(),
+                                             scene->level.solids);
       break;
   }
   scene->timings.add("bsp", since(t0));  // Embree's build; the BSP's is the seal check's

@@ -1,0 +1,36 @@
+// Which of a level's convex solids (a Quake map's brushes) contain a point, answered through a
+// uniform grid over their bounds: a point is tested only against the solids whose bounds share
+// its cell. The seal flood asks it for points beside every portal, and Embree's enclosed test
+// for every texel sample (bspray/embree_occluder.cpp); e1m1 has 1,257 brushes.
+#pragma once
+#include <array>
+#include <cstdint>
+#include <glm/glm.hpp>
+#include <vector>
+
+#include "level/level.h"
+
+namespace baker {
+
+class SolidIndex {
+ public:
+  SolidIndex() = default;
+  explicit SolidIndex(std::vector<ConvexVolume> solids);
+  bool empty() const { return solids_.empty(); }
+  // True when some solid contains p (ConvexVolume::contains: its boundary included).
+  bool contains(const glm::dvec3& p) const;
+
+ private:
+  // The cell of p on each axis, clamped to the grid: monotone in p, so a solid listed in the
+  // cells from its lo's to its hi's is listed in the cell of every point of its bounds.
+  std::array<int, 3> cellOf(const glm::dvec3& p) const;
+  size_t cellIndex(const std::array<int, 3>& c) const;  // x fastest
+
+  std::vector<ConvexVolume> solids_;
+  glm::dvec3 lo_{0.0}, hi_{0.0};  // bounds of every solid
+  double cell_ = 1.0;
+  std::array<int, 3> dims_{1, 1, 1};
+  std::vector<uint32_t> cellStart_, cellSolids_;  // per cell (x fastest), its solids
+};
+
+}  // namespace baker
