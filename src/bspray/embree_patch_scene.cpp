@@ -6,17 +6,18 @@
 
 namespace baker {
 
-EmbreePatchScene::EmbreePatchScene(const Patches& patches, RTCFilterFunctionN intersectFilter,
-                                   bool robust) {
+EmbreePatchScene::EmbreePatchScene(const Patches& patches, bool robust, bool contextFilter) {
   device = rtcNewDevice("verbose=0");
   if (!device) throw ComputeError("", "Embree could not create a device");
-  if (intersectFilter &&
+  if (contextFilter &&
       !rtcGetDeviceProperty(device, RTC_DEVICE_PROPERTY_FILTER_FUNCTION_SUPPORTED)) {
     rtcReleaseDevice(device);
     throw ComputeError("", "this Embree was built without filter functions");
   }
   scene = rtcNewScene(device);
-  if (robust) rtcSetSceneFlags(scene, RTC_SCENE_FLAG_ROBUST);
+  rtcSetSceneFlags(scene,
+                   RTCSceneFlags((robust ? RTC_SCENE_FLAG_ROBUST : 0) |
+                                 (contextFilter ? RTC_SCENE_FLAG_CONTEXT_FILTER_FUNCTION : 0)));
   glm::dvec3 lo(1e300), hi(-1e300);
   for (const glm::dvec3& v : patches.vertices) {
     lo = glm::min(lo, v);
@@ -53,7 +54,6 @@ EmbreePatchScene::EmbreePatchScene(const Patches& patches, RTCFilterFunctionN in
         ib[3 * t + 2] = v + 1;
       }
   if (triangles == 0) std::fill(ib, ib + 3, 0u);
-  if (intersectFilter) rtcSetGeometryIntersectFilterFunction(g, intersectFilter);
   rtcCommitGeometry(g);
   rtcAttachGeometry(scene, g);
   rtcReleaseGeometry(g);

@@ -13,12 +13,13 @@
 namespace baker {
 
 struct EmbreePatchScene {
-  // `intersectFilter`, when given, is called for every candidate hit of rtcIntersect (Embree's
-  // geometry intersect filter); occlusion queries do not call it. `robust`: Embree's
-  // RTC_SCENE_FLAG_ROBUST, without which a ray through a vertex shared by four patches can slip
-  // between their triangles (one ray in 500,000 left a closed room: tests/hemicube_test.cpp).
-  explicit EmbreePatchScene(const Patches& patches, RTCFilterFunctionN intersectFilter = nullptr,
-                            bool robust = false);
+  // `robust`: Embree's RTC_SCENE_FLAG_ROBUST, without which a ray through a vertex shared by
+  // four patches can slip between their triangles (one ray in 500,000 left a closed room:
+  // tests/hemicube_test.cpp). `contextFilter`: RTC_SCENE_FLAG_CONTEXT_FILTER_FUNCTION, so a
+  // query may carry a filter in its context (called for every candidate hit of rtcIntersect;
+  // queries without one pay nothing for it).
+  explicit EmbreePatchScene(const Patches& patches, bool robust = false,
+                            bool contextFilter = false);
   ~EmbreePatchScene();
   EmbreePatchScene(const EmbreePatchScene&) = delete;
   EmbreePatchScene& operator=(const EmbreePatchScene&) = delete;

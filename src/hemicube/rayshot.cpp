@@ -30,7 +30,8 @@ namespace {
 
 // What a ray's filter needs: which surface it starts on (its own surface is not seen, as on a
 // hemicube) and the nearest back face it passed (rejected so the traversal goes on to the
-// nearest front face; the two are compared after it).
+// nearest front face; the two are compared after it). Only rays whose nearest hit of all is on
+// their own surface or a back face are traced with it (RayShotRows::row says why).
 struct ShotContext {
   RTCIntersectContext base;  // first: Embree passes a pointer to it to the filter
   const std::vector<PatchId>* trianglePatch;
@@ -73,7 +74,7 @@ RayShotRows::RayShotRows(const Patches& patches, const FormFactorSettings& s, do
     : patches_(patches),
       settings_(s),
       offset_(eps::kRayOffsetRelative * L),
-      impl_(std::make_unique<Impl>(patches, shotFilter, true)) {
+      impl_(std::make_unique<Impl>(patches, true, true)) {
   scratch_.resize(std::max(1u, workers));
   for (Scratch& w : scratch_) w.acc.assign(patches.size(), 0.0);
 }
@@ -154,7 +155,32 @@ double RayShotRows::row(PatchId i, unsigned worker, uint32_t rays, FormFactorRow
         c.nearestBack[l] = std::numeric_limits<float>::infinity();
       }
       c.base.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
+      // First without the filter: where the nearest hit of all is a front face of another
+      // surface, it is the nearest such front face, and every back face lies beyond it, so the
+      // filtered trace would give the same hit (it accepts every candidate on the way, so its
+      // traversal is this one). Only the rest (3% of pandora's rays; the filter ran for every
+      // candidate of every ray, 5.5 M calls) are traced again, from scratch, with it.
+      c.base.filter = nullptr;
       rtcIntersect8(valid, impl_->scene, &c.base, &rh);
+      alignas(32) int again[8];
+      bool any = false;
+      for (int l = 0; l < 8; ++l) {
+        again[l] = 0;
+        if (!valid[l] || rh.hit.geomID[l] == RTC_INVALID_GEOMETRY_ID) continue;
+        const unsigned prim = rh.hit.primID[l];
+        const glm::dvec3& n = impl_->triangleNormal[prim];
+        if (patches_.surface[impl_->trianglePatch[prim]] == c.own ||
+            n.x * rh.ray.dir_x[l] + n.y * rh.ray.dir_y[l] + n.z * rh.ray.dir_z[l] >= 0.0) {
+          again[l] = -1;  // the same test as shotFilter's
+          rh.ray.tfar[l] = std::numeric_limits<float>::infinity();
+          rh.hit.geomID[l] = RTC_INVALID_GEOMETRY_ID;
+          any = true;
+        }
+      }
+      if (any) {
+        c.base.filter = shotFilter;
+        rtcIntersect8(again, impl_->scene, &c.base, &rh);
+      }
       for (int l = 0; l < 8 && base + size_t(l) < w.dirs.size(); ++l) {
         const bool front = rh.hit.geomID[l] != RTC_INVALID_GEOMETRY_ID;
         // A back face no farther than the front one (less a tie margin: a doubleSided
