@@ -613,9 +613,10 @@ TEST(QuakeMap, SolidIndexAnswersAsEveryBrushDoes) {
 
 // A door in its frame: a func_door brush sunk into the floor and the wall (a brush entity does
 // not cut world faces, as in qbsp), so the world faces under it are buried inside the door.
-// Embree's enclosed test and the sealed tree's must both say so, also at floor points whose rays
-// toward the wall meet the wall's front face inside the door (five rays alone called those open:
-// e1m1's doors), and both must say open where the floor is seen. Truth: the door's box.
+// The occluders a bake makes (the map's brushes answering enclosed(), useLevelSolids) must say
+// so, also at floor points whose rays toward the wall meet the wall's front face inside the door
+// (Embree's five rays alone called those open: e1m1's doors), and must say open where the floor
+// is seen; so must the sealed tree's own cells, a second method. Truth: the door's box.
 TEST(QuakeMap, FacesBuriedInADoorAreEnclosedForEmbreeAsForTheBsp) {
   const std::string dir = tempDir();
   const std::string path = dir + "/door.map";
@@ -627,24 +628,26 @@ TEST(QuakeMap, FacesBuriedInADoorAreEnclosedForEmbreeAsForTheBsp) {
   const Scene s = prepareScene(path, PatchSettings{});
   const BakePlan plan = makePlan(s, PlanOptions{});
   ASSERT_TRUE(plan.seal.bspExact()) << plan.seal.reason;
-  const BspOccluder bsp(plan.bsp);
-  const EmbreeOccluder embree(s.patches, s.level.size(), s.level.solids);
+  BspOccluder bsp(plan.bsp);
+  EmbreeOccluder embree(s.patches, s.level.size());
+  const BspOccluder tree(plan.bsp);  // the tree's cells alone
+  useLevelSolids(s.level, &bsp);
+  useLevelSolids(s.level, &embree);
   const auto at = [](double x, double y, double z) { return glm::dvec3(x, z, -y); };  // toLevel
   const glm::dvec3 up = at(0, 0, 1), intoRoom = at(0, 1, 0);
-  for (double x : {100.0, 128.0, 156.0}) {
-    // Floor under the door, nearest the wall first (its 60-degree rays meet the buried wall).
-    for (double y : {2.0, 12.0, 22.0}) {
-      EXPECT_TRUE(embree.enclosed(at(x, y, 0), up)) << x << " " << y;
-      EXPECT_TRUE(bsp.enclosed(at(x, y, 0), up)) << x << " " << y;
+  for (const Occluder* occ :
+       {static_cast<const Occluder*>(&embree), static_cast<const Occluder*>(&bsp),
+        static_cast<const Occluder*>(&tree)}) {
+    SCOPED_TRACE(occ == &tree ? "the tree's cells" : occ->name());
+    for (double x : {100.0, 128.0, 156.0}) {
+      // Floor under the door, nearest the wall first (its 60-degree rays meet the buried wall).
+      for (double y : {2.0, 12.0, 22.0})
+        EXPECT_TRUE(occ->enclosed(at(x, y, 0), up)) << x << " " << y;
+      for (double z : {2.0, 32.0, 62.0})  // the wall behind the door
+        EXPECT_TRUE(occ->enclosed(at(x, 0, z), intoRoom)) << x << " " << z;
+      // Floor in front of the door and wall above it: seen.
+      EXPECT_FALSE(occ->enclosed(at(x, 40, 0), up)) << x;
+      EXPECT_FALSE(occ->enclosed(at(x, 0, 96), intoRoom)) << x;
     }
-    for (double z : {2.0, 32.0, 62.0}) {  // the wall behind the door
-      EXPECT_TRUE(embree.enclosed(at(x, 0, z), intoRoom)) << x << " " << z;
-      EXPECT_TRUE(bsp.enclosed(at(x, 0, z), intoRoom)) << x << " " << z;
-    }
-    // Floor in front of the door and wall above it: seen.
-    EXPECT_FALSE(embree.enclosed(at(x, 40, 0), up));
-    EXPECT_FALSE(bsp.enclosed(at(x, 40, 0), up));
-    EXPECT_FALSE(embree.enclosed(at(x, 0, 96), intoRoom));
-    EXPECT_FALSE(bsp.enclosed(at(x, 0, 96), intoRoom));
   }
 }

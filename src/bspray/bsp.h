@@ -93,13 +93,15 @@ class BspOccluder final : public Occluder {
   bool occluded(const glm::dvec3& a, const glm::dvec3& b) const override {
     return bsp_->occluded(a, b);
   }
-  // The point 2 offsets in front of the surface is in a solid leaf.
-  bool enclosed(const glm::dvec3& p, const glm::dvec3& n) const override {
-    return bsp_->solidAt(p + 2.0 * bsp_->offset * n);
-  }
   const char* name() const override { return "bsp"; }
   const SolidBsp* solidBsp() const override { return bsp_.get(); }
   const SolidBsp& tree() const { return *bsp_; }
+
+ protected:
+  // The point 2 offsets in front of the surface is in a solid leaf.
+  bool enclosedByGeometry(const glm::dvec3& p, const glm::dvec3& n) const override {
+    return bsp_->solidAt(p + 2.0 * bsp_->offset * n);
+  }
 
  private:
   std::shared_ptr<const SolidBsp> bsp_;

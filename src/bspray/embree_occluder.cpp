@@ -11,25 +11,21 @@
 #include "bspray/occluder.h"
 #include "common/error.h"
 #include "common/numeric.h"
-#include "level/solid_index.h"
 
 namespace baker {
 
 struct EmbreeOccluder::Impl : EmbreePatchScene {
-  Impl(const Patches& patches, const std::vector<ConvexVolume>& levelSolids)
-      : EmbreePatchScene(patches), solids(levelSolids) {}
+  using EmbreePatchScene::EmbreePatchScene;
   // The closest surface along the ray from a (moved on by the offset) in unit direction d:
   // its Embree primitive, or RTC_INVALID_GEOMETRY_ID when the ray leaves the level.
   unsigned closest(const glm::dvec3& a, const glm::dvec3& d, float tnear) const {
     const RTCRayHit rh = embreeClosest(scene, a, centre, d, tnear);
     return rh.hit.geomID == RTC_INVALID_GEOMETRY_ID ? RTC_INVALID_GEOMETRY_ID : rh.hit.primID;
   }
-  SolidIndex solids;
 };
 
-EmbreeOccluder::EmbreeOccluder(const Patches& patches, double L,
-                               const std::vector<ConvexVolume>& solids)
-    : impl_(std::make_unique<Impl>(patches, solids)), offset_(eps::kRayOffsetRelative * L) {}
+EmbreeOccluder::EmbreeOccluder(const Patches& patches, double L)
+    : impl_(std::make_unique<Impl>(patches)), offset_(eps::kRayOffsetRelative * L) {}
 
 EmbreeOccluder::~EmbreeOccluder() = default;
 
@@ -89,8 +85,7 @@ void EmbreeOccluder::occludedMany(const glm::dvec3& a, const glm::dvec3* ends, s
   }
 }
 
-bool EmbreeOccluder::enclosed(const glm::dvec3& p, const glm::dvec3& n) const {
-  if (!impl_->solids.empty()) return impl_->solids.contains(p + 2.0 * offset_ * n);
+bool EmbreeOccluder::enclosedByGeometry(const glm::dvec3& p, const glm::dvec3& n) const {
   const glm::dvec3 t = glm::normalize(std::abs(n.x) < 0.6 ? glm::cross(n, glm::dvec3(1, 0, 0))
                                                           : glm::cross(n, glm::dvec3(0, 1, 0)));
   const glm::dvec3 b = glm::cross(n, t);

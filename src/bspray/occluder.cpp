@@ -1,5 +1,8 @@
-// What is common to every occluder: the test that a level needs none (occluder.h).
+// What is common to every occluder: the test that a level needs none, and a level's own solids
+// answering enclosed() (occluder.h).
 #include "bspray/occluder.h"
+
+#include "common/numeric.h"
 
 namespace baker {
 
@@ -14,6 +17,12 @@ bool nothingCanShadow(const Level& level, const Surfaces& surfaces,
       if (!(glm::dot(s.normal, l.position) - s.offset > tolerance)) return false;
   }
   return true;
+}
+
+void useLevelSolids(const Level& level, Occluder* occ) {
+  if (level.solids.empty()) return;
+  occ->useSolids(std::make_shared<const SolidIndex>(level.solids),
+                 2.0 * eps::kRayOffsetRelative * level.size());
 }
 
 }  // namespace baker

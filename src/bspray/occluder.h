@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "level/level.h"
+#include "level/solid_index.h"
 #include "patch/patch.h"
 #include "surface/surface.h"
 
@@ -43,14 +44,39 @@ class Occluder {
   }
   // True when the point just in front of a surface at p (unit normal n) lies inside a solid:
   // the floor under a block standing on it. Light cannot land there, so a patch's flux belongs
-  // to its other, exposed part (lightmaps). False where unsure.
-  virtual bool enclosed(const glm::dvec3& p, const glm::dvec3& n) const = 0;
+  // to its other, exposed part (lightmaps). False where unsure. Where the level states its
+  // solids (useLevelSolids: a map's brushes), they answer, whichever structure traces the rays,
+  // so a map's BSP and Embree bakes drop the same texels; else the implementation's own test.
+  bool enclosed(const glm::dvec3& p, const glm::dvec3& n) const {
+    return solids_ ? solids_->contains(p + solidsProbe_ * n) : enclosedByGeometry(p, n);
+  }
+  // From now on enclosed() asks `solids` about the point `probe` in front of the surface.
+  void useSolids(std::shared_ptr<const SolidIndex> solids, double probe) {
+    solids_ = std::move(solids);
+    solidsProbe_ = probe;
+  }
   virtual const char* name() const = 0;
   // False when no segment can ever be blocked (NoOccluder): callers may skip the rays.
   virtual bool canBlock() const { return true; }
   // The solid BSP behind this occluder, if it is one (its cells give the portal regions).
   virtual const SolidBsp* solidBsp() const { return nullptr; }
+
+ protected:
+  // enclosed() from the geometry the implementation traces.
+  virtual bool enclosedByGeometry(const glm::dvec3& p, const glm::dvec3& n) const = 0;
+
+ private:
+  std::shared_ptr<const SolidIndex> solids_;
+  double solidsProbe_ = 0.0;
 };
+
+// Where the level states its solids (Level::solids), occ's enclosed() asks them about the point
+// two ray offsets (eps::kRayOffsetRelative of the level's size) in front of the surface. The
+// five Embree rays meet the front faces of world faces that a door brush buries (a brush
+// entity does not cut them, as in qbsp) and called 1,584 of e1m1's 1,805 buried points in
+// 100k open; the BSP's cells, labelled by votes at their portals and asked two of its own
+// offsets (0.66 units) in front, called 120 open points hidden and 18 buried ones open.
+void useLevelSolids(const Level& level, Occluder* occ);
 
 // For levels where nothing can block anything (see nothingCanShadow): every segment is clear.
 class NoOccluder final : public Occluder {
@@ -61,11 +87,13 @@ class NoOccluder final : public Occluder {
                     uint8_t* blocked) const override {
     std::fill(blocked, blocked + n, uint8_t(0));
   }
-  bool enclosed(const glm::dvec3&, const glm::dvec3&) const override {
-    return false;
-  }  // no solid in a convex room
   const char* name() const override { return "none"; }
   bool canBlock() const override { return false; }
+
+ protected:
+  bool enclosedByGeometry(const glm::dvec3&, const glm::dvec3&) const override {
+    return false;  // no solid in a convex room
+  }
 };
 
 // True when no surface can shadow another: every triangle corner of the level lies on or in
@@ -86,10 +114,7 @@ void startEmbreeRuntime();
 class EmbreeOccluder final : public Occluder {
  public:
   // `sceneSize` is the level's L: ray ends are pulled in by eps::kRayOffsetRelative * L.
-  // `solids`: the level's own solids where it states them (a map's brushes; Level::solids),
-  // which then answer enclosed().
-  EmbreeOccluder(const Patches& patches, double sceneSize,
-                 const std::vector<ConvexVolume>& solids = {});
+  EmbreeOccluder(const Patches& patches, double sceneSize);
   ~EmbreeOccluder();
   EmbreeOccluder(const EmbreeOccluder&) = delete;
   EmbreeOccluder& operator=(const EmbreeOccluder&) = delete;
@@ -99,20 +124,18 @@ class EmbreeOccluder final : public Occluder {
   // rtcOccluded8 packets of the segments (1.7x the single-ray rate in bench/bsp_bench).
   void occludedMany(const glm::dvec3& a, const glm::dvec3* ends, size_t n,
                     uint8_t* blocked) const override;
-  // Where the level states its solids: the point 2 offsets in front of the surface lies in one
-  // (as the BSP's test, whose cells a map's brushes label). Otherwise five rays over the
-  // hemisphere (the normal and four at 60 degrees from it): enclosed when every one first hits
-  // the back of a surface, as from inside a closed solid. One ray that escapes or meets a front
-  // face means open space (a crack in an open level cannot make a visible point look enclosed
-  // unless all five go through cracks). The rays alone miss a map's faces buried in a brush
-  // entity (a door in its frame: world faces are not cut by it, as in qbsp), whose front faces
-  // they meet inside the door: on e1m1 they found 221 of the BSP's 1,584 buried points in 100k.
-  bool enclosed(const glm::dvec3& p, const glm::dvec3& n) const override;
   const char* name() const override { return "embree"; }
   double offset() const { return offset_; }
   // The patch the ray from a (unit direction dir) meets first, beyond the offset; kInvalidId
   // when it leaves the level (a sun's test for sky, light/sun.cpp).
   PatchId firstHit(const glm::dvec3& a, const glm::dvec3& dir) const;
+
+ protected:
+  // Five rays over the hemisphere (the normal and four at 60 degrees from it): enclosed when
+  // every one first hits the back of a surface, as from inside a closed solid. One ray that
+  // escapes or meets a front face means open space (a crack in an open level cannot make a
+  // visible point look enclosed unless all five go through cracks).
+  bool enclosedByGeometry(const glm::dvec3& p, const glm::dvec3& n) const override;
 
  private:
   struct Impl;

@@ -159,7 +159,10 @@ double RayShotRows::row(PatchId i, unsigned worker, uint32_t rays, FormFactorRow
       // surface, it is the nearest such front face, and every back face lies beyond it, so the
       // filtered trace would give the same hit (it accepts every candidate on the way, so its
       // traversal is this one). Only the rest (3% of pandora's rays; the filter ran for every
-      // candidate of every ray, 5.5 M calls) are traced again, from scratch, with it.
+      // candidate of every ray, 5.5 M calls) are traced again, from scratch, with it. Those go
+      // in a packet with fewer live lanes, which Embree may walk ray by ray, breaking a tie at
+      // a shared edge the other way: pandora's and the Cornell box's bakes were bit-identical,
+      // e1m1's nodes moved by up to 0.074%.
       c.base.filter = nullptr;
       rtcIntersect8(valid, impl_->scene, &c.base, &rh);
       alignas(32) int again[8];

@@ -178,8 +178,8 @@ Prepared prepare(const BakeSettings& s, const RunContext& ctx, const PlanOptions
 // bench/bsp_bench), made into `own`.
 const Occluder& linkOccluder(const Prepared& prep, std::unique_ptr<Occluder>* own) {
   if (prep.occluder && !prep.occluder->canBlock()) return *prep.occluder;
-  *own = std::make_unique<EmbreeOccluder>(prep.scene.patches, prep.scene.level.size(),
-                                          prep.scene.level.solids);
+  *own = std::make_unique<EmbreeOccluder>(prep.scene.patches, prep.scene.level.size());
+  useLevelSolids(prep.scene.level, own->get());
   return **own;
 }
 

@@ -287,10 +287,10 @@ std::unique_ptr<Occluder> makeOccluder(BakePlan* plan, Scene* scene, const PlanO
       break;
     }
     default:
-      occ = std::make_unique<EmbreeOccluder>(scene->patches, scene->level.size(),
-                                             scene->level.solids);
+      occ = std::make_unique<EmbreeOccluder>(scene->patches, scene->level.size());
       break;
   }
+  useLevelSolids(scene->level, occ.get());
   scene->timings.add("bsp", since(t0));  // Embree's build; the BSP's is the seal check's
   keepSealTree(plan, scene, o);
   return occ;
