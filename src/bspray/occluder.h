@@ -50,7 +50,8 @@ class Occluder {
   bool enclosed(const glm::dvec3& p, const glm::dvec3& n) const {
     return solids_ ? solids_->contains(p + solidsProbe_ * n) : enclosedByGeometry(p, n);
   }
-  // From now on enclosed() asks `solids` about the point `probe` in front of the surface.
+  // From now on enclosed() asks `solids` about the point `probe` in front of the surface. Call
+  // it before the first query (queries may run on many threads; this may not).
   void useSolids(std::shared_ptr<const SolidIndex> solids, double probe) {
     solids_ = std::move(solids);
     solidsProbe_ = probe;

@@ -41,25 +41,28 @@ struct ShotContext {
   float nearestBack[8];  // per ray of the packet, by its id
 };
 
+// What a hit on primitive `prim` by a ray in direction d is to a row: a front face it counts, the
+// shooter's own plane (F = 0: looked past), or a patch's back.
+enum class ShotHit { kFront, kOwnSurface, kBack };
+ShotHit classifyHit(const ShotContext& c, unsigned prim, double dx, double dy, double dz) {
+  if ((*c.patchSurface)[(*c.trianglePatch)[prim]] == c.own) return ShotHit::kOwnSurface;
+  const glm::dvec3& n = (*c.triangleNormal)[prim];
+  return n.x * dx + n.y * dy + n.z * dz >= 0.0 ? ShotHit::kBack : ShotHit::kFront;
+}
+
 void shotFilter(const RTCFilterFunctionNArguments* args) {
   ShotContext& c = *reinterpret_cast<ShotContext*>(args->context);
   for (unsigned k = 0; k < args->N; ++k) {
     if (args->valid[k] != -1) continue;
-    const unsigned prim = RTCHitN_primID(args->hit, args->N, k);
-    const PatchId p = (*c.trianglePatch)[prim];
-    if ((*c.patchSurface)[p] == c.own) {
-      args->valid[k] = 0;  // the shooter's own plane: F = 0, look past it
-      continue;
-    }
-    const glm::dvec3& n = (*c.triangleNormal)[prim];
-    const double dot = n.x * RTCRayN_dir_x(args->ray, args->N, k) +
-                       n.y * RTCRayN_dir_y(args->ray, args->N, k) +
-                       n.z * RTCRayN_dir_z(args->ray, args->N, k);
-    if (dot >= 0.0) {  // the ray meets this patch's back
+    const ShotHit hit =
+        classifyHit(c, RTCHitN_primID(args->hit, args->N, k), RTCRayN_dir_x(args->ray, args->N, k),
+                    RTCRayN_dir_y(args->ray, args->N, k), RTCRayN_dir_z(args->ray, args->N, k));
+    if (hit == ShotHit::kFront) continue;
+    if (hit == ShotHit::kBack) {  // the nearest back face passed, compared after the trace
       float& nearest = c.nearestBack[RTCRayN_id(args->ray, args->N, k)];
       nearest = std::min(nearest, RTCRayN_tfar(args->ray, args->N, k));
-      args->valid[k] = 0;
     }
+    args->valid[k] = 0;  // look past it
   }
 }
 
@@ -170,11 +173,9 @@ double RayShotRows::row(PatchId i, unsigned worker, uint32_t rays, FormFactorRow
       for (int l = 0; l < 8; ++l) {
         again[l] = 0;
         if (!valid[l] || rh.hit.geomID[l] == RTC_INVALID_GEOMETRY_ID) continue;
-        const unsigned prim = rh.hit.primID[l];
-        const glm::dvec3& n = impl_->triangleNormal[prim];
-        if (patches_.surface[impl_->trianglePatch[prim]] == c.own ||
-            n.x * rh.ray.dir_x[l] + n.y * rh.ray.dir_y[l] + n.z * rh.ray.dir_z[l] >= 0.0) {
-          again[l] = -1;  // the same test as shotFilter's
+        if (classifyHit(c, rh.hit.primID[l], rh.ray.dir_x[l], rh.ray.dir_y[l], rh.ray.dir_z[l]) !=
+            ShotHit::kFront) {
+          again[l] = -1;
           rh.ray.tfar[l] = std::numeric_limits<float>::infinity();
           rh.hit.geomID[l] = RTC_INVALID_GEOMETRY_ID;
           any = true;
