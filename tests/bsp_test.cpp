@@ -14,6 +14,7 @@
 #include "common/error.h"
 #include "ff_util.h"
 #include "light/light.h"
+#include "plan/plan.h"
 #include "solver/solver.h"
 
 using namespace baker;
@@ -445,4 +446,47 @@ TEST(SolidBsp, StabbingADeepTreeKeepsEveryFarPart) {
     EXPECT_FALSE(t.occluded({0.75, 0, 0}, {2.0, 0, 0}));  // stays in x >= 0.701: empty cells only
     EXPECT_FALSE(t.occluded({1.5, 1, 0}, {0.71, -1, 0}));
   }
+}
+
+// A closed box sunk into a glTF room's floor and wall x = 0 buries the faces under and behind it.
+// Embree's five rays meet the buried wall's (or floor's) front face inside the box and called
+// all 21 points below open; the room's closed convex meshes (closedConvexMeshes: here the box
+// alone, not the inward room, the open-bottomed crate, the doubleSided cube or the lamp) now
+// answer first. Truth: the box's coordinates.
+TEST(Occluder, ClosedConvexMeshesBuryWhatTheyAreSunkInto) {
+  GltfBuilder b;
+  const int wall = b.addMaterial({"wall", {0.7, 0.7, 0.7}});
+  const int glass = b.addMaterial({"glass", {0.7, 0.7, 0.7}, {0, 0, 0}, 1.0, true});
+  const int lamp = b.addMaterial({"lamp", {0.8, 0.8, 0.8}, {1, 1, 1}, 20.0});
+  b.addMesh(roomBox("room", {0, 0, 0}, {10, 10, 3}, wall));
+  b.addMesh(quadXY("lamp", {4.5f, 4.5f}, {5.5f, 5.5f}, 2.99f, true, lamp));
+  auto outward = [](MeshSpec m) {
+    for (size_t t = 0; t < m.indices.size(); t += 3) std::swap(m.indices[t + 1], m.indices[t + 2]);
+    return m;
+  };
+  b.addMesh(outward(roomBox("box", {-0.5f, 2, -0.5f}, {1, 4, 1}, wall)));
+  MeshSpec crate = outward(roomBox("crate", {6, 6, 0}, {7, 7, 1}, wall));
+  crate.indices.erase(crate.indices.begin(), crate.indices.begin() + 6);  // no bottom: not closed
+  b.addMesh(crate);
+  b.addMesh(outward(roomBox("cube", {6, 2, 0}, {7, 3, 1}, glass)));  // doubleSided: no solid side
+  const std::string path = tempDir() + "/sunk.gltf";
+  b.write(path);
+  const Scene s = prepareScene(path, PatchSettings{});
+  const std::vector<ConvexVolume> solids = closedConvexMeshes(s.level);
+  ASSERT_EQ(solids.size(), 1u);
+  EXPECT_EQ(solids[0].lo, glm::dvec3(-0.5, 2, -0.5));
+  EXPECT_EQ(solids[0].hi, glm::dvec3(1, 4, 1));
+  EmbreeOccluder embree(s.patches, s.level.size());
+  useLevelSolids(s.level, &embree);
+  for (double x : {0.05, 0.5, 0.95})
+    for (double y : {2.05, 3.0, 3.95}) {
+      EXPECT_TRUE(embree.enclosed({x, y, 0}, {0, 0, 1})) << "floor " << x << " " << y;
+      EXPECT_TRUE(embree.enclosed({0, y, x}, {1, 0, 0})) << "wall " << y << " " << x;
+    }
+  EXPECT_FALSE(embree.enclosed({3, 3, 0}, {0, 0, 1}));    // open floor
+  EXPECT_FALSE(embree.enclosed({1.2, 3, 0}, {0, 0, 1}));  // beside the box
+  EXPECT_FALSE(embree.enclosed({0, 3, 1.2}, {1, 0, 0}));  // the wall above it
+  EXPECT_FALSE(embree.enclosed({1, 3, 0.5}, {1, 0, 0}));  // the box's own face, seen
+  // The open crate's floor is still enclosed by the rays (they meet its inside).
+  EXPECT_TRUE(embree.enclosed({6.5, 6.5, 0}, {0, 0, 1}));
 }

@@ -20,9 +20,14 @@ bool nothingCanShadow(const Level& level, const Surfaces& surfaces,
 }
 
 void useLevelSolids(const Level& level, Occluder* occ) {
-  if (level.solids.empty()) return;
-  occ->useSolids(std::make_shared<const SolidIndex>(level.solids),
-                 2.0 * eps::kRayOffsetRelative * level.size());
+  const double probe = 2.0 * eps::kRayOffsetRelative * level.size();
+  if (!level.solids.empty()) {
+    occ->useSolids(std::make_shared<const SolidIndex>(level.solids), probe, true);
+    return;
+  }
+  std::vector<ConvexVolume> meshes = closedConvexMeshes(level);
+  if (!meshes.empty())
+    occ->useSolids(std::make_shared<const SolidIndex>(std::move(meshes)), probe, false);
 }
 
 }  // namespace baker

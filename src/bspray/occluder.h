@@ -46,15 +46,20 @@ class Occluder {
   // the floor under a block standing on it. Light cannot land there, so a patch's flux belongs
   // to its other, exposed part (lightmaps). False where unsure. Where the level states its
   // solids (useLevelSolids: a map's brushes), they answer, whichever structure traces the rays,
-  // so a map's BSP and Embree bakes drop the same texels; else the implementation's own test.
+  // so a map's BSP and Embree bakes drop the same texels. Where it has only some (a glTF
+  // level's closed convex meshes), a point in one is enclosed, and the implementation's own
+  // test answers for the rest.
   bool enclosed(const glm::dvec3& p, const glm::dvec3& n) const {
-    return solids_ ? solids_->contains(p + solidsProbe_ * n) : enclosedByGeometry(p, n);
+    if (solids_ && solids_->contains(p + solidsProbe_ * n)) return true;
+    return !(solids_ && solidsComplete_) && enclosedByGeometry(p, n);
   }
-  // From now on enclosed() asks `solids` about the point `probe` in front of the surface. Call
-  // it before the first query (queries may run on many threads; this may not).
-  void useSolids(std::shared_ptr<const SolidIndex> solids, double probe) {
+  // From now on enclosed() asks `solids` about the point `probe` in front of the surface, and
+  // only them when they are `complete` (all of the level's solid space). Call it before the
+  // first query (queries may run on many threads; this may not).
+  void useSolids(std::shared_ptr<const SolidIndex> solids, double probe, bool complete) {
     solids_ = std::move(solids);
     solidsProbe_ = probe;
+    solidsComplete_ = complete;
   }
   virtual const char* name() const = 0;
   // False when no segment can ever be blocked (NoOccluder): callers may skip the rays.
@@ -69,6 +74,7 @@ class Occluder {
  private:
   std::shared_ptr<const SolidIndex> solids_;
   double solidsProbe_ = 0.0;
+  bool solidsComplete_ = false;
 };
 
 // Where the level states its solids (Level::solids), occ's enclosed() asks them about the point
@@ -77,6 +83,8 @@ class Occluder {
 // entity does not cut them, as in qbsp) and called 1,584 of e1m1's 1,805 buried points in
 // 100k open; the BSP's cells, labelled by votes at their portals and asked two of its own
 // offsets (0.66 units) in front, called 120 open points hidden and 18 buried ones open.
+// Elsewhere its closed convex meshes (closedConvexMeshes) are asked first: a closed box sunk
+// into a glTF room's floor and wall buries faces whose front the rays meet just the same.
 void useLevelSolids(const Level& level, Occluder* occ);
 
 // For levels where nothing can block anything (see nothingCanShadow): every segment is clear.

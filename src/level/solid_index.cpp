@@ -1,7 +1,9 @@
 #include "level/solid_index.h"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
+#include <map>
 
 namespace baker {
 
@@ -63,6 +65,69 @@ bool SolidIndex::contains(const glm::dvec3& p) const {
   for (uint32_t k = cellStart_[cell]; k < cellStart_[cell + 1]; ++k)
     if (solids_[cellSolids_[k]].contains(p)) return true;
   return false;
+}
+
+namespace {
+
+// A node's triangles as a convex solid, or no planes when they are not a closed, outward, convex
+// mesh.
+ConvexVolume convexVolumeOf(const Level& level, const std::vector<uint32_t>& triangles) {
+  using Key = std::array<double, 3>;
+  auto key = [](const glm::dvec3& p) { return Key{p.x, p.y, p.z}; };
+  std::map<std::pair<Key, Key>, int> edges;  // directed, by exact corner positions
+  ConvexVolume v;
+  v.lo = glm::dvec3(INFINITY);
+  v.hi = glm::dvec3(-INFINITY);
+  for (const uint32_t t : triangles)
+    for (int k = 0; k < 3; ++k) {
+      const glm::dvec3& a = level.cornerPosition[3 * t + k];
+      ++edges[{key(a), key(level.cornerPosition[3 * t + (k + 1) % 3])}];
+      v.lo = glm::min(v.lo, a);
+      v.hi = glm::max(v.hi, a);
+    }
+  for (const auto& [e, count] : edges) {
+    const auto back = edges.find({e.second, e.first});
+    if (count != 1 || back == edges.end() || back->second != 1) return {};  // open or non-manifold
+  }
+  // Corners may sit off a face's plane by their float rounding (positionNoise) and the plane's.
+  const double tol = 4.0 * level.positionNoise + 1e-9 * glm::length(v.hi - v.lo);
+  for (const uint32_t t : triangles) {
+    const glm::dvec3 &a = level.cornerPosition[3 * t], &b = level.cornerPosition[3 * t + 1],
+                     &c = level.cornerPosition[3 * t + 2];
+    const glm::dvec3 n = glm::normalize(glm::cross(b - a, c - a));
+    const double d = glm::dot(n, a);
+    if (!std::isfinite(d)) return {};
+    for (const uint32_t u : triangles)
+      for (int k = 0; k < 3; ++k)
+        if (glm::dot(n, level.cornerPosition[3 * u + k]) - d > tol) return {};  // not convex
+    bool known = false;
+    for (const glm::dvec4& q : v.planes)
+      known = known || (glm::dot(glm::dvec3(q), n) > 1.0 - 1e-12 && std::abs(q.w - d) <= tol);
+    if (!known) v.planes.push_back(glm::dvec4(n, d + tol));
+  }
+  return v;
+}
+
+}  // namespace
+
+std::vector<ConvexVolume> closedConvexMeshes(const Level& level) {
+  // At most kMaxTriangles a node: the convexity test is quadratic, and a level's boxes and
+  // pillars have a few dozen.
+  constexpr size_t kMaxTriangles = 512;
+  std::vector<std::vector<uint32_t>> byNode(level.nodes.size());
+  std::vector<uint8_t> twoSided(level.nodes.size(), 0);
+  for (uint32_t t = 0; t < level.triangleCount(); ++t) {
+    byNode[level.triangleNode[t]].push_back(t);
+    twoSided[level.triangleNode[t]] |= level.materials[level.triangleMaterial[t]].doubleSided;
+  }
+  std::vector<ConvexVolume> out;
+  for (size_t n = 0; n < byNode.size(); ++n) {
+    const size_t count = byNode[n].size();
+    if (twoSided[n] || count < 4 || count > kMaxTriangles) continue;  // a tetrahedron at least
+    ConvexVolume v = convexVolumeOf(level, byNode[n]);
+    if (!v.planes.empty()) out.push_back(std::move(v));
+  }
+  return out;
 }
 
 }  // namespace baker

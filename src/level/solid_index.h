@@ -33,4 +33,11 @@ class SolidIndex {
   std::vector<uint32_t> cellStart_, cellSolids_;  // per cell (x fastest), its solids
 };
 
+// The closed convex meshes among a level's nodes, as convex solids: a node's triangles whose
+// directed edges (exact corner positions) each meet their reverse exactly once, with every
+// corner on or behind every triangle's plane (so the mesh faces outward), and no doubleSided
+// material (whose faces have no solid side). A glTF level's boxes, pillars and crates, which
+// are often sunk into floors and walls; only part of its solid space (a room's walls are not).
+std::vector<ConvexVolume> closedConvexMeshes(const Level& level);
+
 }  // namespace baker
