@@ -1,7 +1,8 @@
 // Which of a level's convex solids (a Quake map's brushes) contain a point, answered through a
 // uniform grid over their bounds: a point is tested only against the solids whose bounds share
-// its cell. The seal flood asks it for points beside every portal, and Embree's enclosed test
-// for every texel sample (bspray/embree_occluder.cpp); e1m1 has 1,257 brushes.
+// its cell. The seal flood asks it for points beside every portal, and every occluder's enclosed
+// test for texel samples and contact eyes (bspray/occluder.h useLevelSolids): a map's brushes
+// (e1m1 has 1,257), or a glTF level's closed convex meshes.
 #pragma once
 #include <array>
 #include <cstdint>
@@ -14,9 +15,7 @@ namespace baker {
 
 class SolidIndex {
  public:
-  SolidIndex() = default;
   explicit SolidIndex(std::vector<ConvexVolume> solids);
-  bool empty() const { return solids_.empty(); }
   // True when some solid contains p (ConvexVolume::contains: its boundary included).
   bool contains(const glm::dvec3& p) const;
 
