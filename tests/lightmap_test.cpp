@@ -74,11 +74,14 @@ void forEachTexel(const Baked& b, SurfaceId sid, F f) {
     }
 }
 
-SurfaceId surfaceOfNode(const Baked& b, const std::string& node) {
-  for (SurfaceId s = 0; s < b.scene.surfaces.surfaces.size(); ++s)
-    if (b.scene.level.nodes[b.scene.surfaces.surfaces[s].node].name == node) return s;
+SurfaceId surfaceOfNode(const TestScene& scene, const std::string& node) {
+  for (SurfaceId s = 0; s < scene.surfaces.surfaces.size(); ++s)
+    if (scene.level.nodes[scene.surfaces.surfaces[s].node].name == node) return s;
   ADD_FAILURE() << "no surface on node " << node;
   return 0;
+}
+SurfaceId surfaceOfNode(const Baked& b, const std::string& node) {
+  return surfaceOfNode(b.scene, node);
 }
 
 // A closed box [-a, a]^2 x [lo, hi], faces outward.
@@ -139,6 +142,82 @@ TEST(Lightmaps, FloorUnderAPointLightFollowsTheInverseSquareLaw) {
     ++full;
   });
   EXPECT_EQ(full, 80 * 80);
+}
+
+// The solid angle of the rectangle [x0, x1] x [y0, y1] of the plane z = 0 seen from (0, 0, h):
+// for a rectangle with a corner below the eye, atan(a b / (h sqrt(h^2 + a^2 + b^2))), odd in a
+// and b, so any rectangle is the signed sum over its four corners.
+double rectangleSolidAngle(double x0, double x1, double y0, double y1, double h) {
+  auto corner = [h](double a, double b) {
+    return std::atan(a * b / (h * std::sqrt(h * h + a * a + b * b)));
+  };
+  return corner(x1, y1) - corner(x0, y1) - corner(x1, y0) + corner(x0, y0);
+}
+
+TEST(Lightmaps, PatchesTakeTheMeanDirectLightOfTheTexelPointsInsideThem) {
+  // The patches' direct light from the texels' sample points (TexelDirect), against the closed
+  // form: a point light of intensity I at height h over a floor gives a patch the mean
+  // irradiance I Omega / A, Omega the patch's solid angle from the light (the integral of
+  // I cos / r^2 over it). The light is low (h = 0.6 over 0.5 patches), so the irradiance changes
+  // by up to 60% across a patch; 0.048 texels put 10 or 11 texel centres across a patch, not
+  // symmetrically. Measured worst patch: the plane through the points at the patch's centroid
+  // 0.95%, their plain mean 3.8%, the 2 x 2 / 4 x 4 grid the patches otherwise use 3.0%; the
+  // bound, 1.5%, fails both of the others. A strip narrower than three texels keeps the grid.
+  GltfBuilder b;
+  const int black = b.addMaterial({"black", glm::dvec3(0.0)});
+  b.addMesh(quadXY("floor", {-2, -2}, {2, 2}, 0, false, black));
+  b.addMesh(quadXY("strip", {-2, 2.2f}, {2, 2.28f}, 0, false, black));
+  const glm::dvec3 light(0.13, -0.21, 0.6);
+  b.addPointLight("bulb", light, 10.0);
+  const TestScene s = makeScene(b, 0.5);
+  EmbreeOccluder occ(s.patches, s.level.size());
+  LightmapSettings ls;
+  ls.texelSize = 0.048;
+  const TexelDirect d = lightTexelsDirect(s.level, s.surfaces, s.patches, occ, {}, DirectSplit{},
+                                          SourceRegions{}, ls);
+  const auto grid = patchDirectIrradiance(s.level, s.patches, occ, 4, 16, 0);
+  const SurfaceLightmap& m = d.maps.surfaces[surfaceOfNode(s, "floor")];
+  double worst = 0.0, worstGrid = 0.0, worstMean = 0.0;
+  int covered = 0;
+  for (PatchId p = 0; p < s.patches.size(); ++p) {
+    if (s.level.nodes[s.patches.node[p]].name == "strip") {
+      EXPECT_FALSE(d.patchCovered[p]) << "a patch 0.08 wide, under two texels across";
+      continue;
+    }
+    ASSERT_TRUE(d.patchCovered[p]) << "patch " << p;
+    ++covered;
+    glm::dvec2 lo(INFINITY), hi(-INFINITY);
+    for (uint32_t v = s.patches.vertexOffsets[s.patches.pieceOffsets[p]];
+         v < s.patches.vertexOffsets[s.patches.pieceOffsets[p + 1]]; ++v) {
+      lo = glm::min(lo, glm::dvec2(s.patches.vertices[v]));
+      hi = glm::max(hi, glm::dvec2(s.patches.vertices[v]));
+    }
+    const double expect = 10.0 *
+                          rectangleSolidAngle(lo.x - light.x, hi.x - light.x, lo.y - light.y,
+                                              hi.y - light.y, light.z) /
+                          s.patches.area[p];
+    EXPECT_EQ(d.patchCarried[p], glm::dvec3(0.0));  // no emitting surface
+    // The plain mean of I cos / r^2 at the texel centres inside the patch, for comparison.
+    double sum = 0.0;
+    int n = 0;
+    for (int j = 0; j < m.height; ++j)
+      for (int i = 0; i < m.width; ++i) {
+        const glm::dvec2 q = m.origin + m.texelSize * glm::dvec2(i + 0.5, j + 0.5);
+        if (q.x < lo.x || q.x >= hi.x || q.y < lo.y || q.y >= hi.y) continue;
+        const glm::dvec3 v = light - glm::dvec3(q, 0.0);
+        sum += 10.0 * v.z / std::pow(glm::length(v), 3.0);
+        ++n;
+      }
+    worstMean = std::max(worstMean, std::abs(sum / n / expect - 1.0));
+    worst = std::max(worst, std::abs(d.patchOther[p].x / expect - 1.0));
+    worstGrid = std::max(worstGrid, std::abs(grid[p].x / expect - 1.0));
+    EXPECT_NEAR(d.patchOther[p].x, expect, 1.5e-2 * expect) << "patch " << p;
+  }
+  EXPECT_EQ(covered, 64);
+  std::printf(
+      "texel points: plane worst %.3f%%, plain mean worst %.3f%%; the patches' own grid: "
+      "worst %.3f%%\n",
+      100 * worst, 100 * worstMean, 100 * worstGrid);
 }
 
 TEST(Lightmaps, FloatingBoxCastsAHardShadowOfTheRightSize) {

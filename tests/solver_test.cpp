@@ -579,25 +579,47 @@ TEST(Solvers, FurnaceBakedWithProgressiveRefinementIsExact) {
 // asked to: its final unshot fraction is at most the tolerance (measured 1.0e-4 at 1e-4).
 //
 // The same with error-driven refinement (patch/refine.h), which solves again on patches split
-// where the indirect light jumps: the lamp is counted once and nothing is lost either.
+// where the indirect light jumps: the lamp is counted once and nothing is lost either; also
+// where refinement finds nothing to split and solves the same patches again at the bake's
+// settings (that solve once added the lamp's first bounce a second time: on the Cornell box the
+// floor's B doubled and `emitted` was 1.8 times the lamp's flux). With lightmaps the patches take
+// their direct light from the texels' sample points (TexelDirect), which must land the same flux.
 TEST(Solvers, BakedClosedRoomCountsTheLampsEmissionAndLosesNone) {
   const std::string path = tempDir() + "/litroom.gltf";
   litRoom(true).write(path);
-  for (const int passes : {0, 1}) {
+  struct Case {
+    int passes;
+    double threshold;
+    bool lightmaps;
+  };
+  std::vector<glm::dvec3> unrefinedB;
+  for (const Case& k :
+       {Case{0, 0.05, false}, Case{1, 0.05, false}, Case{1, 100.0, false}, Case{0, 0.05, true}}) {
     BakeSettings b;
     b.level = path;
     b.patch.patchSize = 0.1;
-    b.lightmaps = false;
-    b.refinement.passes = passes;
-    b.refinement.threshold = 0.05;
+    b.lightmaps = k.lightmaps;
+    b.lightmap.texelSize = 0.03;
+    b.refinement.passes = k.passes;
+    b.refinement.threshold = k.threshold;
     const BakeResult r = runBakePipeline(b, RunContext{});
     const RefinementPlan& rp = r.plan.refinement;
-    std::printf("refine %d: %llu -> %llu patches, %llu cells split\n", passes,
-                (unsigned long long)rp.firstPatches, (unsigned long long)rp.patches,
-                (unsigned long long)rp.cellsRefined);
-    if (passes > 0) {
+    std::printf("refine %d, threshold %g, lightmaps %d: %llu -> %llu patches, %llu cells split\n",
+                k.passes, k.threshold, int(k.lightmaps), (unsigned long long)rp.firstPatches,
+                (unsigned long long)rp.patches, (unsigned long long)rp.cellsRefined);
+    if (k.passes > 0 && k.threshold < 1.0) {
       ASSERT_GT(rp.cellsRefined, 0u);
       EXPECT_GT(rp.patches, rp.firstPatches);
+    }
+    if (k.passes == 0 && !k.lightmaps) unrefinedB = r.solution.B;
+    if (k.passes > 0 && k.threshold > 1.0) {
+      // Nothing split: the same patches and the same settings as the unrefined bake, so the
+      // same answer to rounding.
+      ASSERT_EQ(rp.cellsRefined, 0u);
+      ASSERT_EQ(r.solution.B.size(), unrefinedB.size());
+      for (size_t p = 0; p < unrefinedB.size(); ++p)
+        for (int c = 0; c < 3; ++c)
+          EXPECT_NEAR(r.solution.B[p][c], unrefinedB[p][c], 1e-9 * (1.0 + unrefinedB[p][c]));
     }
     EXPECT_EQ(rp.patches, r.scene.patches.size());
     const Patches& P = r.scene.patches;

@@ -131,23 +131,32 @@ void selectForSurface(const LightSources& lights, SurfaceId s, Receiver* out);
 void addDirectIrradiance(const LightSources& lights, const Receiver& receiver, const glm::dvec3& x,
                          const glm::dvec3& n, ShadowRays& rays, LightScratch& scratch,
                          glm::dvec3* sum);
+// The same terms, the sources the form factors carry (emitting surfaces) into *carried and the
+// others (punctual lights, suns) into *other: the patches take the two apart (the first is their
+// first bounce from the texel emitters, the second the solver's H0).
+void addDirectIrradiance(const LightSources& lights, const Receiver& receiver, const glm::dvec3& x,
+                         const glm::dvec3& n, ShadowRays& rays, LightScratch& scratch,
+                         glm::dvec3* carried, glm::dvec3* other);
 
 // H0 per patch: the average over `samples` sub-patch points (a k x k grid) of the visible light
 // of every source the form factors do not carry, taken again over `refine` points where those
 // disagree by more than half of the brightest (a shadow's edge crosses the patch). Empty when
-// the level has no such source.
+// the level has no such source. Patches with `skip` set (may be empty) are left 0: their value
+// comes from elsewhere (the texels' sample points, lightmap.h's TexelDirect).
 std::vector<glm::dvec3> patchDirectIrradiance(const Level& level, const Patches& patches,
                                               const Occluder& occluder, int samples, int refine,
-                                              unsigned threads);
+                                              unsigned threads,
+                                              const std::vector<uint8_t>& skip = {});
 
 // Per patch: the same mean (and refinement) of the direct light of the emitting surfaces
 // `split` lights per point (texelEmitter), as texels take it (each emitter selected for the
-// patch's surface, bounded by `regions`). The pipeline gives patches their first bounce from
-// these emitters this way instead of through hemicube rows.
+// patch's surface, bounded by `regions`), `skip` as above. The pipeline gives patches their first
+// bounce from these emitters this way instead of through hemicube rows.
 std::vector<glm::dvec3> patchEmitterIrradiance(const Level& level, const Surfaces& surfaces,
                                                const Patches& patches, const DirectSplit& split,
                                                const SourceRegions& regions, int emitterPoints,
                                                const Occluder& occluder, int samples, int refine,
-                                               unsigned threads);
+                                               unsigned threads,
+                                               const std::vector<uint8_t>& skip = {});
 
 }  // namespace baker

@@ -37,6 +37,16 @@ void addDirectIrradiance(const LightSources& lights, const Receiver& receiver, c
     lights.sources[k]->addIrradiance(x, n, receiver.parts[k], rays, scratch, sum);
 }
 
+void addDirectIrradiance(const LightSources& lights, const Receiver& receiver, const glm::dvec3& x,
+                         const glm::dvec3& n, ShadowRays& rays, LightScratch& scratch,
+                         glm::dvec3* carried, glm::dvec3* other) {
+  for (size_t k = 0; k < lights.sources.size(); ++k) {
+    const LightSource& source = *lights.sources[k];
+    source.addIrradiance(x, n, receiver.parts[k], rays, scratch,
+                         source.carriedByFormFactors() ? carried : other);
+  }
+}
+
 namespace {
 
 // Per patch: the mean over a k x k grid of sub-patch points (samples = k * k) of the visible
@@ -44,9 +54,10 @@ namespace {
 // Where the points disagree by more than kRefineSpread of the brightest (a shadow's edge or a
 // steep falloff crosses the patch), the mean is taken again over the finer `refine` grid:
 // a midpoint rule's error is the variation it misses. Fixed grids, so no dependence on threads.
+// Patches with `skip` set are left 0.
 std::vector<glm::dvec3> patchIrradiance(const LightSources& sources, const Patches& P,
                                         const Occluder& occ, int samples, int refine, double far,
-                                        unsigned threads) {
+                                        unsigned threads, const std::vector<uint8_t>& skip) {
   constexpr double kRefineSpread = 0.5;
   std::vector<glm::dvec3> H(P.size(), glm::dvec3(0.0));
   if (sources.sources.empty()) return H;
@@ -62,6 +73,7 @@ std::vector<glm::dvec3> patchIrradiance(const LightSources& sources, const Patch
   };
   std::vector<Worker> workers(resolveThreads(threads));
   parallelFor(P.size(), threads, [&](size_t i, unsigned worker) {
+    if (!skip.empty() && skip[i]) return;
     Worker& w = workers[worker];
     if (w.surface != P.surface[i]) {
       selectForSurface(sources, P.surface[i], &w.receiver);
@@ -99,22 +111,23 @@ std::vector<glm::dvec3> patchIrradiance(const LightSources& sources, const Patch
 
 std::vector<glm::dvec3> patchDirectIrradiance(const Level& level, const Patches& P,
                                               const Occluder& occ, int samples, int refine,
-                                              unsigned threads) {
+                                              unsigned threads, const std::vector<uint8_t>& skip) {
   LightSources all;
   addLevelLights(level, P, std::make_shared<const SourceRegions>(), &all);
   if (all.sources.empty()) return {};
-  return patchIrradiance(all, P, occ, samples, refine, 2.0 * level.size() + 1.0, threads);
+  return patchIrradiance(all, P, occ, samples, refine, 2.0 * level.size() + 1.0, threads, skip);
 }
 
 std::vector<glm::dvec3> patchEmitterIrradiance(const Level& level, const Surfaces& surfaces,
                                                const Patches& P, const DirectSplit& split,
                                                const SourceRegions& regions, int emitterPoints,
                                                const Occluder& occ, int samples, int refine,
-                                               unsigned threads) {
+                                               unsigned threads, const std::vector<uint8_t>& skip) {
   LightSources emitters;
   addEmitterSources(level, surfaces, P, split, std::make_shared<const SourceRegions>(regions),
                     emitterPoints, &emitters);
-  return patchIrradiance(emitters, P, occ, samples, refine, 2.0 * level.size() + 1.0, threads);
+  return patchIrradiance(emitters, P, occ, samples, refine, 2.0 * level.size() + 1.0, threads,
+                         skip);
 }
 
 }  // namespace baker

@@ -9,7 +9,7 @@ void dilateSurface(const SurfaceLightmap& m, const std::vector<uint8_t>& hidden,
   Lightmaps& out = *outp;
   std::vector<uint8_t> filled(size_t(m.width) * m.height);
   for (size_t k = 0; k < filled.size(); ++k)
-    filled[k] = out.coverage[m.firstTexel + k] > 0.0f && (hidden.empty() || !hidden[k]);
+    filled[k] = out.coverage[m.firstTexel + k] > 0.0f && !hidden[m.firstTexel + k];
   std::vector<uint8_t> nextFilled;
   for (bool changed = true; changed;) {
     changed = false;

@@ -147,16 +147,6 @@ glm::dvec3 PatchField::at(SurfaceId sid, glm::dvec2 q) const {
   return (1.0 - w) * own + w * ownAt(other, o.toPlane(foot));
 }
 
-bool PatchField::mayBeEnclosed(SurfaceId sid, glm::dvec2 q) const {
-  const Surface& s = surfaces_.surfaces[sid];
-  const glm::ivec2 g = P_.gridSize[sid];
-  const glm::dvec2 ext = s.boundsMax - s.boundsMin;
-  const int a = std::clamp(int((q.x - s.boundsMin.x) / (ext.x / g.x)), 0, g.x - 1);
-  const int b = std::clamp(int((q.y - s.boundsMin.y) / (ext.y / g.y)), 0, g.y - 1);
-  const PatchId p = P_.cellPatch[P_.cellOffsets[sid] + size_t(b) * g.x + a];
-  return p != kInvalidPatch && exposedShare(p) < 1.0;
-}
-
 glm::dvec3 PatchField::ownAt(SurfaceId sid, glm::dvec2 q) const {
   const Surface& s = surfaces_.surfaces[sid];
   const glm::ivec2 g = P_.gridSize[sid];

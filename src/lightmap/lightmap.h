@@ -2,17 +2,20 @@
 // atlas pages and written out (EXR of linear irradiance H, tone-mapped PNG, a baked .glb whose
 // surfaces show B = E + rho H in any viewer, a preview picture).
 //
-// Per texel: H = direct + indirect. Direct light is recomputed at every sample point by the
-// light module (light/light.h: texel emitters and punctual lights, with shadows). Indirect light
-// is the solution's H minus the solver's own direct part (Radiosity::Hdirect), as a PatchField,
-// so it is smooth and never blocky. Emitters left out of the texel set stay in the indirect part
-// at patch resolution (DirectSplit says which).
+// Per texel: H = direct + indirect. Direct light is computed at every sample point by the light
+// module (light/light.h: texel emitters and punctual lights, with shadows), before the solve, so
+// that the patches can take theirs from the same points (TexelDirect). Indirect light is the
+// solution's H minus the solver's own direct part (Radiosity::Hdirect), as a PatchField, so it is
+// smooth and never blocky. Emitters left out of the texel set stay in the indirect part at patch
+// resolution (DirectSplit says which).
 //
-// Steps, one file each: layout.cpp (texel grids), field.cpp (PatchField), texels.cpp (coverage
-// and lighting of one surface), dilate.cpp, atlas.cpp (packing, pages), outputs.cpp (files).
+// Steps, one file each: layout.cpp (texel grids), texels.cpp (coverage and lighting of one
+// surface: direct before the solve, the rest after), field.cpp (PatchField), dilate.cpp,
+// atlas.cpp (packing, pages), outputs.cpp (files).
 //
-// Needs: Level, Surfaces, Patches (with their grids), a Radiosity with Hdirect, an Occluder.
-// Gives: Lightmaps (texel arrays per surface, atlas placement), and files on request.
+// Needs: Level, Surfaces, Patches (with their grids), an Occluder; after the solve a Radiosity
+// with Hdirect. Gives: TexelDirect, then Lightmaps (texel arrays per surface, atlas placement),
+// and files on request.
 #pragma once
 #include <cstdint>
 #include <glm/glm.hpp>
@@ -115,9 +118,6 @@ class PatchField {
              const std::vector<SmoothEdge>& smoothEdges = {});
   // Indirect H at point q (surface frame) of surface s.
   glm::dvec3 at(SurfaceId s, glm::dvec2 q) const;
-  // False where no point of the cell under q can lie inside a solid: its patch was found wholly
-  // exposed at its 4 x 4 sub-points (texels then skip the enclosure test).
-  bool mayBeEnclosed(SurfaceId s, glm::dvec2 q) const;
 
  private:
   glm::dvec3 ownAt(SurfaceId s, glm::dvec2 q) const;  // from surface s's patches alone
@@ -134,10 +134,45 @@ class PatchField {
   std::vector<uint8_t> vertexValid_;
 };
 
-// Texels of every surface: direct light from `split`'s texel emitters and the level's other
-// light sources (light/light.h, bounded by `regions`) per sample point, plus the PatchField's
-// indirect light; dilated into the padding and packed into atlas pages. `exposedShare`: per
-// patch, as exposedEyes measured it with `occluder` (empty: no patch lies partly in a solid).
+// The lightmaps' first half, before the solve: the texel grids, and the direct light (from
+// `split`'s texel emitters and the level's other light sources, light/light.h, bounded by
+// `regions`) at every sample point, kept per texel. The same points give the patches they cover
+// well (at least three texels across) their direct light, in place of a grid of points of their
+// own: the light at the Cornell box's patches is then within 0.02% of a 16 x 16 grid's, where
+// the 2 x 2 / 4 x 4 grid was up to 0.24% over (docs, "Patches lit from the texels'
+// points"). `exposedShare`:
+// per patch, as exposedEyes measured it with `occluder` (empty: no patch lies partly in a solid);
+// texel sample points inside a solid are dropped where their patch's share is under 1.
+struct TexelDirect {
+  Lightmaps maps;                  // laid out, coverage set; H and B still 0
+  std::vector<glm::dvec3> direct;  // per texel: mean direct H over its kept sample points
+  std::vector<uint64_t> kept;      // per texel: its sub-samples outside every solid (0 with
+                                   // coverage and not hidden: the centroid of its largest piece)
+  std::vector<uint8_t> hidden;     // per texel: covered, every sample point inside a solid
+  // Per patch: 1 where the texels' sample points give its direct light, and that light, the
+  // texel emitters' part (carried: the form factors carry them) and the other sources' part
+  // (punctual lights, suns); 0 elsewhere. A patch's light is the least-squares plane through the
+  // light at its points, taken at its centroid (lightmap.cpp, fitPatchLight).
+  std::vector<uint8_t> patchCovered;
+  std::vector<glm::dvec3> patchCarried, patchOther;
+  uint64_t samples = 0, shadowRays = 0, hiddenTexels = 0;
+  double texels = 0.0;  // layoutLightmaps' count, padding included
+};
+TexelDirect lightTexelsDirect(const Level& level, const Surfaces& surfaces, const Patches& patches,
+                              const Occluder& occluder, const std::vector<double>& exposedShare,
+                              const DirectSplit& split, const SourceRegions& regions,
+                              const LightmapSettings& settings, const RunContext& ctx = {});
+
+// The second half, after the solve: per texel H = its direct light + the PatchField's indirect
+// light at the same points, B = E + rho H; dilated into the padding and packed into atlas pages.
+// `patches` and `exposedShare` as given to lightTexelsDirect.
+Lightmaps finishLightmaps(TexelDirect direct, const Level& level, const Surfaces& surfaces,
+                          const Patches& patches, const Radiosity& solution,
+                          const Occluder& occluder, const std::vector<double>& exposedShare,
+                          const LightmapSettings& settings, const RunContext& ctx = {});
+
+// Both halves in one call (texels of a solution whose patches took their direct light from
+// elsewhere).
 Lightmaps bakeLightmaps(const Level& level, const Surfaces& surfaces, const Patches& patches,
                         const Radiosity& solution, const Occluder& occluder,
                         const std::vector<double>& exposedShare, const DirectSplit& split,

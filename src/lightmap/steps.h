@@ -1,5 +1,6 @@
-// Private to src/lightmap: the steps bakeLightmaps runs, in order.
+// Private to src/lightmap: the steps lightTexelsDirect and finishLightmaps run, in order.
 #pragma once
+#include <cmath>
 #include <cstdint>
 #include <vector>
 
@@ -13,11 +14,9 @@ namespace baker {
 double layoutLightmaps(const Level& level, const Surfaces& surfaces,
                        const LightmapSettings& settings, Lightmaps* out);
 
-// Step 2 (field.cpp): PatchField, declared in lightmap.h.
-
-// Step 3 (texels.cpp): one surface's covered texels: N x N sample points inside the surface,
-// each lit by the light sources (direct) and the field (indirect); B = E + rho H from the
-// material at the texel. Per-thread scratch in `scratch`.
+// Step 2 (texels.cpp), before the solve: one surface's covered texels, N x N sample points
+// inside the surface, each lit by the light sources (direct) into TexelDirect per texel, and
+// into its patch's PatchPoints. Per-thread scratch in `scratch`.
 // Per texel of one surface: covered area, covered sub-samples and the largest covered piece.
 struct Coverage {
   std::vector<double> area;          // covered area per texel
@@ -33,23 +32,48 @@ struct TexelScratch {
   Receiver receiver;
   LightScratch light;
   std::vector<glm::dvec2> points;
-  std::vector<uint8_t> hidden;  // per texel of the surface last lit: every sample inside a solid
+  std::vector<int> bits;  // per point, its sub-sample (-1: the centroid of a grazed texel)
+};
+
+// One patch's sample points as step 2 finds them, for a least-squares plane through their light:
+// with d a point's offset from the patch's centroid (surface frame) and w its area, `moments`
+// sums (1, d)(1, d)^T w, and per part (0: the texel emitters, 1: the other sources) `light` sums
+// (1, d) w f per channel (columns), `lo` / `hi` the range of f. Points inside a solid count with
+// f = 0: the patch's mean spreads over all of it, and the hidden part receives nothing.
+struct PatchPoints {
+  uint32_t count = 0;
+  glm::dmat3 moments{0.0};
+  glm::dmat3 light[2] = {glm::dmat3(0.0), glm::dmat3(0.0)};
+  glm::dvec3 lo[2] = {glm::dvec3(INFINITY), glm::dvec3(INFINITY)};
+  glm::dvec3 hi[2] = {glm::dvec3(0.0), glm::dvec3(0.0)};
+  void add(glm::dvec2 d, double w, const glm::dvec3& carried, const glm::dvec3& other);
 };
 
 struct SurfaceTexelStats {
   uint64_t rays = 0, samples = 0, hidden = 0;
 };
-SurfaceTexelStats lightSurfaceTexels(const Level& level, const Surfaces& surfaces, SurfaceId s,
-                                     const LightSources& lights, const PatchField& field,
+SurfaceTexelStats lightSurfaceDirect(const Level& level, const Surfaces& surfaces, SurfaceId s,
+                                     const LightSources& lights, const Patches& patches,
+                                     const std::vector<double>& exposedShare,
                                      const Occluder& occluder, const LightmapSettings& settings,
-                                     double maxReflectance, TexelScratch& scratch, Lightmaps* out);
+                                     TexelScratch& scratch, TexelDirect* out,
+                                     std::vector<PatchPoints>* patchPoints);
 
-// Step 4 (dilate.cpp): each pass gives every empty texel of surface s (not covered, or
-// `hidden`: per texel of s, may be empty) with filled 8-neighbours their mean, until nothing
-// changes.
+// Step 3 (field.cpp), after the solve: PatchField, declared in lightmap.h.
+
+// Step 4 (texels.cpp): H = the direct light of step 2 + the PatchField's
+// indirect light at the same points, B = E + rho H from the material at the texel.
+void finishSurfaceTexels(const Level& level, const Surfaces& surfaces, SurfaceId s,
+                         const PatchField& field, const LightmapSettings& settings,
+                         double maxReflectance, const TexelDirect& direct, TexelScratch& scratch,
+                         Lightmaps* out);
+
+// Step 5 (dilate.cpp): each pass gives every empty texel of surface s (not covered, or
+// `hidden`: per texel of every surface, as Lightmaps indexes them) with filled 8-neighbours their
+// mean, until nothing changes.
 void dilateSurface(const SurfaceLightmap& m, const std::vector<uint8_t>& hidden, Lightmaps* out);
 
-// Step 5 (atlas.cpp): atlas pages by skyline packing; `texels` from layoutLightmaps.
+// Step 6 (atlas.cpp): atlas pages by skyline packing; `texels` from layoutLightmaps.
 void packAtlas(const LightmapSettings& settings, double texels, Lightmaps* out);
 
 }  // namespace baker

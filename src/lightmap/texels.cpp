@@ -1,6 +1,7 @@
-// Texel lighting of one surface: coverage by exact clipping of its triangles against each texel,
-// N x N sample points inside the surface, H = direct (light/light.h, per point) + indirect
-// (PatchField), and B = E + rho H from the material at the texel (textures included).
+// Texel lighting of one surface, in two halves: coverage by exact clipping of its triangles
+// against each texel, N x N sample points inside the surface and their direct light (light/
+// light.h, per point) before the solve; after it, H = that + indirect (PatchField) and B = E +
+// rho H from the material at the texel (textures included).
 #include <algorithm>
 #include <cmath>
 
@@ -87,68 +88,114 @@ float coverageOf(double area, double texelSize) {
   return float(std::min(1.0, area / (texelSize * texelSize)));
 }
 
+// The sample points of texel idx: its covered sub-samples (`bits` of them, N x N per texel), or
+// the centroid of its largest piece when it has none (a texel the surface only grazes).
+void texelPoints(const SurfaceLightmap& m, const Coverage& c, size_t idx, uint64_t bits, int N,
+                 std::vector<glm::dvec2>* pts, std::vector<int>* bit) {
+  pts->clear();
+  bit->clear();
+  const glm::dvec2 a =
+      m.origin + m.texelSize * glm::dvec2(double(idx % size_t(m.width)), double(idx / m.width));
+  for (int q = 0; q < N * N; ++q)
+    if (bits & (uint64_t(1) << q)) {
+      pts->push_back(a + m.texelSize * glm::dvec2((q % N + 0.5) / N, (q / N + 0.5) / N));
+      bit->push_back(q);
+    }
+  if (pts->empty()) {
+    pts->push_back(c.centroid[idx]);
+    bit->push_back(-1);
+  }
+}
+
 }  // namespace
 
-SurfaceTexelStats lightSurfaceTexels(const Level& level, const Surfaces& surfaces, SurfaceId sid,
-                                     const LightSources& lights, const PatchField& field,
+SurfaceTexelStats lightSurfaceDirect(const Level& level, const Surfaces& surfaces, SurfaceId sid,
+                                     const LightSources& lights, const Patches& P,
+                                     const std::vector<double>& exposedShare,
                                      const Occluder& occluder, const LightmapSettings& settings,
-                                     double maxReflectance, TexelScratch& scratch, Lightmaps* out) {
+                                     TexelScratch& scratch, TexelDirect* out,
+                                     std::vector<PatchPoints>* patchPoints) {
+  const Surface& s = surfaces.surfaces[sid];
+  const SurfaceLightmap& m = out->maps.surfaces[sid];
+  const int N = settings.supersample;
+  Coverage& c = scratch.coverage;
+  computeCoverage(level, surfaces, s, m, N, &c);
+  selectForSurface(lights, sid, &scratch.receiver);
+  ShadowRays rays{occluder, 2.0 * level.size() + 1.0};
+  SurfaceTexelStats stats;
+  const double pointArea = m.texelSize * m.texelSize / double(N * N);
+  for (size_t idx = 0; idx < size_t(m.width) * m.height; ++idx) {
+    if (!(c.area[idx] > 0.0)) continue;
+    const size_t t = m.firstTexel + idx;
+    out->maps.coverage[t] = coverageOf(c.area[idx], m.texelSize);
+    texelPoints(m, c, idx, c.mask[idx], N, &scratch.points, &scratch.bits);
+    const double w = scratch.bits[0] < 0 ? c.area[idx] : pointArea;
+    glm::dvec3 sum(0.0);
+    uint64_t kept = 0;
+    int lit = 0;
+    for (size_t k = 0; k < scratch.points.size(); ++k) {
+      const glm::dvec2 q = scratch.points[k];
+      const glm::dvec3 x = s.fromPlane(q);
+      const PatchId p = patchAtPoint(surfaces, P, sid, q);
+      const glm::dvec2 d = p == kInvalidPatch ? glm::dvec2(0.0) : q - s.toPlane(P.centroid[p]);
+      // Sample points inside a solid (the floor under a block) are dropped: no light lands
+      // there, and a renderer's bilinear filter reading such a texel beside the block's foot
+      // would darken the visible floor next to it. A texel with nothing left is hidden and
+      // filled from its visible neighbours by dilation (dilateSurface). For the patch they count
+      // with no light (PatchPoints): tracing their rays gave pandora's and the Cornell box's
+      // patches exactly the same light, since the solid's own faces block them.
+      if (p != kInvalidPatch && !exposedShare.empty() && exposedShare[p] < 1.0 &&
+          occluder.enclosed(x, s.normal)) {
+        (*patchPoints)[p].add(d, w, glm::dvec3(0.0), glm::dvec3(0.0));
+        continue;
+      }
+      glm::dvec3 carried(0.0), other(0.0);
+      addDirectIrradiance(lights, scratch.receiver, x, s.normal, rays, scratch.light, &carried,
+                          &other);
+      if (p != kInvalidPatch) (*patchPoints)[p].add(d, w, carried, other);
+      sum += carried + other;
+      if (scratch.bits[k] >= 0) kept |= uint64_t(1) << scratch.bits[k];
+      ++lit;
+    }
+    if (lit == 0) {
+      out->hidden[t] = 1;
+      ++stats.hidden;
+      continue;
+    }
+    out->kept[t] = kept;
+    out->direct[t] = sum / double(lit);
+    stats.samples += uint64_t(lit);
+  }
+  stats.rays = rays.traced;
+  return stats;
+}
+
+void finishSurfaceTexels(const Level& level, const Surfaces& surfaces, SurfaceId sid,
+                         const PatchField& field, const LightmapSettings& settings,
+                         double maxReflectance, const TexelDirect& direct, TexelScratch& scratch,
+                         Lightmaps* out) {
   const Surface& s = surfaces.surfaces[sid];
   const SurfaceLightmap& m = out->surfaces[sid];
   const Material& mat = level.materials[s.material];
   const int N = settings.supersample;
   Coverage& c = scratch.coverage;
   computeCoverage(level, surfaces, s, m, N, &c);
-  scratch.hidden.assign(size_t(m.width) * m.height, 0);
-  selectForSurface(lights, sid, &scratch.receiver);
-  ShadowRays rays{occluder, 2.0 * level.size() + 1.0};
-  SurfaceTexelStats stats;
-  std::vector<glm::dvec2>& pts = scratch.points;
-  for (int j = 0; j < m.height; ++j)
-    for (int i = 0; i < m.width; ++i) {
-      const size_t idx = size_t(j) * m.width + i;
-      if (!(c.area[idx] > 0.0)) continue;
-      pts.clear();
-      const glm::dvec2 a = m.origin + m.texelSize * glm::dvec2(i, j);
-      for (int q = 0; q < N * N; ++q)
-        if (c.mask[idx] & (uint64_t(1) << q))
-          pts.push_back(a + m.texelSize * glm::dvec2((q % N + 0.5) / N, (q / N + 0.5) / N));
-      if (pts.empty()) pts.push_back(c.centroid[idx]);  // a texel the surface only grazes
-      // Sample points inside a solid (the floor under a block) are dropped: no light lands
-      // there, and a renderer's bilinear filter reading such a texel beside the block's foot
-      // would darken the visible floor next to it. A texel with nothing left is hidden and
-      // filled from its visible neighbours by dilation (dilateSurface).
-      std::erase_if(pts, [&](glm::dvec2 q) {
-        return field.mayBeEnclosed(sid, q) && occluder.enclosed(s.fromPlane(q), s.normal);
-      });
-      if (pts.empty()) {
-        scratch.hidden[idx] = 1;
-        ++stats.hidden;
-        out->coverage[m.firstTexel + idx] = coverageOf(c.area[idx], m.texelSize);
-        continue;
-      }
-      glm::dvec3 H(0.0);
-      for (const glm::dvec2& q : pts) {
-        glm::dvec3 h = field.at(sid, q);
-        addDirectIrradiance(lights, scratch.receiver, s.fromPlane(q), s.normal, rays, scratch.light,
-                            &h);
-        H += h;
-      }
-      H /= double(pts.size());
-      stats.samples += pts.size();
-      const glm::dvec2 centre = c.centroid[idx];
-      glm::dvec3 rho = materialAt(level, surfaces, s, c.triangle[idx], centre, mat.reflectance,
-                                  mat.reflectanceTexture);
-      rho = glm::min(rho, glm::dvec3(maxReflectance));
-      const glm::dvec3 E = materialAt(level, surfaces, s, c.triangle[idx], centre, mat.emission,
-                                      mat.emissionTexture);
-      const size_t t = m.firstTexel + idx;
-      out->H[t] = glm::vec3(H);
-      out->B[t] = glm::vec3(E + rho * H);
-      out->coverage[t] = coverageOf(c.area[idx], m.texelSize);
-    }
-  stats.rays = rays.traced;
-  return stats;
+  for (size_t idx = 0; idx < size_t(m.width) * m.height; ++idx) {
+    const size_t t = m.firstTexel + idx;
+    if (!(c.area[idx] > 0.0) || direct.hidden[t]) continue;
+    texelPoints(m, c, idx, direct.kept[t], N, &scratch.points, &scratch.bits);
+    glm::dvec3 indirect(0.0);
+    for (const glm::dvec2& q : scratch.points) indirect += field.at(sid, q);
+    const glm::dvec3 H = indirect / double(scratch.points.size()) + direct.direct[t];
+    const glm::dvec2 centre = c.centroid[idx];
+    glm::dvec3 rho = materialAt(level, surfaces, s, c.triangle[idx], centre, mat.reflectance,
+                                mat.reflectanceTexture);
+    rho = glm::min(rho, glm::dvec3(maxReflectance));
+    const glm::dvec3 E =
+        materialAt(level, surfaces, s, c.triangle[idx], centre, mat.emission, mat.emissionTexture);
+    out->H[t] = glm::vec3(H);
+    out->B[t] = glm::vec3(E + rho * H);
+  }
 }
 
 }  // namespace baker

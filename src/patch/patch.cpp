@@ -540,4 +540,13 @@ std::vector<glm::dvec3> exposedIndirect(const Patches& P, const std::vector<glm:
   return indirect;
 }
 
+PatchId patchAtPoint(const Surfaces& surfaces, const Patches& P, SurfaceId sid, glm::dvec2 q) {
+  const Surface& s = surfaces.surfaces[sid];
+  const glm::ivec2 g = P.gridSize[sid];
+  const glm::dvec2 ext = s.boundsMax - s.boundsMin;
+  const int a = std::clamp(int((q.x - s.boundsMin.x) / (ext.x / g.x)), 0, g.x - 1);
+  const int b = std::clamp(int((q.y - s.boundsMin.y) / (ext.y / g.y)), 0, g.y - 1);
+  return P.cellPatch[P.cellOffsets[sid] + size_t(b) * g.x + a];
+}
+
 }  // namespace baker

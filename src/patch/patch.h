@@ -90,6 +90,11 @@ std::vector<glm::dvec3> exposedIndirect(const Patches& patches, const std::vecto
                                         const std::vector<glm::dvec3>& Hdirect,
                                         const std::vector<double>& share);
 
+// The patch of surface s whose grid cell holds point q (surface frame; clamped into the grid):
+// the cell's patch, the merged-into one for a sliver cell, kInvalidPatch where the surface does
+// not reach the cell. Texels read the patch field through it.
+PatchId patchAtPoint(const Surfaces& surfaces, const Patches& patches, SurfaceId s, glm::dvec2 q);
+
 // Sub-patch sample points: the patch cut by a k x k grid aligned with its longest edge, each
 // non-empty sub-cell giving its centroid and its share of the patch's area (a midpoint rule
 // with area weights, second order in the sub-cell size). k = 1 gives the centroid alone.

@@ -9,10 +9,12 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <optional>
 #include <tuple>
 
 #include "bspray/leakfile.h"
 #include "common/atomic_file.h"
+#include "common/check.h"
 #include "common/colour.h"
 #include "common/error.h"
 #include "common/numeric.h"
@@ -78,7 +80,15 @@ struct Prepared {
   Patches solvePatches;
   std::vector<glm::dvec3> emitterH;
   double sampledEmitterFlux = 0.0;  // their flux, sum A E over channels
+  // A bake with lightmaps: the texels' direct light, computed before the solve, whose sample
+  // points give the patches they cover their direct light too (directH and emitterH there).
+  std::optional<TexelDirect> texels;
   const Patches& solved() const { return emitterH.empty() ? scene.patches : solvePatches; }
+  // Per patch, 1 where the texels give its direct light (empty without texels).
+  const std::vector<uint8_t>& texelCovered() const {
+    static const std::vector<uint8_t> kNone;
+    return texels ? texels->patchCovered : kNone;
+  }
 };
 
 // Sub-points per patch for direct light: a 2 x 2 grid, taken again on 4 x 4 where the four
@@ -107,9 +117,12 @@ void sampleEmitters(const BakeSettings& s, const RunContext& ctx, const SourceRe
   if (!p->occluder || std::find(mark.begin(), mark.end(), 1) == mark.end()) return;
   const auto t0 = Clock::now();
   const Patches& P = p->scene.patches;
-  p->emitterH = patchEmitterIrradiance(p->scene.level, p->scene.surfaces, P, p->plan.split, regions,
-                                       s.lightmap.emitterPoints, *p->occluder,
-                                       kDirectSamplesPerPatch, kDirectRefinedPerPatch, ctx.threads);
+  const std::vector<uint8_t>& covered = p->texelCovered();
+  p->emitterH = patchEmitterIrradiance(
+      p->scene.level, p->scene.surfaces, P, p->plan.split, regions, s.lightmap.emitterPoints,
+      *p->occluder, kDirectSamplesPerPatch, kDirectRefinedPerPatch, ctx.threads, covered);
+  for (PatchId i = 0; i < covered.size(); ++i)
+    if (covered[i]) p->emitterH[i] = p->texels->patchCarried[i];
   for (PatchId i = 0; i < P.size() && !reachable.empty(); ++i)
     if (!reachable[i]) p->emitterH[i] = glm::dvec3(0.0);
   if (p->directH.empty()) p->directH.assign(P.size(), glm::dvec3(0.0));
@@ -139,11 +152,12 @@ void restoreEmitters(const Prepared& p, Radiosity* r) {
   r->energy.escaped = r->energy.emitted - r->energy.absorbed - r->energy.unshot;
 }
 
-// Everything after the patches: plan, shadow structure, direct light of punctual sources, contact
-// eyes.
+// Everything after the patches: plan, shadow structure, contact eyes; for a bake its
+// reachability and, with lightmaps, the texels' direct light; the patches' direct light of
+// punctual sources, and for a bake of the texel emitters (sampleEmitters).
 Prepared prepareFrom(Scene scene, const BakeSettings& s, const RunContext& ctx,
                      const PlanOptions& options, bool bake) {
-  Prepared p{std::move(scene), {}, nullptr, {}, {}, {}, {}, 0.0};
+  Prepared p{std::move(scene), {}, nullptr, {}, {}, {}, {}, 0.0, std::nullopt};
   p.plan = makePlan(p.scene, options);
   // Also without shadow rays: a bake with --no-lightmaps once skipped the contact eyes and
   // solved another answer (Cornell's short block 0.9% darker than with lightmaps).
@@ -151,18 +165,38 @@ Prepared prepareFrom(Scene scene, const BakeSettings& s, const RunContext& ctx,
     p.occluder = makeOccluder(&p.plan, &p.scene, options);
   else
     keepSealTree(&p.plan, &p.scene, options);  // its time, and --save-bsp
-  if (describeLevelLights(p.scene.level).count > 0) {
-    const auto t0 = Clock::now();
-    p.directH = patchDirectIrradiance(p.scene.level, p.scene.patches, *p.occluder,
-                                      kDirectSamplesPerPatch, kDirectRefinedPerPatch, ctx.threads);
-    p.scene.timings.add("lights", since(t0));
-  }
   if (p.occluder && p.occluder->canBlock()) {
     const auto t0 = Clock::now();
     p.eyes = exposedEyes(p.scene.patches, *p.occluder, s.formFactors.samples, ctx.threads);
     p.scene.timings.add("contact", since(t0));
   }
-  if (bake) noteDirectLight(&p.plan, p.scene, p.directH, options);
+  if (bake) {
+    planReachability(&p.plan, p.scene, p.occluder.get(), options);
+    const Reachability& reach = p.plan.reachability.result;
+    if (reach.decided) p.scene.timings.add("portals", reach.seconds);
+  }
+  if (bake && s.lightmaps && p.occluder) {
+    const auto t0 = Clock::now();
+    p.texels = lightTexelsDirect(p.scene.level, p.scene.surfaces, p.scene.patches, *p.occluder,
+                                 p.eyes.share, p.plan.split, p.plan.regions, s.lightmap, ctx);
+    p.scene.timings.add("lightmaps", since(t0));
+  }
+  if (describeLevelLights(p.scene.level).count > 0) {
+    const auto t0 = Clock::now();
+    const std::vector<uint8_t>& covered = p.texelCovered();
+    p.directH =
+        patchDirectIrradiance(p.scene.level, p.scene.patches, *p.occluder, kDirectSamplesPerPatch,
+                              kDirectRefinedPerPatch, ctx.threads, covered);
+    for (PatchId i = 0; i < covered.size(); ++i)
+      if (covered[i]) p.directH[i] = p.texels->patchOther[i];
+    p.scene.timings.add("lights", since(t0));
+  }
+  if (bake) {
+    noteDirectLight(&p.plan, p.scene, p.directH, options);
+    const bool cut = p.plan.cutsPatches();
+    sampleEmitters(s, ctx, p.plan.regions,
+                   cut ? p.plan.reachability.result.reachable : std::vector<uint8_t>{}, &p);
+  }
   return p;
 }
 
@@ -262,15 +296,11 @@ Radiosity solve(const BakeSettings& s, const RunContext& ctx, const Prepared& pr
   return r;
 }
 
-// Reachability, then the solve over the reachable patches, scattered back over all of them.
-Radiosity solveReachable(const BakeSettings& s, const RunContext& ctx, Prepared& prep,
-                         const PlanOptions& options) {
+// The solve over the reachable patches (prepareFrom found them), scattered back over all of them.
+Radiosity solveReachable(const BakeSettings& s, const RunContext& ctx, Prepared& prep) {
   Scene& scene = prep.scene;
-  planReachability(&prep.plan, scene, prep.occluder.get(), options);
   const Reachability& reach = prep.plan.reachability.result;
-  if (reach.decided) scene.timings.add("portals", reach.seconds);
   const bool cut = prep.plan.cutsPatches();
-  sampleEmitters(s, ctx, prep.plan.regions, cut ? reach.reachable : std::vector<uint8_t>{}, &prep);
   SolverSettings solverSettings = s.solver;
   // Hdirect: the emitters the texels recompute (and every emitter when no split was made).
   solverSettings.directEmitters = prep.plan.split.texelEmitter;
@@ -364,7 +394,7 @@ Radiosity solveRefined(const BakeSettings& s, const RunContext& ctx, const PlanO
                        Prepared* prep) {
   const RefinementSettings& rs = s.refinement;
   bool cheap = rs.passes > 0;
-  Radiosity solution = solveReachable(cheap ? indicatorSettings(s) : s, ctx, *prep, options);
+  Radiosity solution = solveReachable(cheap ? indicatorSettings(s) : s, ctx, *prep);
   RefinementPlan record;
   record.passes = rs.passes;
   record.threshold = rs.threshold;
@@ -375,7 +405,7 @@ Radiosity solveRefined(const BakeSettings& s, const RunContext& ctx, const PlanO
     last = chooseRefinement(prep->scene.patches, solution.H, solution.Hdirect, prep->eyes.share,
                             split, record.firstPatches, rs);
     if (pass >= rs.passes || last.cellsRefined == 0) {
-      if (cheap) solution = solveReachable(s, ctx, *prep, options);
+      if (cheap) solution = solveReachable(s, ctx, *prep);
       break;
     }
     for (SurfaceId k = 0; k < last.surfaceCells.size(); ++k) {
@@ -409,7 +439,7 @@ Radiosity solveRefined(const BakeSettings& s, const RunContext& ctx, const PlanO
       }
     *prep = prepareFrom(std::move(scene), next, ctx, options, true);
     cheap = pass + 1 < rs.passes;
-    solution = solveReachable(cheap ? indicatorSettings(next) : next, ctx, *prep, options);
+    solution = solveReachable(cheap ? indicatorSettings(next) : next, ctx, *prep);
   }
   noteRefinement(*prep, last, rs, &record);
   if (!record.refined.empty())
@@ -425,9 +455,11 @@ Lightmaps bakeTexels(const BakeSettings& s, const RunContext& ctx, Prepared& pre
                      const Radiosity& r) {
   Scene& scene = prep.scene;
   const auto t0 = Clock::now();
+  BAKER_CHECK(prep.texels.has_value());
   Lightmaps maps =
-      bakeLightmaps(scene.level, scene.surfaces, scene.patches, r, *prep.occluder, prep.eyes.share,
-                    prep.plan.split, prep.plan.regions, s.lightmap, ctx);
+      finishLightmaps(std::move(*prep.texels), scene.level, scene.surfaces, scene.patches, r,
+                      *prep.occluder, prep.eyes.share, s.lightmap, ctx);
+  prep.texels.reset();
   scene.timings.add("lightmaps", since(t0));
   for (const std::string& w : maps.warnings) {
     ctx.warning(w);
