@@ -592,9 +592,9 @@ TEST(Solvers, BakedClosedRoomCountsTheLampsEmissionAndLosesNone) {
     double threshold;
     bool lightmaps;
   };
-  std::vector<glm::dvec3> unrefinedB;
-  for (const Case& k :
-       {Case{0, 0.05, false}, Case{1, 0.05, false}, Case{1, 100.0, false}, Case{0, 0.05, true}}) {
+  std::vector<glm::dvec3> unrefinedB[2];  // without and with lightmaps
+  for (const Case& k : {Case{0, 0.05, false}, Case{1, 0.05, false}, Case{1, 100.0, false},
+                        Case{0, 0.05, true}, Case{1, 100.0, true}}) {
     BakeSettings b;
     b.level = path;
     b.patch.patchSize = 0.1;
@@ -611,15 +611,17 @@ TEST(Solvers, BakedClosedRoomCountsTheLampsEmissionAndLosesNone) {
       ASSERT_GT(rp.cellsRefined, 0u);
       EXPECT_GT(rp.patches, rp.firstPatches);
     }
-    if (k.passes == 0 && !k.lightmaps) unrefinedB = r.solution.B;
+    std::vector<glm::dvec3>& same = unrefinedB[k.lightmaps ? 1 : 0];
+    if (k.passes == 0) same = r.solution.B;
     if (k.passes > 0 && k.threshold > 1.0) {
       // Nothing split: the same patches and the same settings as the unrefined bake, so the
-      // same answer to rounding.
+      // same answer to rounding (with lightmaps too: the patches are prepared again for the
+      // bake's own solve, with the texels' direct light).
       ASSERT_EQ(rp.cellsRefined, 0u);
-      ASSERT_EQ(r.solution.B.size(), unrefinedB.size());
-      for (size_t p = 0; p < unrefinedB.size(); ++p)
+      ASSERT_EQ(r.solution.B.size(), same.size());
+      for (size_t p = 0; p < same.size(); ++p)
         for (int c = 0; c < 3; ++c)
-          EXPECT_NEAR(r.solution.B[p][c], unrefinedB[p][c], 1e-9 * (1.0 + unrefinedB[p][c]));
+          EXPECT_NEAR(r.solution.B[p][c], same[p][c], 1e-9 * (1.0 + same[p][c]));
     }
     EXPECT_EQ(rp.patches, r.scene.patches.size());
     const Patches& P = r.scene.patches;

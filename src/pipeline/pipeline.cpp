@@ -152,11 +152,17 @@ void restoreEmitters(const Prepared& p, Radiosity* r) {
   r->energy.escaped = r->energy.emitted - r->energy.absorbed - r->energy.unshot;
 }
 
+// What a Prepared is for: compare (both solvers over every patch), a refined bake's solve that
+// only says where to split (its patches are made anew after it, so texels would be wasted), or
+// the bake's own solve.
+enum class Purpose { Compare, Indicator, Bake };
+
 // Everything after the patches: plan, shadow structure, contact eyes; for a bake its
-// reachability and, with lightmaps, the texels' direct light; the patches' direct light of
-// punctual sources, and for a bake of the texel emitters (sampleEmitters).
+// reachability and, for its own solve with lightmaps, the texels' direct light; the patches'
+// direct light of punctual sources, and for a bake of the texel emitters (sampleEmitters).
 Prepared prepareFrom(Scene scene, const BakeSettings& s, const RunContext& ctx,
-                     const PlanOptions& options, bool bake) {
+                     const PlanOptions& options, Purpose purpose) {
+  const bool bake = purpose != Purpose::Compare;
   Prepared p{std::move(scene), {}, nullptr, {}, {}, {}, {}, 0.0, std::nullopt};
   p.plan = makePlan(p.scene, options);
   // Also without shadow rays: a bake with --no-lightmaps once skipped the contact eyes and
@@ -175,7 +181,7 @@ Prepared prepareFrom(Scene scene, const BakeSettings& s, const RunContext& ctx,
     const Reachability& reach = p.plan.reachability.result;
     if (reach.decided) p.scene.timings.add("portals", reach.seconds);
   }
-  if (bake && s.lightmaps && p.occluder) {
+  if (purpose == Purpose::Bake && s.lightmaps && p.occluder) {
     const auto t0 = Clock::now();
     p.texels = lightTexelsDirect(p.scene.level, p.scene.surfaces, p.scene.patches, *p.occluder,
                                  p.eyes.share, p.plan.split, p.plan.regions, s.lightmap, ctx);
@@ -201,10 +207,10 @@ Prepared prepareFrom(Scene scene, const BakeSettings& s, const RunContext& ctx,
 }
 
 Prepared prepare(const BakeSettings& s, const RunContext& ctx, const PlanOptions& options,
-                 bool bake) {
+                 Purpose purpose) {
   Scene scene = prepareScene(s.level, s.patch, s.wads);
   for (const std::string& w : scene.warnings) ctx.warning(w);
-  return prepareFrom(std::move(scene), s, ctx, options, bake);
+  return prepareFrom(std::move(scene), s, ctx, options, purpose);
 }
 
 // Visibility for the hierarchical solver's links: the plan's occluder where it says nothing can
@@ -405,7 +411,10 @@ Radiosity solveRefined(const BakeSettings& s, const RunContext& ctx, const PlanO
     last = chooseRefinement(prep->scene.patches, solution.H, solution.Hdirect, prep->eyes.share,
                             split, record.firstPatches, rs);
     if (pass >= rs.passes || last.cellsRefined == 0) {
-      if (cheap) solution = solveReachable(s, ctx, *prep);
+      if (cheap) {  // nothing to split: the same patches, prepared for the bake's own solve
+        *prep = prepareFrom(std::move(prep->scene), s, ctx, options, Purpose::Bake);
+        solution = solveReachable(s, ctx, *prep);
+      }
       break;
     }
     for (SurfaceId k = 0; k < last.surfaceCells.size(); ++k) {
@@ -437,8 +446,9 @@ Radiosity solveRefined(const BakeSettings& s, const RunContext& ctx, const PlanO
         ctx.warning(w);
         scene.warnings.push_back(w);
       }
-    *prep = prepareFrom(std::move(scene), next, ctx, options, true);
     cheap = pass + 1 < rs.passes;
+    *prep = prepareFrom(std::move(scene), next, ctx, options,
+                        cheap ? Purpose::Indicator : Purpose::Bake);
     solution = solveReachable(cheap ? indicatorSettings(next) : next, ctx, *prep);
   }
   noteRefinement(*prep, last, rs, &record);
@@ -515,7 +525,8 @@ BakeResult runBakePipeline(const BakeSettings& s, const RunContext& ctx) {
   // The output directory is made (or found unwritable) before any work, not after a long bake.
   if (!s.output.outDir.empty()) makeDirectories(s.output.outDir);
   const PlanOptions options = s.planOptions();
-  Prepared prep = prepare(s, ctx, options, true);
+  Prepared prep =
+      prepare(s, ctx, options, s.refinement.passes > 0 ? Purpose::Indicator : Purpose::Bake);
   BakeResult result;
   // Before the long part: where light gets out is what a user fixes first.
   if (prep.plan.seal.result.leak && !s.output.outDir.empty())
@@ -541,7 +552,7 @@ CompareResult runComparePipeline(const BakeSettings& s, const RunContext& ctx) {
   if (!s.output.outDir.empty()) makeDirectories(s.output.outDir);
   PlanOptions options = s.planOptions();
   options.lightmaps = false;
-  Prepared prep = prepare(s, ctx, options, false);
+  Prepared prep = prepare(s, ctx, options, Purpose::Compare);
   prep.plan.lightmapsSkipped.clear();  // compare bakes no texels by design, not by request
   prep.plan.reachability.reason = "not checked: compare solves every patch with both solvers";
   sampleEmitters(s, ctx, SourceRegions{}, {}, &prep);
