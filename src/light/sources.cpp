@@ -33,8 +33,7 @@ void selectForSurface(const LightSources& lights, SurfaceId s, Receiver* out) {
 void addDirectIrradiance(const LightSources& lights, const Receiver& receiver, const glm::dvec3& x,
                          const glm::dvec3& n, ShadowRays& rays, LightScratch& scratch,
                          glm::dvec3* sum) {
-  for (size_t k = 0; k < lights.sources.size(); ++k)
-    lights.sources[k]->addIrradiance(x, n, receiver.parts[k], rays, scratch, sum);
+  addDirectIrradiance(lights, receiver, x, n, rays, scratch, sum, sum);
 }
 
 void addDirectIrradiance(const LightSources& lights, const Receiver& receiver, const glm::dvec3& x,
