@@ -610,9 +610,9 @@ TEST(Cli, SolversAgreeAtDefaultsWithAndWithoutLightmaps) {
   // And --no-lightmaps solves the same patches as a full bake: once it skipped the contact
   // test (no shadow ray needed an occluder), and the short block came out 0.9% darker. They are
   // no longer bit-identical: with lightmaps the patches take their direct light from the texels'
-  // points (lightmap.h, TexelDirect), without from their own 2 x 2 / 4 x 4 grid, which is up to
-  // 0.24% brighter on this box's walls (a 16 x 16 grid per patch agrees with the texels' to 0.02%);
-  // measured up to 0.20% apart (the floor), so 0.4%, half the old failure.
+  // points (lightmap.h, TexelDirect), without from their own 2 x 2 / 4 x 4 Gauss points, which
+  // put the floor 0.14% below a 16 x 16 grid per patch (the texels' agree with it to 0.02%);
+  // measured up to 0.11% apart (the floor), so 0.25%, under a third of the old failure.
   CliRun full = run({"bake", cornell(), "--json", "--quiet"});
   CliRun plain = run({"bake", cornell(), "--no-lightmaps", "--json", "--quiet"});
   CliRun gs =
@@ -633,7 +633,7 @@ TEST(Cli, SolversAgreeAtDefaultsWithAndWithoutLightmaps) {
     SCOPED_TRACE(jp["nodes"][n]["name"].get<std::string>());
     for (int c = 0; c < 3; ++c) {
       const double p = jp["nodes"][n]["radiosity"][c].get<double>();
-      EXPECT_NEAR(jf["nodes"][n]["radiosity"][c].get<double>(), p, 0.004 * p);
+      EXPECT_NEAR(jf["nodes"][n]["radiosity"][c].get<double>(), p, 0.0025 * p);
       if (jp["nodes"][n]["emission"][c].get<double>() > 0.0) continue;
       const double g = jg["nodes"][n]["radiosity"][c].get<double>();
       EXPECT_NEAR(g, p, 0.002 * p);

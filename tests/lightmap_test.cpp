@@ -155,14 +155,16 @@ double rectangleSolidAngle(double x0, double x1, double y0, double y1, double h)
 }
 
 TEST(Lightmaps, PatchesTakeTheMeanDirectLightOfTheTexelPointsInsideThem) {
-  // The patches' direct light from the texels' sample points (TexelDirect), against the closed
-  // form: a point light of intensity I at height h over a floor gives a patch the mean
-  // irradiance I Omega / A, Omega the patch's solid angle from the light (the integral of
-  // I cos / r^2 over it). The light is low (h = 0.6 over 0.5 patches), so the irradiance changes
-  // by up to 60% across a patch; 0.048 texels put 10 or 11 texel centres across a patch, not
-  // symmetrically. Measured worst patch: the plane through the points at the patch's centroid
-  // 0.95%, their plain mean 3.8%, the 2 x 2 / 4 x 4 grid the patches otherwise use 3.0%; the
-  // bound, 1.5%, fails both of the others. A strip narrower than three texels keeps the grid.
+  // The patches' direct light from the texels' sample points (TexelDirect), and from the
+  // patches' own points (patchGaussSamples), against the closed form: a point light of
+  // intensity I at height h over a floor gives a patch the mean irradiance I Omega / A, Omega the
+  // patch's solid angle from the light (the integral of I cos / r^2 over it). The light is low
+  // (h = 0.6 over 0.5 patches), so the irradiance changes by up to 60% across a patch; 0.048
+  // texels put 10 or 11 texel centres across a patch, not symmetrically. Measured worst patch:
+  // the plane through the texel points at the patch's centroid 0.95% (their plain mean 3.8%, so
+  // the bound of 1.5% fails it); the patches' own 2 x 2 / 4 x 4 Gauss-Legendre points 0.57%
+  // (sub-cell centroids, as before, 3.0%, so the bound of 1% fails them). A strip narrower than
+  // three texels keeps the patch's own points.
   GltfBuilder b;
   const int black = b.addMaterial({"black", glm::dvec3(0.0)});
   b.addMesh(quadXY("floor", {-2, -2}, {2, 2}, 0, false, black));
@@ -212,6 +214,7 @@ TEST(Lightmaps, PatchesTakeTheMeanDirectLightOfTheTexelPointsInsideThem) {
     worst = std::max(worst, std::abs(d.patchOther[p].x / expect - 1.0));
     worstGrid = std::max(worstGrid, std::abs(grid[p].x / expect - 1.0));
     EXPECT_NEAR(d.patchOther[p].x, expect, 1.5e-2 * expect) << "patch " << p;
+    EXPECT_NEAR(grid[p].x, expect, 1e-2 * expect) << "patch " << p;
   }
   EXPECT_EQ(covered, 64);
   std::printf(

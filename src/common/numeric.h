@@ -165,6 +165,10 @@ inline constexpr double kFullCellRelative = 1e-9;
 // Longest-edge choices (frames, sub-grids) prefer the first of edges equal within this share, so
 // rounding of equal lengths cannot flip the frame between runs or platforms.
 inline constexpr double kLongestEdgeTie = 1e-9;
+// A patch's one piece is taken for a rectangle (Gauss points over it) when its corners' right
+// angle and parallelogram closure hold within this share of its squared edge lengths: full grid
+// cells are rectangles to rounding.
+inline constexpr double kRectangleTolerance = 1e-9;
 
 // Spot lights: cos(inner) - cos(outer) is floored at this, so a cone with inner = outer has a
 // hard but finite edge (glTF's falloff divides by it).

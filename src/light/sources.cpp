@@ -81,7 +81,7 @@ std::vector<glm::dvec3> patchIrradiance(const LightSources& sources, const Patch
     const Receiver& receiver = w.receiver;
     std::vector<SubSample>& pts = w.pts;
     LightScratch& scratch = w.scratch;
-    patchSubSamples(P, PatchId(i), k, &pts);
+    patchGaussSamples(P, PatchId(i), k, &pts);
     ShadowRays rays{occ, far};
     glm::dvec3 sum(0.0);
     double lo = INFINITY, hi = 0.0;
@@ -93,7 +93,7 @@ std::vector<glm::dvec3> patchIrradiance(const LightSources& sources, const Patch
       hi = std::max(hi, sum3(e));
     }
     if (kFine > k && hi - lo > kRefineSpread * hi) {
-      patchSubSamples(P, PatchId(i), kFine, &pts);
+      patchGaussSamples(P, PatchId(i), kFine, &pts);
       sum = glm::dvec3(0.0);
       for (const SubSample& s : pts) {
         glm::dvec3 e(0.0);

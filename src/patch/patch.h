@@ -103,6 +103,11 @@ struct SubSample {
   double weight;  // sums to 1 over a patch
 };
 void patchSubSamples(const Patches& patches, PatchId p, int k, std::vector<SubSample>* out);
+// The same count of points placed by the Gauss-Legendre rule (k = 2 or 4 per axis) where the
+// patch is the whole rectangle of its frame (a full grid cell), else patchSubSamples' points:
+// exact for light varying as a cubic across the patch, where sub-cell centroids are exact for a
+// linear one only. For means of smooth light over a patch (its direct light).
+void patchGaussSamples(const Patches& patches, PatchId p, int k, std::vector<SubSample>* out);
 // k for `samples` hemicubes per patch; samples must be a square (1, 4, 9, 16, ...).
 int subSampleGrid(int samples);
 
