@@ -92,11 +92,10 @@ void patchGaussSamples(const Patches& P, PatchId p, int k, std::vector<SubSample
                                     0.5 + 0.16999052179242813, 0.5 + 0.43056815579702629};
   static const double kWeights4[4] = {0.17392742256872693, 0.32607257743127307, 0.32607257743127307,
                                       0.17392742256872693};
-  patchSubSamples(P, p, k, out);
-  if ((k != 2 && k != 4) || P.pieceOffsets[p + 1] - P.pieceOffsets[p] != 1) return;
   const uint32_t first = P.vertexOffsets[P.pieceOffsets[p]],
                  last = P.vertexOffsets[P.pieceOffsets[p] + 1];
-  if (last - first != 4) return;
+  if ((k != 2 && k != 4) || P.pieceOffsets[p + 1] - P.pieceOffsets[p] != 1 || last - first != 4)
+    return patchSubSamples(P, p, k, out);
   // A rectangle: corners a, b, c, d with b - a and d - a at right angles and c = b + d - a.
   const glm::dvec3 a = P.vertices[first], b = P.vertices[first + 1], c = P.vertices[first + 2],
                    d = P.vertices[first + 3];
@@ -104,7 +103,7 @@ void patchGaussSamples(const Patches& P, PatchId p, int k, std::vector<SubSample
   const double scale = glm::dot(e1, e1) + glm::dot(e2, e2);
   if (std::abs(glm::dot(e1, e2)) > eps::kRectangleTolerance * scale ||
       glm::dot(c - (b + d - a), c - (b + d - a)) > eps::kRectangleTolerance * scale)
-    return;
+    return patchSubSamples(P, p, k, out);
   const double* nodes = k == 2 ? kNodes2 : kNodes4;
   const double* weights = k == 2 ? kWeights2 : kWeights4;
   out->clear();
