@@ -179,6 +179,8 @@ void finishSurfaceTexels(const Level& level, const Surfaces& surfaces, SurfaceId
   const Material& mat = level.materials[s.material];
   const int N = settings.supersample;
   Coverage& c = scratch.coverage;
+  // The coverage again rather than kept from step 2: its centroids and triangles would hold
+  // 20 bytes per texel through the solve, and clipping costs 0.8% of pandora's bake.
   computeCoverage(level, surfaces, s, m, N, &c);
   for (size_t idx = 0; idx < size_t(m.width) * m.height; ++idx) {
     const size_t t = m.firstTexel + idx;
