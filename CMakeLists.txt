@@ -104,6 +104,7 @@ add_library(baker_core STATIC
   src/lightmap/layout.cpp
   src/lightmap/field.cpp
   src/lightmap/texels.cpp
+  src/lightmap/gather.cpp
   src/lightmap/dilate.cpp
   src/lightmap/atlas.cpp
   src/lightmap/outputs.cpp

@@ -566,6 +566,46 @@ TEST(Lightmaps, SourcesInOtherSealedRegionsAreNotTracedAndChangeNoTexel) {
               (unsigned long)fewer.shadowRays, (unsigned long)all.shadowRays);
 }
 
+TEST(Lightmaps, FinalGatherBringsTheFurnaceToItsClosedForm) {
+  // The furnace: a closed room whose every wall emits E and reflects rho has H = E / (1 - rho)
+  // at every point. Every wall is a texel emitter (an unlimited budget), so the texels' direct
+  // light is E exactly and the field carries the reflected light alone, rho H: uniform, but
+  // interpolated from patches whose rows split it between neighbours with the hemicube's
+  // proximity error, largest at the room's corners. A gather record reads, wherever its rays
+  // land, what the texels there reflect, so each pass shrinks that error by the share of the
+  // record's rays that meet erring texels, times rho (slowest at high rho). Measured worst fully
+  // covered texel, 3 passes: 0.51% at rho 0.5 and 2.4% at 0.9, against 5.8% and 10.7% without
+  // the gather; bounds 3.5% and a third of the error without.
+  for (const double rho : {0.5, 0.9}) {
+    SCOPED_TRACE("rho = " + std::to_string(rho));
+    GltfBuilder b;
+    const int m = b.addMaterial({"furnace", glm::dvec3(rho), glm::dvec3(1.0), 2.0});
+    b.addMesh(roomBox("room", {0, 0, 0}, {1, 1.5f, 0.8f}, m));
+    LightmapSettings ls;
+    ls.texelSize = 0.02;
+    ls.texelEmitterBudget = INFINITY;
+    const Baked gathered = bake(makeScene(b, 0.25), ls);
+    ls.gatherRays = 0;
+    const Baked plain = bake(makeScene(b, 0.25), ls);
+    ASSERT_GT(gathered.maps.gatherRecords, 0u);
+    const double truth = 2.0 / (1.0 - rho);
+    double worstTruth = 0.0, worstPlain = 0.0;
+    for (size_t t = 0; t < gathered.maps.H.size(); ++t) {
+      if (gathered.maps.coverage[t] < 1.0f) continue;
+      for (int c = 0; c < 3; ++c) {
+        worstTruth = std::max(worstTruth, std::abs(gathered.maps.H[t][c] / truth - 1.0));
+        worstPlain = std::max(worstPlain, std::abs(plain.maps.H[t][c] / truth - 1.0));
+      }
+    }
+    std::printf(
+        "rho %.1f: %llu records, worst texel against E / (1 - rho) %.2e (without the "
+        "gather %.2e)\n",
+        rho, (unsigned long long)gathered.maps.gatherRecords, worstTruth, worstPlain);
+    EXPECT_LT(worstTruth, 0.035);
+    EXPECT_LT(worstTruth, worstPlain / 3.0);
+  }
+}
+
 TEST(Lightmaps, IndirectLightAtABlockBaseIsTheExposedPartsLight) {
   // A closed-form case for contact: a 2 x 2 x 1 room whose every surface emits E = 1 and
   // reflects nothing, with a 0.6 x 0.6 x 0.4 block (five faces, open below, like the Cornell
@@ -783,28 +823,26 @@ TEST(Lightmaps, NoSeamAcrossTheCornellBoxLeftWallsDiagonal) {
   EXPECT_LE(s.p95Jump, 0.03);
   EXPECT_LE(s.maxJump, 0.06);
 
+  std::printf("jump across shallow shared edges: median %.2f%%, p95 %.2f%%, max %.2f%%\n",
+              100 * s.medianJump, 100 * s.p95Jump, 100 * s.maxJump);
+
+  // The field alone, unblended (the final gather off too: its rays read both sides' texels,
+  // which narrows the seam to a median of 1.2%).
   ls.blendSmoothEdges = false;
+  ls.gatherRays = 0;
   const Baked separate = bake(scene, ls);
   EXPECT_GT(separate.maps.seams.medianJump, 0.015);
 }
 
-TEST(Lightmaps, RefinementBringsContactTexelsCloserToThePathTracer) {
-  // Error-driven refinement (patch/refine.h) against the path tracer, at the Cornell box's
-  // worst texel probes (`baker sweep --reference pathtrace`): the short block's shadowed face
-  // 1.65 cm and 14.85 cm above the floor, its side 1.65 cm above it, the left wall 2.5 cm above
-  // it. Unrefined they are 7-41% off (the floor patches in front, half in the block's shadow,
-  // carry one radiosity each; the face's bottom patches one irradiance); split where the
-  // indirect light jumps, 1-5%. The path tracer's standard error there is about 1% (65536
-  // paths per probe), so the bounds (refined mean under 6% and under 0.35 of the unrefined)
-  // leave room for it and for the hemicube's rotation noise at resolution 64.
-  BakeSettings s;
-  s.level = std::string(std::getenv("BAKER_SOURCE_DIR")) + "/data/cornell/cornell_box.gltf";
-  s.formFactors.resolution = 64;
-  const BakeResult plain = runBakePipeline(s, RunContext{});
-  s.refinement.passes = 1;
-  const BakeResult refined = runBakePipeline(s, RunContext{});
-  ASSERT_GT(refined.plan.refinement.cellsRefined, 0u);
-  ASSERT_GT(refined.scene.patches.size(), plain.scene.patches.size());
+namespace {
+
+// The Cornell box's worst texel probes against the path tracer (`baker sweep --reference
+// pathtrace`): the short block's shadowed face 1.65 cm and 14.85 cm above the floor, its side
+// 1.65 cm above it, the left wall 2.5 cm above it. Per probe, |texel - truth| / truth for each
+// bake, the lightmap read as a renderer reads it (bilinear over texel centres, channels summed);
+// the path tracer's standard error there is about 1% (65536 paths per probe).
+std::vector<std::vector<double>> cornellContactErrors(const std::vector<const BakeResult*>& bakes,
+                                                      double maxReflectance) {
   struct Probe {
     const char* node;
     glm::dvec3 x;
@@ -813,7 +851,8 @@ TEST(Lightmaps, RefinementBringsContactTexelsCloserToThePathTracer) {
       {"short_block", {0.242, 0.0165, 0.0993}}, {"short_block", {0.21, 0.0165, 0.0895}},
       {"short_block", {0.178, 0.0165, 0.0797}}, {"short_block", {0.274, 0.1485, 0.1091}},
       {"short_block", {0.0964, 0.0165, 0.177}}, {"left_wall", {0.5513, 0.0249, 0.3049}}};
-  const Surfaces& S = plain.scene.surfaces;
+  const BakeResult& first = *bakes.front();
+  const Surfaces& S = first.scene.surfaces;
   std::vector<SurfaceId> on;
   std::vector<ReferencePoint> points;
   for (const Probe& p : probes) {
@@ -822,17 +861,16 @@ TEST(Lightmaps, RefinementBringsContactTexelsCloserToThePathTracer) {
     double nearest = INFINITY;
     for (SurfaceId k = 0; k < S.surfaces.size(); ++k) {
       const Surface& f = S.surfaces[k];
-      if (plain.scene.level.nodes[f.node].name != p.node) continue;
+      if (first.scene.level.nodes[f.node].name != p.node) continue;
       const double d = std::abs(glm::dot(f.normal, p.x) - f.offset);
       if (d < nearest) nearest = d, best = k;
     }
-    ASSERT_LT(nearest, 1e-4) << p.node;
+    EXPECT_LT(nearest, 1e-4) << p.node;
     on.push_back(best);
     points.push_back({p.x, S.surfaces[best].normal});
   }
-  const PathTracer tracer(plain.scene.level, s.patch.maxReflectance);
+  const PathTracer tracer(first.scene.level, maxReflectance);
   const std::vector<Estimate> truth = tracer.tracePoints(points, 65536, 1, 0);
-  // The lightmap as a renderer reads it: bilinear over texel centres, channels summed.
   auto texel = [&](const Lightmaps& m, SurfaceId k, glm::dvec2 q) {
     const SurfaceLightmap& l = m.surfaces[k];
     const glm::dvec2 t = (q - l.origin) / l.texelSize - 0.5;
@@ -846,23 +884,69 @@ TEST(Lightmaps, RefinementBringsContactTexelsCloserToThePathTracer) {
     return (1 - fy) * ((1 - fx) * at(i0, j0) + fx * at(i0 + 1, j0)) +
            fy * ((1 - fx) * at(i0, j0 + 1) + fx * at(i0 + 1, j0 + 1));
   };
-  double before = 0.0, after = 0.0;
+  std::vector<std::vector<double>> errors(bakes.size());
   for (size_t k = 0; k < points.size(); ++k) {
     const double ref = truth[k].mean.x + truth[k].mean.y + truth[k].mean.z;
     const glm::dvec2 q = S.surfaces[on[k]].toPlane(points[k].position);
-    const double e0 = std::abs(texel(plain.maps, on[k], q) - ref) / ref;
-    const double e1 = std::abs(texel(refined.maps, on[k], q) - ref) / ref;
-    std::printf(
-        "%s at [%.4f, %.4f, %.4f]: path tracer %.4f (se %.2f%%), unrefined %+.1f%%, "
-        "refined %+.1f%%\n",
-        probes[k].node, points[k].position.x, points[k].position.y, points[k].position.z, ref,
-        100 * glm::length(truth[k].stderr_) / ref, 100 * (texel(plain.maps, on[k], q) - ref) / ref,
-        100 * (texel(refined.maps, on[k], q) - ref) / ref);
-    before += e0 / double(points.size());
-    after += e1 / double(points.size());
+    std::printf("%s at [%.4f, %.4f, %.4f]: path tracer %.4f (se %.2f%%)", probes[k].node,
+                points[k].position.x, points[k].position.y, points[k].position.z, ref,
+                100 * glm::length(truth[k].stderr_) / ref);
+    for (size_t b = 0; b < bakes.size(); ++b) {
+      const double v = texel(bakes[b]->maps, on[k], q);
+      errors[b].push_back(std::abs(v - ref) / ref);
+      std::printf(", %+.1f%%", 100 * (v - ref) / ref);
+    }
+    std::printf("\n");
   }
-  std::printf("mean error %.2f%% -> %.2f%% (%zu -> %zu patches)\n", 100 * before, 100 * after,
-              plain.scene.patches.size(), refined.scene.patches.size());
-  EXPECT_LT(after, 0.06);
-  EXPECT_LT(after, 0.35 * before);
+  return errors;
+}
+
+double meanOf(const std::vector<double>& v) {
+  double sum = 0.0;
+  for (double x : v) sum += x;
+  return sum / double(v.size());
+}
+
+}  // namespace
+
+TEST(Lightmaps, RefinementAndTheFinalGatherBringContactTexelsCloserToThePathTracer) {
+  // Two ways to correct these texels, each against the bake with neither. Unrefined and
+  // ungathered they are 7-41% off (the floor patches in front, half in the block's shadow, carry
+  // one radiosity each; the face's bottom patches one irradiance).
+  // - Error-driven refinement (patch/refine.h), the gather off: split where the indirect light
+  //   jumps, 1-5%.
+  // - The final gather (lightmap/gather.cpp), unrefined: records near the contact read the
+  //   texels' own light where their rays land (the floor's shadow at texel resolution), where
+  //   the field had one value per patch. Measured mean 19.7% -> 4.7% (the bottom row of the
+  //   shadowed face +38% -> +10..13%, the rest within 5%).
+  // Bounds for both: mean under 6% and under 0.35 of the uncorrected, room for the path tracer's
+  // 1% and for the hemicube's rotation noise at resolution 64.
+  BakeSettings s;
+  s.level = std::string(std::getenv("BAKER_SOURCE_DIR")) + "/data/cornell/cornell_box.gltf";
+  s.formFactors.resolution = 64;
+  s.lightmap.gatherRays = 0;
+  const BakeResult plain = runBakePipeline(s, RunContext{});
+  s.refinement.passes = 1;
+  const BakeResult refined = runBakePipeline(s, RunContext{});
+  ASSERT_GT(refined.plan.refinement.cellsRefined, 0u);
+  ASSERT_GT(refined.scene.patches.size(), plain.scene.patches.size());
+  s.refinement.passes = 0;
+  s.lightmap.gatherRays = LightmapSettings{}.gatherRays;
+  const BakeResult gathered = runBakePipeline(s, RunContext{});
+  EXPECT_EQ(plain.maps.gatherRecords, 0u);
+  ASSERT_GT(gathered.maps.gatherRecords, 0u);
+  EXPECT_EQ(gathered.maps.gatherRays,
+            gathered.maps.gatherRecords * uint64_t(gathered.maps.gatherRaysPerRecord));
+  const auto errors = cornellContactErrors({&plain, &refined, &gathered}, s.patch.maxReflectance);
+  const double before = meanOf(errors[0]);
+  std::printf(
+      "mean error %.2f%%; refined %.2f%% (%zu -> %zu patches); gathered %.2f%% (%llu "
+      "records)\n",
+      100 * before, 100 * meanOf(errors[1]), plain.scene.patches.size(),
+      refined.scene.patches.size(), 100 * meanOf(errors[2]),
+      (unsigned long long)gathered.maps.gatherRecords);
+  for (size_t k : {1, 2}) {
+    EXPECT_LT(meanOf(errors[k]), 0.06) << (k == 1 ? "refined" : "gathered");
+    EXPECT_LT(meanOf(errors[k]), 0.35 * before) << (k == 1 ? "refined" : "gathered");
+  }
 }

@@ -69,6 +69,9 @@ struct Options {
   int maxLightmapSize = kLightmap.maxSize;
   int atlasSize = kLightmap.atlasSize;
   int emitterPoints = kLightmap.emitterPoints;
+  int gatherRays = kLightmap.gatherRays;
+  double gatherSpacing = kLightmap.gatherSpacing;
+  int gatherPasses = kLightmap.gatherPasses;
   double exposure = kOutput.exposure;
   bool perSurface = kOutput.perSurface;
   bool noLightmaps = false;
@@ -90,12 +93,14 @@ struct Preset {
   double tolerance, texelsPerLevel;
   int supersample, emitterPoints;
   double sampledRows;  // reference: 0, every row a hemicube (a checking preset takes no noise)
+  int gatherRays;      // preview: 0, the indirect field alone (a third of a Cornell bake's time)
 };
-const Preset kPresets[] = {{"preview", 250, 64, 1e-2, 32768, 1, 4, kFormFactors.sampledRowShare},
-                           {"production", kPatch.patchesPerLevel, kFormFactors.resolution,
-                            kSolver.tolerance, kLightmap.texelsPerLevel, kLightmap.supersample,
-                            kLightmap.emitterPoints, kFormFactors.sampledRowShare},
-                           {"reference", 8000, 256, 1e-5, 524288, 2, 16, 0.0}};
+const Preset kPresets[] = {
+    {"preview", 250, 64, 1e-2, 32768, 1, 4, kFormFactors.sampledRowShare, 0},
+    {"production", kPatch.patchesPerLevel, kFormFactors.resolution, kSolver.tolerance,
+     kLightmap.texelsPerLevel, kLightmap.supersample, kLightmap.emitterPoints,
+     kFormFactors.sampledRowShare, kLightmap.gatherRays},
+    {"reference", 8000, 256, 1e-5, 524288, 2, 16, 0.0, 1024}};
 
 void applyQuality(Options& o, const CLI::App* cmd) {
   const Preset* p = nullptr;
@@ -118,6 +123,7 @@ void applyQuality(Options& o, const CLI::App* cmd) {
   if (unset("--supersample")) o.supersample = p->supersample;
   if (unset("--emitter-points")) o.emitterPoints = p->emitterPoints;
   if (unset("--sampled-rows")) o.sampledRows = p->sampledRows;
+  if (unset("--gather-rays")) o.gatherRays = p->gatherRays;
 }
 
 // CLI11's PositiveNumber lets NaN through (every comparison with NaN is false).
@@ -290,6 +296,21 @@ void addLightmapOptions(CLI::App* cmd, Options& o) {
                   "shadows) and the patches' first bounce")
       ->check(CLI::Range(1, 1024))
       ->capture_default_str();
+  cmd->add_option("--gather-rays", o.gatherRays,
+                  "Final gather: rays per record of the texels' indirect light (0: none, the "
+                  "patches' interpolated field alone)")
+      ->check(CLI::Range(0, kMaxGatherRays))
+      ->capture_default_str();
+  cmd->add_option("--gather-spacing", o.gatherSpacing,
+                  "Final gather: a record reaches this times the mean distance of what its rays "
+                  "met (smaller: more records)")
+      ->check(CLI::Range(1e-3, 1.0))
+      ->capture_default_str();
+  cmd->add_option("--gather-passes", o.gatherPasses,
+                  "Final gather: passes over the records' rays (each reads the texels the last "
+                  "one corrected)")
+      ->check(CLI::Range(1, 8))
+      ->capture_default_str();
   cmd->add_option("--exposure", o.exposure,
                   "Tone-mapping scale for the PNGs, the baked .glb and the preview (default: "
                   "automatic, reported)")
@@ -346,6 +367,9 @@ BakeSettings bakeSettings(const Options& o) {
   b.lightmap.maxSize = o.maxLightmapSize;
   b.lightmap.atlasSize = o.atlasSize;
   b.lightmap.emitterPoints = o.emitterPoints;
+  b.lightmap.gatherRays = o.gatherRays;
+  b.lightmap.gatherSpacing = o.gatherSpacing;
+  b.lightmap.gatherPasses = o.gatherPasses;
   b.output.exposure = o.exposure;
   b.output.perSurface = o.perSurface;
   b.quality = o.quality;
@@ -480,6 +504,16 @@ const SweepField kSweepFields[] = {
      [](BakeSettings& t, const BakeSettings& f) {
        t.lightmap.emitterPoints = f.lightmap.emitterPoints;
      }},
+    {"gather-rays",
+     [](BakeSettings& t, const BakeSettings& f) { t.lightmap.gatherRays = f.lightmap.gatherRays; }},
+    {"gather-spacing",
+     [](BakeSettings& t, const BakeSettings& f) {
+       t.lightmap.gatherSpacing = f.lightmap.gatherSpacing;
+     }},
+    {"gather-passes",
+     [](BakeSettings& t, const BakeSettings& f) {
+       t.lightmap.gatherPasses = f.lightmap.gatherPasses;
+     }},
     {"refine",
      [](BakeSettings& t, const BakeSettings& f) { t.refinement.passes = f.refinement.passes; }},
     {"refine-threshold",
@@ -606,8 +640,8 @@ int runCli(int argc, char** argv, std::ostream& out, std::ostream& err) {
       ->add_option("--vary", o.vary,
                    "NAME=V1,V2,... with NAME one of hemicube-res, patch-size, tolerance, "
                    "texel-size, supersample, samples, "
-                   "emitter-points, refine, refine-threshold, sampled-rows, sampled-row-rays; "
-                   "several make a grid")
+                   "emitter-points, refine, refine-threshold, sampled-rows, sampled-row-rays, "
+                   "gather-rays, gather-spacing, gather-passes; several make a grid")
       ->required();
   sweep
       ->add_option("--reference", o.sweepReference,

@@ -41,6 +41,10 @@ nlohmann::json lightmapJson(const BakeResult& r, const BakeSettings& s) {
                       {"hidden_texels", maps.hiddenTexels},
                       {"samples", maps.samples},
                       {"shadow_rays", maps.shadowRays},
+                      {"gather_records", maps.gatherRecords},
+                      {"gather_rays_per_record", maps.gatherRaysPerRecord},
+                      {"gather_rays", maps.gatherRays},
+
                       {"atlas_size", maps.atlasSize},
                       {"pages", maps.pages},
                       {"fill", maps.fill}};
@@ -249,6 +253,9 @@ nlohmann::json settingsJson(const BakeSettings& s, const Scene& scene, unsigned 
           {"supersample", s.lightmap.supersample},
           {"padding", s.lightmap.padding},
           {"emitter_points", s.lightmap.emitterPoints},
+          {"gather_rays", s.lightmap.gatherRays},
+          {"gather_spacing", s.lightmap.gatherSpacing},
+          {"gather_passes", s.lightmap.gatherPasses},
           {"lightmaps", s.lightmaps}};
 }
 

@@ -25,10 +25,11 @@ struct AxisInfo {
   bool finerIsLarger;
 };
 constexpr AxisInfo kAxes[] = {
-    {"hemicube-res", true},   {"patch-size", false},     {"tolerance", false},
-    {"texel-size", false},    {"supersample", true},     {"samples", true},
-    {"emitter-points", true}, {"refine", true},          {"refine-threshold", false},
-    {"sampled-rows", false},  {"sampled-row-rays", true}};
+    {"hemicube-res", true},    {"patch-size", false},      {"tolerance", false},
+    {"texel-size", false},     {"supersample", true},      {"samples", true},
+    {"emitter-points", true},  {"refine", true},           {"refine-threshold", false},
+    {"sampled-rows", false},   {"sampled-row-rays", true}, {"gather-rays", true},
+    {"gather-spacing", false}, {"gather-passes", true}};
 
 constexpr double kNodeErrorFloor = eps::kErrorFloor;
 

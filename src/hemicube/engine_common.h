@@ -8,6 +8,7 @@
 #include <memory>
 #include <vector>
 
+#include "bspray/embree_patch_scene.h"
 #include "hemicube/hemicube.h"
 
 namespace baker {
@@ -57,6 +58,7 @@ class RayShotRows {
     std::vector<PatchId> touched;
     std::vector<SubSample> samples;
     std::vector<glm::dvec3> dirs;  // one eye's ray directions
+    std::vector<FanHit> hits;      // and what they met
   };
   const Patches& patches_;
   FormFactorSettings settings_;

@@ -6,8 +6,10 @@
 #include <fmt/format.h>
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <numeric>
+#include <optional>
 
 #include "common/check.h"
 #include "common/error.h"
@@ -85,6 +87,14 @@ TexelDirect lightTexelsDirect(const Level& level, const Surfaces& surfaces, cons
                               const LightmapSettings& settings, const RunContext& ctx) {
   if (settings.supersample < 1 || settings.supersample > 8)
     throw SettingError("supersample", fmt::format("{} is outside 1..8", settings.supersample));
+  if (settings.gatherRays < 0 || settings.gatherRays > kMaxGatherRays)
+    throw SettingError("gather_rays",
+                       fmt::format("{} is outside 0..{}", settings.gatherRays, kMaxGatherRays));
+  if (!(settings.gatherSpacing > 0.0 && settings.gatherSpacing <= 1.0))
+    throw SettingError("gather_spacing",
+                       fmt::format("{} is outside (0, 1]", settings.gatherSpacing));
+  if (settings.gatherPasses < 1 || settings.gatherPasses > 8)
+    throw SettingError("gather_passes", fmt::format("{} is outside 1..8", settings.gatherPasses));
   BAKER_CHECK_EQ(P.gridSize.size(), surfaces.surfaces.size());
   TexelDirect d;
   d.texels = layoutLightmaps(level, surfaces, settings, &d.maps);
@@ -139,15 +149,39 @@ Lightmaps finishLightmaps(TexelDirect d, const Level& level, const Surfaces& sur
                          settings.blendSmoothEdges ? smoothEdges : std::vector<SmoothEdge>{});
   const std::vector<SurfaceId> order = largestFirst(out);
   std::vector<TexelScratch> scratch(resolveThreads(ctx.threads));
+  std::vector<glm::vec3> rho(out.H.size(), glm::vec3(0.0f));
   parallelFor(
       order.size(), ctx.threads,
       [&](size_t oi, unsigned worker) {
-        const SurfaceId sid = order[oi];
-        finishSurfaceTexels(level, surfaces, sid, field, settings, P.maxReflectance, d,
-                            scratch[worker], &out);
-        dilateSurface(out.surfaces[sid], d.hidden, &out);
+        finishSurfaceTexels(level, surfaces, order[oi], field, settings, P.maxReflectance, d,
+                            scratch[worker], &out, &rho);
       },
       ctx.phase("lightmaps"), 1);
+  const auto gatherStart = std::chrono::steady_clock::now();
+  // The field's reflected part for the gather to correct: without the first bounce of the
+  // emitters left to the patches (Radiosity::Hemitters), which the field keeps.
+  std::optional<PatchField> reflectedField;
+  bool patchEmitters = false;
+  for (const glm::dvec3& h : r.Hemitters) patchEmitters = patchEmitters || h != glm::dvec3(0.0);
+  if (settings.gatherRays > 0 && patchEmitters) {
+    Radiosity reflected;
+    reflected.H = r.H;
+    reflected.Hdirect = r.Hdirect;
+    for (PatchId p = 0; p < P.size(); ++p) reflected.Hdirect[p] += r.Hemitters[p];
+    reflectedField.emplace(surfaces, P, reflected, exposedShare, ctx.threads,
+                           settings.blendSmoothEdges ? smoothEdges : std::vector<SmoothEdge>{});
+  }
+  const GatherStats gathered =
+      gatherTexels(surfaces, P, r, reflectedField ? *reflectedField : field, d, rho, settings,
+                   settings.blendSmoothEdges ? smoothEdges : std::vector<SmoothEdge>{},
+                   level.size(), order, ctx, &out);
+  out.gatherSeconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - gatherStart).count();
+  out.gatherRecords = gathered.records;
+  out.gatherRays = gathered.rays;
+  out.gatherRaysPerRecord = gathered.raysPerRecord;
+  parallelFor(order.size(), ctx.threads,
+              [&](size_t oi, unsigned) { dilateSurface(out.surfaces[order[oi]], d.hidden, &out); });
   out.shadowRays = d.shadowRays;
   out.samples = d.samples;
   out.hiddenTexels = d.hiddenTexels;

@@ -33,6 +33,9 @@
 
 namespace baker {
 
+// The most rays one gather record may take (a 256 x 256 fan).
+inline constexpr int kMaxGatherRays = 65536;
+
 struct LightmapSettings {
   double texelSize = 0.0;          // texel edge, level units; 0 = defaultTexelSize()
   double texelsPerLevel = 131072;  // the default's target: texelSize = sqrt(area / this)
@@ -47,6 +50,12 @@ struct LightmapSettings {
   int emitterPoints = 4;         // visibility points spread over each texel emitter surface (4x as
                                  // many where they disagree: the penumbra)
   bool blendSmoothEdges = true;  // the indirect field continuous across SmoothEdges (field.cpp)
+  // The final gather (gather.cpp): rays per record (0: none, the texels take the indirect field
+  // alone), the records' spacing (Ward's a: a record reaches spacing x the harmonic mean
+  // distance of what its rays met) and the passes over the records' rays.
+  int gatherRays = 256;
+  double gatherSpacing = 0.15;
+  int gatherPasses = 3;
 };
 
 struct SurfaceLightmap {
@@ -93,6 +102,10 @@ struct Lightmaps {
   // Covered texels whose every sample point lies inside a solid (the floor under a block): never
   // seen, so filled from their visible neighbours by dilation, as padding is.
   uint64_t hiddenTexels = 0;
+  // The final gather: its records, rays per record, rays in all, and its time.
+  uint64_t gatherRecords = 0, gatherRays = 0;
+  uint32_t gatherRaysPerRecord = 0;
+  double gatherSeconds = 0.0;
   std::vector<std::string> warnings;
   SeamStats seams;  // measured after packing (seams.cpp)
 };

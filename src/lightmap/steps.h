@@ -62,18 +62,34 @@ SurfaceTexelStats lightSurfaceDirect(const Level& level, const Surfaces& surface
 // Step 3 (field.cpp), after the solve: PatchField, declared in lightmap.h.
 
 // Step 4 (texels.cpp): H = the direct light of step 2 + the PatchField's
-// indirect light at the same points, B = E + rho H from the material at the texel.
+// indirect light at the same points, B = E + rho H from the material at the texel; rho per
+// texel into `rho` (for the gather).
 void finishSurfaceTexels(const Level& level, const Surfaces& surfaces, SurfaceId s,
                          const PatchField& field, const LightmapSettings& settings,
                          double maxReflectance, const TexelDirect& direct, TexelScratch& scratch,
+                         Lightmaps* out, std::vector<glm::vec3>* rho);
+
+// Step 5 (gather.cpp): the final gather. Records over every surface (in `order`, largest first),
+// each gathering what the texels of step 4 reflect, correct the indirect light of out's texels
+// (H and B) by what they find that the field lacks; across `smoothEdges` both sides' records
+// count. Nothing when settings.gatherRays is 0.
+struct GatherStats {
+  uint64_t records = 0, rays = 0;
+  uint32_t raysPerRecord = 0;
+};
+GatherStats gatherTexels(const Surfaces& surfaces, const Patches& P, const Radiosity& r,
+                         const PatchField& field, const TexelDirect& d,
+                         const std::vector<glm::vec3>& rho, const LightmapSettings& settings,
+                         const std::vector<SmoothEdge>& smoothEdges, double sceneSize,
+                         const std::vector<SurfaceId>& order, const RunContext& ctx,
                          Lightmaps* out);
 
-// Step 5 (dilate.cpp): each pass gives every empty texel of surface s (not covered, or
+// Step 6 (dilate.cpp): each pass gives every empty texel of surface s (not covered, or
 // `hidden`: per texel of every surface, as Lightmaps indexes them) with filled 8-neighbours their
 // mean, until nothing changes.
 void dilateSurface(const SurfaceLightmap& m, const std::vector<uint8_t>& hidden, Lightmaps* out);
 
-// Step 6 (atlas.cpp): atlas pages by skyline packing; `texels` from layoutLightmaps.
+// Step 7 (atlas.cpp): atlas pages by skyline packing; `texels` from layoutLightmaps.
 void packAtlas(const LightmapSettings& settings, double texels, Lightmaps* out);
 
 }  // namespace baker

@@ -173,7 +173,7 @@ SurfaceTexelStats lightSurfaceDirect(const Level& level, const Surfaces& surface
 void finishSurfaceTexels(const Level& level, const Surfaces& surfaces, SurfaceId sid,
                          const PatchField& field, const LightmapSettings& settings,
                          double maxReflectance, const TexelDirect& direct, TexelScratch& scratch,
-                         Lightmaps* out) {
+                         Lightmaps* out, std::vector<glm::vec3>* rhoOut) {
   const Surface& s = surfaces.surfaces[sid];
   const SurfaceLightmap& m = out->surfaces[sid];
   const Material& mat = level.materials[s.material];
@@ -197,6 +197,7 @@ void finishSurfaceTexels(const Level& level, const Surfaces& surfaces, SurfaceId
         materialAt(level, surfaces, s, c.triangle[idx], centre, mat.emission, mat.emissionTexture);
     out->H[t] = glm::vec3(H);
     out->B[t] = glm::vec3(E + rho * H);
+    (*rhoOut)[t] = glm::vec3(rho);
   }
 }
 

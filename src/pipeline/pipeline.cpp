@@ -60,7 +60,7 @@ std::vector<T> gather(const std::vector<T>& v, const std::vector<PatchId>& oldOf
 
 // A solution over the reachable patches, spread over all of them (the rest exactly 0).
 void scatter(Radiosity* r, const std::vector<PatchId>& oldOf, size_t all) {
-  for (std::vector<glm::dvec3>* v : {&r->B, &r->H, &r->Hdirect}) {
+  for (std::vector<glm::dvec3>* v : {&r->B, &r->H, &r->Hdirect, &r->Hemitters}) {
     std::vector<glm::dvec3> full(all, glm::dvec3(0.0));
     for (size_t q = 0; q < oldOf.size() && q < v->size(); ++q) full[oldOf[q]] = (*v)[q];
     *v = std::move(full);
@@ -262,7 +262,7 @@ Radiosity solve(const BakeSettings& s, const RunContext& ctx, const Prepared& pr
   if (prep.plan.nothingEmits) {
     r.method = s.solver.method;
     r.B.assign(SP.size(), glm::dvec3(0.0));
-    r.H = r.Hdirect = r.B;
+    r.H = r.Hdirect = r.Hemitters = r.B;
     r.converged = true;
     r.history.push_back({0, 0.0, 0.0});
     return r;
@@ -470,7 +470,17 @@ Lightmaps bakeTexels(const BakeSettings& s, const RunContext& ctx, Prepared& pre
       finishLightmaps(std::move(*prep.texels), scene.level, scene.surfaces, scene.patches, r,
                       *prep.occluder, prep.eyes.share, s.lightmap, ctx);
   prep.texels.reset();
-  scene.timings.add("lightmaps", since(t0));
+  scene.timings.add("lightmaps", since(t0) - maps.gatherSeconds);
+  scene.timings.add("gather", maps.gatherSeconds);
+  if (maps.gatherRecords)
+    prep.plan.effects.push_back(
+        fmt::format("final gather at the texels ({} records of {} rays, {} passes)",
+                    maps.gatherRecords, maps.gatherRaysPerRecord, s.lightmap.gatherPasses));
+  else
+    prep.plan.skipped.push_back(
+        {"final gather", s.lightmap.gatherRays == 0
+                             ? "--gather-rays 0: the texels take the patches' indirect field alone"
+                             : "no texel lies wholly inside a surface: the indirect field alone"});
   for (const std::string& w : maps.warnings) {
     ctx.warning(w);
     scene.warnings.push_back(w);

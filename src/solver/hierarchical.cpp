@@ -751,6 +751,13 @@ Radiosity Hierarchy::run(const ProgressFn& progress) {
   pull(Bdirect);
   gather(&r.Hdirect);
   for (PatchId p = 0; p < n; ++p) r.Hdirect[p] += H0_[p];
+  // Hemitters: one bounce of the others, the same way.
+  for (PatchId p = 0; p < n; ++p)
+    Bdirect[p] =
+        s_.directEmitters.empty() || s_.directEmitters[p] ? glm::dvec3(0.0) : P_.emission[p];
+  pull(Bdirect);
+  r.Hemitters.assign(n, glm::dvec3(0.0));
+  gather(&r.Hemitters);
   r.energy = frontBalance(P_, H0_, r.H);
   r.energy.escaped = r.energy.emitted - r.energy.absorbed;
   r.rowSeconds = linkSeconds;

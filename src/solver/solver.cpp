@@ -83,6 +83,7 @@ Radiosity startSolution(SolverMethod method, size_t n) {
   r.B.assign(n, glm::dvec3(0.0));
   r.H.assign(n, glm::dvec3(0.0));
   r.Hdirect.assign(n, glm::dvec3(0.0));
+  r.Hemitters.assign(n, glm::dvec3(0.0));
   return r;
 }
 
@@ -131,6 +132,7 @@ class Shooter {
   Radiosity r_;
   std::chrono::steady_clock::time_point t0_ = std::chrono::steady_clock::now();
   std::vector<glm::dvec3> unshot_, unshotEmission_;
+  std::vector<glm::dvec3> unshotPatchEmission_;  // the other emitters' (Radiosity::Hemitters)
   double emitted_ = 0.0, totalArea_ = 0.0, unshotFlux_ = 0.0, landing_ = 0.0, cacheBytes_ = 0.0;
   // What the tolerance is a share of: the flux the shots start from plus the emitters' own flux
   // where their first bounce came in directH (SolverSettings::sampledEmitterFlux).
@@ -155,11 +157,15 @@ class Shooter {
 void Shooter::start() {
   unshot_.assign(n_, glm::dvec3(0.0));
   unshotEmission_.assign(n_, glm::dvec3(0.0));
+  unshotPatchEmission_.assign(n_, glm::dvec3(0.0));
   for (PatchId i = 0; i < n_; ++i) {
     if (!directH_.empty()) r_.H[i] = r_.Hdirect[i] = directH_[i];
     r_.B[i] = P_.emission[i] + P_.reflectance[i] * r_.H[i];
     unshot_[i] = r_.B[i];
-    if (s_.directEmitters.empty() || s_.directEmitters[i]) unshotEmission_[i] = P_.emission[i];
+    if (s_.directEmitters.empty() || s_.directEmitters[i])
+      unshotEmission_[i] = P_.emission[i];
+    else
+      unshotPatchEmission_[i] = P_.emission[i];
     emitted_ += P_.area[i] * sum3(unshot_[i]);
     totalArea_ += P_.area[i];
     rhoArea_ += P_.area[i] * P_.reflectance[i];
@@ -251,14 +257,18 @@ void Shooter::shoot(PatchId best) {
   // overshooting the geometric series of later shots adds up to it).
   const glm::dvec3 shootEmission = s_.overshoot * unshotEmission_[best] * P_.area[best];
   unshotEmission_[best] *= 1.0 - s_.overshoot;
+  const glm::dvec3 shootPatchEmission = s_.overshoot * unshotPatchEmission_[best] * P_.area[best];
+  unshotPatchEmission_[best] *= 1.0 - s_.overshoot;
   backFlux_ += shoot * back;
   const double before = abs3(unshot_[best]) * P_.area[best];
   unshot_[best] *= 1.0 - s_.overshoot;
   const bool direct = shootEmission != glm::dvec3(0.0);
+  const bool patchEmitter = shootPatchEmission != glm::dvec3(0.0);
   for (const auto& [j, f] : *row) {
     const glm::dvec3 dH = shoot * (f / P_.area[j]);
     r_.H[j] += dH;
     if (direct) r_.Hdirect[j] += shootEmission * (f / P_.area[j]);
+    if (patchEmitter) r_.Hemitters[j] += shootPatchEmission * (f / P_.area[j]);
     const glm::dvec3 dB = P_.reflectance[j] * dH;
     r_.B[j] += dB;
     unshot_[j] += dB;
@@ -389,6 +399,7 @@ Radiosity balanceShotRows(const Patches& P, FormFactorMatrix rows,
   shot.B = std::move(r.B);
   shot.H = std::move(r.H);
   shot.Hdirect = std::move(r.Hdirect);
+  shot.Hemitters = std::move(r.Hemitters);
   shot.energy = r.energy;
   shot.converged = r.converged;
   shot.ambient = glm::dvec3(0.0);
@@ -425,7 +436,10 @@ Radiosity solveGaussSeidel(const Patches& P, const FormFactorMatrix& F,
   for (PatchId i = 0; i < n; ++i)
     for (uint64_t k = gOff[i]; k < gOff[i + 1]; ++k) {
       const PatchId j = gCol[k];
-      if (s.directEmitters.empty() || s.directEmitters[j]) r.Hdirect[i] += gVal[k] * P.emission[j];
+      if (s.directEmitters.empty() || s.directEmitters[j])
+        r.Hdirect[i] += gVal[k] * P.emission[j];
+      else
+        r.Hemitters[i] += gVal[k] * P.emission[j];
     }
   const uint64_t maxIter = s.maxIterations ? s.maxIterations : 100000;
   for (uint64_t it = 1; it <= maxIter; ++it) {

@@ -95,6 +95,10 @@ struct Radiosity {
   // the emission of the directEmitters, in the solver's own form factors. H - Hdirect is then
   // the light the lightmaps take from the patches; they recompute Hdirect per texel.
   std::vector<glm::dvec3> Hdirect;
+  // One bounce from the emission of the other emitters (those not in directEmitters, whose
+  // light the lightmaps take from the patches: the final gather leaves it to the field and
+  // gathers only reflected light). Zero where every emitter is direct.
+  std::vector<glm::dvec3> Hemitters;
   uint64_t iterations = 0;
   bool converged = false;
   double finalValue = 0.0;        // unshot fraction or residual at the end
