@@ -606,6 +606,32 @@ TEST(Lightmaps, FinalGatherBringsTheFurnaceToItsClosedForm) {
   }
 }
 
+TEST(Lightmaps, FinalGatherWithoutKeptRaysMakesOnePassAndTheSameTexels) {
+  // Where the records' rays would not fit (gatherKeptRayBytes), each record sums its rays as it
+  // traces them and the gather makes one pass, saying so. That is the same sum in the same order
+  // as a first pass over kept rays, so the texels must be bit-identical to a one-pass gather.
+  const std::string src = std::getenv("BAKER_SOURCE_DIR") ? std::getenv("BAKER_SOURCE_DIR") : ".";
+  const TestScene scene = loadScene(src + "/data/cornell/cornell_box.gltf", 0.1);
+  LightmapSettings ls;
+  ls.texelSize = 0.01;
+  ls.gatherPasses = 1;
+  const Baked kept = bake(scene, ls);
+  ls.gatherPasses = 3;
+  ls.gatherKeptRayBytes = 1e3;
+  const Baked summed = bake(scene, ls);
+  ASSERT_GT(kept.maps.gatherRecords, 0u);
+  EXPECT_EQ(summed.maps.gatherRecords, kept.maps.gatherRecords);
+  bool warned = false;
+  for (const std::string& w : summed.maps.warnings)
+    warned = warned || w.find("one pass instead of 3") != std::string::npos;
+  EXPECT_TRUE(warned);
+  ASSERT_EQ(summed.maps.H.size(), kept.maps.H.size());
+  size_t differ = 0;
+  for (size_t t = 0; t < kept.maps.H.size(); ++t)
+    differ += kept.maps.H[t] != summed.maps.H[t] || kept.maps.B[t] != summed.maps.B[t];
+  EXPECT_EQ(differ, 0u);
+}
+
 TEST(Lightmaps, IndirectLightAtABlockBaseIsTheExposedPartsLight) {
   // A closed-form case for contact: a 2 x 2 x 1 room whose every surface emits E = 1 and
   // reflects nothing, with a 0.6 x 0.6 x 0.4 block (five faces, open below, like the Cornell

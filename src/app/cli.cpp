@@ -297,8 +297,8 @@ void addLightmapOptions(CLI::App* cmd, Options& o) {
       ->check(CLI::Range(1, 1024))
       ->capture_default_str();
   cmd->add_option("--gather-rays", o.gatherRays,
-                  "Final gather: rays per record of the texels' indirect light (0: none, the "
-                  "patches' interpolated field alone)")
+                  "Final gather: rays per record of the texels' indirect light, to the nearest "
+                  "square (0: none, the patches' interpolated field alone)")
       ->check(CLI::Range(0, kMaxGatherRays))
       ->capture_default_str();
   cmd->add_option("--gather-spacing", o.gatherSpacing,

@@ -4,7 +4,8 @@
 // The field (field.cpp) interpolates the patches' indirect light, each patch one value: beside a
 // contact (a block standing on the floor) the light changes within a centimetre, and the floor
 // patches in front of the block average its shadow with the lit floor, so the block's bottom
-// texels were 12-40% too bright against the path tracer (docs, "Final gather"). A gather at a
+// texels were 12-40% too bright against the path tracer (docs, "Final gather at the texels"). A
+// gather at a
 // point x sends cosine-distributed rays and reads, where each lands, the light the first pass
 // of texels reflects there (rho H per texel: the texels' own shadows, at texel resolution), so
 // H_ind(x) = mean over the rays of the reflected radiosity met. The emitters the texels do not
@@ -25,6 +26,8 @@
 // continuous, zero at a record's reach. The rays of each record are kept (the texel or patch each
 // met), so further passes re-read them with the corrected texels: the sources' corrections reach
 // the receivers (the floor in front of the block corrected, the block's bottom row then again).
+#include <fmt/format.h>
+
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
@@ -83,7 +86,8 @@ class Gatherer {
  public:
   Gatherer(const Surfaces& surfaces, const Patches& P, const Radiosity& r, const PatchField& field,
            const TexelDirect& d, const std::vector<glm::vec3>& rho, const LightmapSettings& s,
-           const std::vector<SmoothEdge>& smoothEdges, double sceneSize, Lightmaps* out)
+           const std::vector<SmoothEdge>& smoothEdges, double sceneSize, bool keepRays,
+           Lightmaps* out)
       : surfaces_(surfaces),
         P_(P),
         r_(r),
@@ -93,6 +97,7 @@ class Gatherer {
         s_(s),
         strata_(std::max(1, int(std::lround(std::sqrt(double(s.gatherRays)))))),
         offset_(eps::kRayOffsetRelative * sceneSize),
+        keepRays_(keepRays),
         out_(out),
         scene_(P, true, true),
         perSurface_(surfaces.surfaces.size()),
@@ -141,6 +146,7 @@ class Gatherer {
         cosineStrata(f.axisU, f.axisV, f.normal, strata_, rng, &dirs);
         scene_.traceFan(x, dirs, sid, float(offset_), &hits);
         double inverse = 0.0;  // sum of 1 / distance over the rays that met something
+        glm::dvec3 sum(0.0);
         for (size_t k = 0; k < hits.size(); ++k) {
           const FanHit& h = hits[k];
           uint32_t code = kNothing;
@@ -150,8 +156,12 @@ class Gatherer {
             inverse += 1.0 / std::max(double(h.front), 1e-300);
             code = hitCode(surfaces_, P_, *out_, d_.hidden, h.patch, x + double(h.front) * dirs[k]);
           }
-          sr.codes.push_back(code);
+          if (keepRays_)
+            sr.codes.push_back(code);
+          else
+            sum += reflectedAt(code);
         }
+        if (!keepRays_) rec.delta = sum / double(hits.size()) - rec.field;
         // Ward's R: the harmonic mean distance (infinite where every ray left the level).
         const double R = inverse > 0.0 ? double(hits.size()) / inverse : INFINITY;
         rec.radius = std::clamp(s_.gatherSpacing * R, minRadius, maxRadius);
@@ -180,14 +190,7 @@ class Gatherer {
     for (size_t k = 0; k < sr.records.size(); ++k) {
       Record& rec = sr.records[k];
       glm::dvec3 sum(0.0);
-      for (size_t i = k * n; i < (k + 1) * n; ++i) {
-        const uint32_t c = sr.codes[i];
-        if (c == kNothing) continue;
-        if (c < kPatchCode)
-          sum += glm::dvec3(rho_[c]) * glm::dvec3(out_->H[c]);
-        else
-          sum += P_.reflectance[c - kPatchCode] * r_.H[c - kPatchCode];
-      }
+      for (size_t i = k * n; i < (k + 1) * n; ++i) sum += reflectedAt(sr.codes[i]);
       rec.delta = sum / double(n) - rec.field;
     }
   }
@@ -225,6 +228,13 @@ class Gatherer {
   }
 
  private:
+  // What the texels (as they are now) reflect where a ray landed (hitCode).
+  glm::dvec3 reflectedAt(uint32_t c) const {
+    if (c == kNothing) return glm::dvec3(0.0);
+    if (c < kPatchCode) return glm::dvec3(rho_[c]) * glm::dvec3(out_->H[c]);
+    return P_.reflectance[c - kPatchCode] * r_.H[c - kPatchCode];
+  }
+
   // The records of sr reaching q: their total weight, the largest, and the weighted sum of
   // their deltas.
   static void weigh(const SurfaceRecords& sr, const SurfaceLightmap& m, glm::dvec2 q, double* total,
@@ -252,6 +262,7 @@ class Gatherer {
   const LightmapSettings& s_;
   const int strata_;
   const double offset_;
+  const bool keepRays_;  // else each record's delta is summed once, as its rays are traced
   Lightmaps* out_;
   EmbreePatchScene scene_;
   std::vector<SurfaceRecords> perSurface_;
@@ -268,7 +279,21 @@ GatherStats gatherTexels(const Surfaces& surfaces, const Patches& P, const Radio
                          Lightmaps* out) {
   GatherStats stats;
   if (settings.gatherRays <= 0 || settings.gatherPasses <= 0) return stats;
-  Gatherer g(surfaces, P, r, field, d, rho, settings, smoothEdges, sceneSize, out);
+  // Records stand at least a texel apart (kMinRadiusTexels, kNewRecordWeight), so at most one
+  // in pi of the texels they may stand on takes one.
+  uint64_t candidates = 0;
+  for (size_t t = 0; t < out->coverage.size(); ++t)
+    candidates += out->coverage[t] >= 1.0f && !d.hidden[t];
+  const int strata = std::max(1, int(std::lround(std::sqrt(double(settings.gatherRays)))));
+  const double keptBytes = double(candidates) / 3.14159 * strata * strata * sizeof(uint32_t);
+  const bool keepRays = keptBytes <= settings.gatherKeptRayBytes;
+  const int passes = keepRays ? settings.gatherPasses : 1;
+  if (!keepRays && settings.gatherPasses > 1)
+    out->warnings.push_back(fmt::format(
+        "final gather: the records' rays would take up to {:.1f} GB to keep, so it makes one "
+        "pass instead of {} (fewer --gather-rays or larger texels keep them)",
+        keptBytes / 1e9, settings.gatherPasses));
+  Gatherer g(surfaces, P, r, field, d, rho, settings, smoothEdges, sceneSize, keepRays, out);
   struct Scratch {
     std::vector<glm::dvec3> dirs;
     std::vector<FanHit> hits;
@@ -281,9 +306,11 @@ GatherStats gatherTexels(const Surfaces& surfaces, const Patches& P, const Radio
       },
       ctx.phase("texel gather"), 1);
   const std::vector<glm::vec3> H0 = out->H, B0 = out->B;
-  for (int pass = 0; pass < settings.gatherPasses; ++pass) {
+  for (int pass = 0; pass < passes; ++pass) {
     // Every record reads the texels as the last pass left them before any is corrected.
-    parallelFor(order.size(), ctx.threads, [&](size_t oi, unsigned) { g.gatherDeltas(order[oi]); });
+    if (keepRays)
+      parallelFor(order.size(), ctx.threads,
+                  [&](size_t oi, unsigned) { g.gatherDeltas(order[oi]); });
     parallelFor(order.size(), ctx.threads,
                 [&](size_t oi, unsigned) { g.correct(order[oi], H0, B0); });
   }

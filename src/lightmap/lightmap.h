@@ -56,6 +56,10 @@ struct LightmapSettings {
   int gatherRays = 256;
   double gatherSpacing = 0.15;
   int gatherPasses = 3;
+  // The records' kept rays (4 bytes a ray) may take up to this; beyond it (texels far smaller
+  // than the default's) each record sums its rays once as it traces them and the gather makes
+  // one pass, with a warning. Pandora's default bake keeps 41 MB.
+  double gatherKeptRayBytes = 1024.0 * 1024.0 * 1024.0;
 };
 
 struct SurfaceLightmap {
