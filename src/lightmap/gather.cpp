@@ -142,7 +142,7 @@ class Gatherer {
         if (most >= kNewRecordWeight) continue;
         const glm::dvec3 x = f.fromPlane(q);
         Record rec{q, 0.0, field_.at(sid, q)};
-        Rng rng(kGatherSeed, t, 0);
+        Rng rng(kGatherSeed ^ s_.seed, t, 0);
         cosineStrata(f.axisU, f.axisV, f.normal, strata_, rng, &dirs);
         scene_.traceFan(x, dirs, sid, float(offset_), &hits);
         double inverse = 0.0;  // sum of 1 / distance over the rays that met something

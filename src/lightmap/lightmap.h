@@ -60,6 +60,7 @@ struct LightmapSettings {
   // than the default's) each record sums its rays once as it traces them and the gather makes
   // one pass, with a warning. Pandora's default bake keeps 41 MB.
   double gatherKeptRayBytes = 1024.0 * 1024.0 * 1024.0;
+  uint64_t seed = 1;  // the final gather's random numbers (the bake's --seed)
 };
 
 struct SurfaceLightmap {

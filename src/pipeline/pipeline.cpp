@@ -58,6 +58,14 @@ std::vector<T> gather(const std::vector<T>& v, const std::vector<PatchId>& oldOf
   return out;
 }
 
+// The lightmap settings with the bake's seed (the final gather's rays follow --seed, as the
+// hemicubes' rotations do).
+LightmapSettings lightmapSettings(const BakeSettings& s) {
+  LightmapSettings ls = s.lightmap;
+  ls.seed = s.formFactors.seed;
+  return ls;
+}
+
 // A solution over the reachable patches, spread over all of them (the rest exactly 0).
 void scatter(Radiosity* r, const std::vector<PatchId>& oldOf, size_t all) {
   for (std::vector<glm::dvec3>* v : {&r->B, &r->H, &r->Hdirect, &r->Hemitters}) {
@@ -468,7 +476,7 @@ Lightmaps bakeTexels(const BakeSettings& s, const RunContext& ctx, Prepared& pre
   BAKER_CHECK(prep.texels.has_value());
   Lightmaps maps =
       finishLightmaps(std::move(*prep.texels), scene.level, scene.surfaces, scene.patches, r,
-                      *prep.occluder, prep.eyes.share, s.lightmap, ctx);
+                      *prep.occluder, prep.eyes.share, lightmapSettings(s), ctx);
   prep.texels.reset();
   scene.timings.add("lightmaps", since(t0) - maps.gatherSeconds);
   scene.timings.add("gather", maps.gatherSeconds);
