@@ -67,6 +67,23 @@ bool fitPatchLight(const PatchPoints& s, double area, glm::dvec3* carried, glm::
   return true;
 }
 
+// The field's reflected part, for the final gather to correct: H - Hdirect without the first
+// bounce of the emitters left to the patches (Radiosity::Hemitters), which the field keeps. None
+// (the field itself is that) where no such emitter lights anything.
+std::optional<PatchField> reflectedPart(const Surfaces& surfaces, const Patches& P,
+                                        const Radiosity& r, const std::vector<double>& exposedShare,
+                                        const std::vector<SmoothEdge>& edges, unsigned threads) {
+  bool patchEmitters = false;
+  for (const glm::dvec3& h : r.Hemitters) patchEmitters = patchEmitters || h != glm::dvec3(0.0);
+  if (!patchEmitters) return std::nullopt;
+  Radiosity reflected;
+  reflected.H = r.H;
+  reflected.Hdirect = r.Hdirect;
+  for (PatchId p = 0; p < P.size(); ++p) reflected.Hdirect[p] += r.Hemitters[p];
+  return std::optional<PatchField>(std::in_place, surfaces, P, reflected, exposedShare, threads,
+                                   edges);
+}
+
 }  // namespace
 
 void PatchPoints::add(glm::dvec2 d, double w, const glm::dvec3& carried, const glm::dvec3& other) {
@@ -145,8 +162,9 @@ Lightmaps finishLightmaps(TexelDirect d, const Level& level, const Surfaces& sur
   uint64_t separated = 0;
   const std::vector<SmoothEdge> smoothEdges = unseparatedEdges(
       surfaces, occluder, smoothSharedEdges(level, surfaces), out.texelSize, &separated);
-  const PatchField field(surfaces, P, r, exposedShare, ctx.threads,
-                         settings.blendSmoothEdges ? smoothEdges : std::vector<SmoothEdge>{});
+  const std::vector<SmoothEdge> blended =
+      settings.blendSmoothEdges ? smoothEdges : std::vector<SmoothEdge>{};
+  const PatchField field(surfaces, P, r, exposedShare, ctx.threads, blended);
   const std::vector<SurfaceId> order = largestFirst(out);
   std::vector<TexelScratch> scratch(resolveThreads(ctx.threads));
   std::vector<glm::vec3> rho(out.H.size(), glm::vec3(0.0f));
@@ -158,23 +176,12 @@ Lightmaps finishLightmaps(TexelDirect d, const Level& level, const Surfaces& sur
       },
       ctx.phase("lightmaps"), 1);
   const auto gatherStart = std::chrono::steady_clock::now();
-  // The field's reflected part for the gather to correct: without the first bounce of the
-  // emitters left to the patches (Radiosity::Hemitters), which the field keeps.
-  std::optional<PatchField> reflectedField;
-  bool patchEmitters = false;
-  for (const glm::dvec3& h : r.Hemitters) patchEmitters = patchEmitters || h != glm::dvec3(0.0);
-  if (settings.gatherRays > 0 && patchEmitters) {
-    Radiosity reflected;
-    reflected.H = r.H;
-    reflected.Hdirect = r.Hdirect;
-    for (PatchId p = 0; p < P.size(); ++p) reflected.Hdirect[p] += r.Hemitters[p];
-    reflectedField.emplace(surfaces, P, reflected, exposedShare, ctx.threads,
-                           settings.blendSmoothEdges ? smoothEdges : std::vector<SmoothEdge>{});
-  }
+  const std::optional<PatchField> reflectedField =
+      settings.gatherRays > 0 ? reflectedPart(surfaces, P, r, exposedShare, blended, ctx.threads)
+                              : std::nullopt;
   const GatherStats gathered =
       gatherTexels(surfaces, P, r, reflectedField ? *reflectedField : field, d, rho, settings,
-                   settings.blendSmoothEdges ? smoothEdges : std::vector<SmoothEdge>{},
-                   level.size(), order, ctx, &out);
+                   blended, level.size(), order, ctx, &out);
   out.gatherSeconds =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - gatherStart).count();
   out.gatherRecords = gathered.records;
