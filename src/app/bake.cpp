@@ -98,6 +98,12 @@ void printBakeSummary(const nlohmann::json& r, std::ostream& out) {
         l["pages"].get<int>(), l["atlas_size"].get<int>(), 100.0 * l["fill"].get<double>(),
         l["shadow_rays"].get<uint64_t>());
     out << "direct light: " << r["plan"]["lightmap_split"]["reason"].get<std::string>() << "\n";
+    if (l.value("gather_records", uint64_t(0)) > 0)
+      out << fmt::format(
+          "final gather: {} records of {} rays, {} passes, correct the texels' indirect light "
+          "(--gather-rays 0: the patches' field alone)\n",
+          l["gather_records"].get<uint64_t>(), l["gather_rays_per_record"].get<uint32_t>(),
+          r["settings"]["gather_passes"].get<int>());
     const auto& seams = l["seams"];
     if (seams["points"].get<uint64_t>() > 0)
       out << fmt::format(
