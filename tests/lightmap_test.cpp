@@ -574,7 +574,7 @@ TEST(Lightmaps, FinalGatherBringsTheFurnaceToItsClosedForm) {
   // proximity error, largest at the room's corners. A gather record reads, wherever its rays
   // land, what the texels there reflect, so each pass shrinks that error by the share of the
   // record's rays that meet erring texels, times rho (slowest at high rho). Measured worst fully
-  // covered texel, 3 passes: 0.51% at rho 0.5 and 2.4% at 0.9, against 5.8% and 10.7% without
+  // covered texel, 3 passes: 0.73% at rho 0.5 and 2.9% at 0.9, against 5.8% and 10.7% without
   // the gather; bounds 3.5% and a third of the error without.
   for (const double rho : {0.5, 0.9}) {
     SCOPED_TRACE("rho = " + std::to_string(rho));
@@ -824,12 +824,12 @@ TEST(Lightmaps, EmittersLeftToThePatchSolutionGiveTheSameLightOnAverage) {
 // shared diagonal is continuous (to the crease's cosine, under 1e-3 here), so any jump there is
 // the bake's. Bounds: the median and the 95th percentile of the jump at points a texel apart
 // along every shallow shared edge within the issue's texel-error targets (1% and 3%: "agree
-// within their own error"); measured 0.32% and 1.8% with the field alone, 0.41-0.47% and
-// 1.4-2.2% with the final gather (`baker bake --patch-size 0.044 --seed 1..4`). The largest is
+// within their own error"); measured 0.32% and 1.8% with the field alone, 0.34-0.40% and
+// 1.6-1.8% with the final gather (`baker bake --patch-size 0.044 --seed 1..4`). The largest is
 // within 2 mm of the wall's top corner, where the diagonal ends and H changes by 30% over 4 cm,
 // and the two sides' bilinear reads fall on texel centres a texel apart: 4.7-4.8% with the
-// field alone, 5.2-11.4% over seeds 1-4 with the gather, whose records there (2 texels' reach)
-// follow the corner's fall-off, which the field smoothed, with their noise on top. Bound 12%.
+// field alone, 4.1-5.4% over seeds 1-4 with the gather (5.2-11.4% before texels read records
+// out to twice their reach). Bound 7%.
 // Without the blend across the edge (and the gather off) the median is 2.1% (bound: above
 // 1.5%), which shows the measure sees the seam the preview showed.
 TEST(Lightmaps, NoSeamAcrossTheCornellBoxLeftWallsDiagonal) {
@@ -851,7 +851,7 @@ TEST(Lightmaps, NoSeamAcrossTheCornellBoxLeftWallsDiagonal) {
   EXPECT_GT(s.points, 100u);
   EXPECT_LE(s.medianJump, 0.01);
   EXPECT_LE(s.p95Jump, 0.03);
-  EXPECT_LE(s.maxJump, 0.12);
+  EXPECT_LE(s.maxJump, 0.07);
 
   std::printf("jump across shallow shared edges: median %.2f%%, p95 %.2f%%, max %.2f%%\n",
               100 * s.medianJump, 100 * s.p95Jump, 100 * s.maxJump);
@@ -947,10 +947,11 @@ TEST(Lightmaps, RefinementAndTheFinalGatherBringContactTexelsCloserToThePathTrac
   //   jumps, 1-5%.
   // - The final gather (lightmap/gather.cpp), unrefined: records near the contact read the
   //   texels' own light where their rays land (the floor's shadow at texel resolution), where
-  //   the field had one value per patch. Measured mean 19.7% -> 4.7% (the bottom row of the
-  //   shadowed face +38% -> +10..13%, the rest within 5%).
-  // Bounds for both: mean under 6% and under 0.35 of the uncorrected, room for the path tracer's
-  // 1% and for the hemicube's rotation noise at resolution 64.
+  //   the field had one value per patch. Measured mean 19.7% -> 7.6%. Texels read each record
+  //   out to twice its reach (gather.cpp kInterpolationReach: at its reach alone records' noise
+  //   showed as stripes), which blurs these steepest probes: 5.1% at the reach alone.
+  // Bounds: refined mean under 6% and under 0.35 of the uncorrected, gathered under 9% and
+  // under half; room for the path tracer's 1% and the hemicube's rotation noise at res 64.
   BakeSettings s;
   s.level = std::string(std::getenv("BAKER_SOURCE_DIR")) + "/data/cornell/cornell_box.gltf";
   s.formFactors.resolution = 64;
@@ -975,8 +976,8 @@ TEST(Lightmaps, RefinementAndTheFinalGatherBringContactTexelsCloserToThePathTrac
       100 * before, 100 * meanOf(errors[1]), plain.scene.patches.size(),
       refined.scene.patches.size(), 100 * meanOf(errors[2]),
       (unsigned long long)gathered.maps.gatherRecords);
-  for (size_t k : {1, 2}) {
-    EXPECT_LT(meanOf(errors[k]), 0.06) << (k == 1 ? "refined" : "gathered");
-    EXPECT_LT(meanOf(errors[k]), 0.35 * before) << (k == 1 ? "refined" : "gathered");
-  }
+  EXPECT_LT(meanOf(errors[1]), 0.06);
+  EXPECT_LT(meanOf(errors[1]), 0.35 * before);
+  EXPECT_LT(meanOf(errors[2]), 0.09);
+  EXPECT_LT(meanOf(errors[2]), 0.5 * before);
 }

@@ -32,6 +32,7 @@
 #include <cmath>
 #include <cstdint>
 #include <limits>
+#include <numbers>
 
 #include "bspray/embree_patch_scene.h"
 #include "common/numeric.h"
@@ -47,6 +48,12 @@ constexpr double kMinRadiusTexels = 2.0;
 constexpr double kMaxRadiusCells = 4.0;
 // A texel takes a new record when no record weighs more than this at its centre.
 constexpr double kNewRecordWeight = 0.5;
+// Texels read a record out to this times its reach (placement uses the reach itself), so each
+// texel averages several records: with the reach alone, records placed row by row near the walls
+// (2 texels' reach) left their noise as stripes along the rows, visible in the atlas; at 1.5 they
+// were faint, at 2 gone. The Cornell box's texel probes: 95th percentile 2.39% / 2.12% / 2.45%
+// at 1 / 1.5 / 2, worst 11.0% / 13.2% / 15.0%.
+constexpr double kInterpolationReach = 2.0;
 // What a ray met, per record and ray: a texel (below kPatchCode), a patch whose texel is not
 // lit (kPatchCode + patch), or nothing that reflects (the sky, a back face).
 constexpr uint32_t kPatchCode = 0x80000000u;
@@ -123,7 +130,7 @@ class Gatherer {
     const double minRadius = kMinRadiusTexels * m.texelSize;
     const double maxRadius =
         std::max(minRadius, s_.gatherSpacing * kMaxRadiusCells * std::sqrt(cell.x * cell.y));
-    sr.bucketTexels = std::max(1, int(std::ceil(maxRadius / m.texelSize)));
+    sr.bucketTexels = std::max(1, int(std::ceil(kInterpolationReach * maxRadius / m.texelSize)));
     sr.bucketsX = (m.width + sr.bucketTexels - 1) / sr.bucketTexels;
     sr.bucketsY = (m.height + sr.bucketTexels - 1) / sr.bucketTexels;
     sr.buckets.assign(size_t(sr.bucketsX) * sr.bucketsY, {});
@@ -138,12 +145,17 @@ class Gatherer {
         const glm::dvec2 q = m.origin + m.texelSize * glm::dvec2(i + 0.5, j + 0.5);
         double total = 0.0, most = 0.0;
         glm::dvec3 unused(0.0);
-        weigh(sr, m, q, &total, &most, &unused);
+        weigh(sr, m, q, 1.0, &total, &most, &unused);
         if (most >= kNewRecordWeight) continue;
         const glm::dvec3 x = f.fromPlane(q);
         Record rec{q, 0.0, field_.at(sid, q)};
         Rng rng(kGatherSeed ^ s_.seed, t, 0);
-        cosineStrata(f.axisU, f.axisV, f.normal, strata_, rng, &dirs);
+        // The strata turned by a random angle about the normal per record: with one frame for
+        // a whole surface, records along a texel row met the same features with the same strata,
+        // and their errors lined up into stripes along the rows.
+        const double turn = 2.0 * std::numbers::pi * rng.next();
+        const glm::dvec3 u = std::cos(turn) * f.axisU + std::sin(turn) * f.axisV;
+        cosineStrata(u, glm::cross(f.normal, u), f.normal, strata_, rng, &dirs);
         scene_.traceFan(x, dirs, sid, float(offset_), &hits);
         double inverse = 0.0;  // sum of 1 / distance over the rays that met something
         glm::dvec3 sum(0.0);
@@ -173,8 +185,9 @@ class Gatherer {
     const glm::dvec2 q = rec.q;
     const uint32_t id = uint32_t(sr.records.size());
     sr.records.push_back(rec);
-    const glm::ivec2 lo = glm::ivec2(glm::floor((q - rec.radius - m.origin) / m.texelSize)),
-                     hi = glm::ivec2(glm::floor((q + rec.radius - m.origin) / m.texelSize));
+    const double r = kInterpolationReach * rec.radius;
+    const glm::ivec2 lo = glm::ivec2(glm::floor((q - r - m.origin) / m.texelSize)),
+                     hi = glm::ivec2(glm::floor((q + r - m.origin) / m.texelSize));
     for (int bj = std::max(0, lo.y / sr.bucketTexels);
          bj <= std::min(sr.bucketsY - 1, hi.y / sr.bucketTexels); ++bj)
       for (int bi = std::max(0, lo.x / sr.bucketTexels);
@@ -210,10 +223,10 @@ class Gatherer {
         double total = 0.0, most = 0.0;
         glm::dvec3 weighted(0.0);
         const glm::dvec2 q = m.origin + m.texelSize * glm::dvec2(i + 0.5, j + 0.5);
-        weigh(perSurface_[sid], m, q, &total, &most, &weighted);
+        weigh(perSurface_[sid], m, q, kInterpolationReach, &total, &most, &weighted);
         for (const SurfaceId n : neighbours_[sid])
           weigh(perSurface_[n], out_->surfaces[n], surfaces_.surfaces[n].toPlane(f.fromPlane(q)),
-                &total, &most, &weighted);
+                kInterpolationReach, &total, &most, &weighted);
         if (!(total > 0.0)) continue;
         const glm::dvec3 H = glm::max(glm::dvec3(H0[t]) + weighted / total, glm::dvec3(0.0));
         out_->H[t] = glm::vec3(H);
@@ -237,15 +250,15 @@ class Gatherer {
 
   // The records of sr reaching q: their total weight, the largest, and the weighted sum of
   // their deltas.
-  static void weigh(const SurfaceRecords& sr, const SurfaceLightmap& m, glm::dvec2 q, double* total,
-                    double* most, glm::dvec3* weighted) {
+  static void weigh(const SurfaceRecords& sr, const SurfaceLightmap& m, glm::dvec2 q, double reach,
+                    double* total, double* most, glm::dvec3* weighted) {
     if (sr.records.empty()) return;
     const glm::ivec2 t = glm::ivec2(glm::floor((q - m.origin) / m.texelSize));
     const int bi = std::clamp(t.x / sr.bucketTexels, 0, sr.bucketsX - 1);
     const int bj = std::clamp(t.y / sr.bucketTexels, 0, sr.bucketsY - 1);
     for (const uint32_t k : sr.buckets[size_t(bj) * sr.bucketsX + bi]) {
       const Record& rec = sr.records[k];
-      const double w = 1.0 - glm::length(q - rec.q) / rec.radius;
+      const double w = 1.0 - glm::length(q - rec.q) / (reach * rec.radius);
       if (!(w > 0.0)) continue;
       *total += w;
       *most = std::max(*most, w);
