@@ -21,11 +21,12 @@
 // distance R of what its rays met: dense where geometry is near (contact, corners), sparse in
 // the open. What a record keeps is the correction delta = gather - field at x, not the gather
 // itself: where the field is right (most of a wall), delta is noise around zero and its
-// interpolation cannot blur the field's own detail. Weights 1 - d / radius (Tabellion and
+// interpolation cannot blur the field's own detail. Weights 1 - d / (k reach) (Tabellion and
 // Lamorlette 2004, "An approximate global illumination system for computer generated films"):
-// continuous, zero at a record's reach. The rays of each record are kept (the texel or patch each
-// met), so further passes re-read them with the corrected texels: the sources' corrections reach
-// the receivers (the floor in front of the block corrected, the block's bottom row then again).
+// continuous, zero k times out from a record's reach (kInterpolationReach). The rays of each record
+// are kept (the texel or patch each met), so further passes re-read them with the corrected texels:
+// the sources' corrections reach the receivers (the floor in front of the block corrected, the
+// block's bottom row then again).
 #include <fmt/format.h>
 
 #include <algorithm>
