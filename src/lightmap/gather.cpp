@@ -73,6 +73,15 @@ struct SurfaceRecords {
   std::vector<uint32_t> codes;  // rays x records
   int bucketTexels = 1, bucketsX = 0, bucketsY = 0;
   std::vector<std::vector<uint32_t>> buckets;  // records reaching each bucket of texels
+  // Per texel (row-major, [weightStart[t], weightStart[t + 1])): the records it reads and their
+  // weights, normalised; the same in every pass, so found once (weighTexels).
+  std::vector<uint32_t> weightStart;
+  struct Weight {
+    SurfaceId surface;
+    uint32_t record;
+    double w;
+  };
+  std::vector<Weight> weights;
 };
 
 // Where a ray from a record met patch p at point y: the texel of p's surface under y, when it is
@@ -144,9 +153,8 @@ class Gatherer {
         // centre is a point of the surface that light reaches.
         if (out_->coverage[t] < 1.0f || d_.hidden[t] || d_.kept[t] != allKept) continue;
         const glm::dvec2 q = m.origin + m.texelSize * glm::dvec2(i + 0.5, j + 0.5);
-        double total = 0.0, most = 0.0;
-        glm::dvec3 unused(0.0);
-        weigh(sr, m, q, 1.0, &total, &most, &unused);
+        double most = 0.0;
+        forRecordsReaching(sr, m, q, 1.0, [&](uint32_t, double w) { most = std::max(most, w); });
         if (most >= kNewRecordWeight) continue;
         const glm::dvec3 x = f.fromPlane(q);
         Record rec{q, 0.0, field_.at(sid, q)};
@@ -209,30 +217,58 @@ class Gatherer {
     }
   }
 
-  // Surface sid's lit texels: first-pass H plus the records' interpolated correction. The
-  // records of the surfaces across its smooth shared edges (seams.cpp: a wall cut in two
-  // triangles that are not quite coplanar) count too, at their distance in space: on either side
-  // of such an edge a texel then reads the same records, so the correction is continuous across
-  // it, as the field is (each side's own records alone left jumps of up to 11% there).
-  void correct(SurfaceId sid, const std::vector<glm::vec3>& H0, const std::vector<glm::vec3>& B0) {
+  // The records each lit texel of surface sid reads, and their weights. The records of the
+  // surfaces across its smooth shared edges (seams.cpp: a wall cut in two triangles that are not
+  // quite coplanar) count too, at their distance in space: on either side of such an edge a
+  // texel then reads the same records, so the correction is continuous across it, as the field
+  // is (each side's own records alone left jumps of up to 11% there). After every surface's
+  // records are placed.
+  void weighTexels(SurfaceId sid) {
     const SurfaceLightmap& m = out_->surfaces[sid];
     const Surface& f = surfaces_.surfaces[sid];
+    SurfaceRecords& sr = perSurface_[sid];
+    sr.weightStart.assign(size_t(m.width) * m.height + 1, 0);
     for (int j = 0; j < m.height; ++j)
       for (int i = 0; i < m.width; ++i) {
-        const uint64_t t = m.firstTexel + uint64_t(j) * m.width + i;
+        const size_t local = size_t(j) * m.width + i;
+        sr.weightStart[local] = uint32_t(sr.weights.size());
+        const uint64_t t = m.firstTexel + local;
         if (!(out_->coverage[t] > 0.0f) || d_.hidden[t]) continue;
-        double total = 0.0, most = 0.0;
-        glm::dvec3 weighted(0.0);
         const glm::dvec2 q = m.origin + m.texelSize * glm::dvec2(i + 0.5, j + 0.5);
-        weigh(perSurface_[sid], m, q, kInterpolationReach, &total, &most, &weighted);
+        const size_t first = sr.weights.size();
+        double total = 0.0;
+        auto add = [&](SurfaceId s) {
+          return [&, s](uint32_t k, double w) {
+            sr.weights.push_back({s, k, w});
+            total += w;
+          };
+        };
+        forRecordsReaching(sr, m, q, kInterpolationReach, add(sid));
         for (const SurfaceId n : neighbours_[sid])
-          weigh(perSurface_[n], out_->surfaces[n], surfaces_.surfaces[n].toPlane(f.fromPlane(q)),
-                kInterpolationReach, &total, &most, &weighted);
-        if (!(total > 0.0)) continue;
-        const glm::dvec3 H = glm::max(glm::dvec3(H0[t]) + weighted / total, glm::dvec3(0.0));
-        out_->H[t] = glm::vec3(H);
-        out_->B[t] = glm::vec3(glm::dvec3(B0[t]) + glm::dvec3(rho_[t]) * (H - glm::dvec3(H0[t])));
+          forRecordsReaching(perSurface_[n], out_->surfaces[n],
+                             surfaces_.surfaces[n].toPlane(f.fromPlane(q)), kInterpolationReach,
+                             add(n));
+        for (size_t k = first; k < sr.weights.size(); ++k) sr.weights[k].w /= total;
       }
+    sr.weightStart.back() = uint32_t(sr.weights.size());
+  }
+
+  // Surface sid's lit texels: first-pass H plus the records' interpolated correction.
+  void correct(SurfaceId sid, const std::vector<glm::vec3>& H0, const std::vector<glm::vec3>& B0) {
+    const SurfaceLightmap& m = out_->surfaces[sid];
+    const SurfaceRecords& sr = perSurface_[sid];
+    for (size_t local = 0; local + 1 < sr.weightStart.size(); ++local) {
+      if (sr.weightStart[local] == sr.weightStart[local + 1]) continue;
+      glm::dvec3 delta(0.0);
+      for (uint32_t k = sr.weightStart[local]; k < sr.weightStart[local + 1]; ++k) {
+        const SurfaceRecords::Weight& w = sr.weights[k];
+        delta += w.w * perSurface_[w.surface].records[w.record].delta;
+      }
+      const uint64_t t = m.firstTexel + local;
+      const glm::dvec3 H = glm::max(glm::dvec3(H0[t]) + delta, glm::dvec3(0.0));
+      out_->H[t] = glm::vec3(H);
+      out_->B[t] = glm::vec3(glm::dvec3(B0[t]) + glm::dvec3(rho_[t]) * (H - glm::dvec3(H0[t])));
+    }
   }
 
   uint64_t records() const {
@@ -249,10 +285,10 @@ class Gatherer {
     return P_.reflectance[c - kPatchCode] * r_.H[c - kPatchCode];
   }
 
-  // The records of sr reaching q: their total weight, the largest, and the weighted sum of
-  // their deltas.
-  static void weigh(const SurfaceRecords& sr, const SurfaceLightmap& m, glm::dvec2 q, double reach,
-                    double* total, double* most, glm::dvec3* weighted) {
+  // f(k, w) for each record k of sr reaching q (w = 1 - d / (reach x its radius) > 0).
+  template <typename F>
+  static void forRecordsReaching(const SurfaceRecords& sr, const SurfaceLightmap& m, glm::dvec2 q,
+                                 double reach, F&& f) {
     if (sr.records.empty()) return;
     const glm::ivec2 t = glm::ivec2(glm::floor((q - m.origin) / m.texelSize));
     const int bi = std::clamp(t.x / sr.bucketTexels, 0, sr.bucketsX - 1);
@@ -260,10 +296,7 @@ class Gatherer {
     for (const uint32_t k : sr.buckets[size_t(bj) * sr.bucketsX + bi]) {
       const Record& rec = sr.records[k];
       const double w = 1.0 - glm::length(q - rec.q) / (reach * rec.radius);
-      if (!(w > 0.0)) continue;
-      *total += w;
-      *most = std::max(*most, w);
-      *weighted += w * rec.delta;
+      if (w > 0.0) f(k, w);
     }
   }
 
@@ -319,6 +352,7 @@ GatherStats gatherTexels(const Surfaces& surfaces, const Patches& P, const Radio
         g.place(order[oi], scratch[worker].dirs, scratch[worker].hits);
       },
       ctx.phase("texel gather"), 1);
+  parallelFor(order.size(), ctx.threads, [&](size_t oi, unsigned) { g.weighTexels(order[oi]); });
   const std::vector<glm::vec3> H0 = out->H, B0 = out->B;
   for (int pass = 0; pass < passes; ++pass) {
     // Every record reads the texels as the last pass left them before any is corrected.
