@@ -61,6 +61,11 @@ constexpr uint32_t kPatchCode = 0x80000000u;
 constexpr uint32_t kNothing = 0xFFFFFFFFu;
 constexpr uint64_t kGatherSeed = 0x4741544845525331ull;
 
+// The records' fans are m x m strata, m the nearest whole root of --gather-rays.
+int gatherStrata(const LightmapSettings& s) {
+  return std::max(1, int(std::lround(std::sqrt(double(s.gatherRays)))));
+}
+
 struct Record {
   glm::dvec2 q;           // surface frame
   double radius;          // reach
@@ -112,7 +117,7 @@ class Gatherer {
         d_(d),
         rho_(rho),
         s_(s),
-        strata_(std::max(1, int(std::lround(std::sqrt(double(s.gatherRays)))))),
+        strata_(gatherStrata(s)),
         offset_(eps::kRayOffsetRelative * sceneSize),
         keepRays_(keepRays),
         out_(out),
@@ -331,7 +336,7 @@ GatherStats gatherTexels(const Surfaces& surfaces, const Patches& P, const Radio
   uint64_t candidates = 0;
   for (size_t t = 0; t < out->coverage.size(); ++t)
     candidates += out->coverage[t] >= 1.0f && !d.hidden[t];
-  const int strata = std::max(1, int(std::lround(std::sqrt(double(settings.gatherRays)))));
+  const int strata = gatherStrata(settings);
   const double keptBytes = double(candidates) / 3.14159 * strata * strata * sizeof(uint32_t);
   const bool keepRays = keptBytes <= settings.gatherKeptRayBytes;
   const int passes = keepRays ? settings.gatherPasses : 1;
